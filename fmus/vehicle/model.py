@@ -1,0 +1,258 @@
+"""The ALS two-stage vehicle of NASA CR-4568, chapter 3: the single source of truth.
+
+Constants (Table 3.1, sections 3.2-3.5, ERRATA.md items 2, 3, 5, 7) and the
+equations of motion (3.1)-(3.7) for point-mass flight in the equatorial plane
+over a spherical, non-rotating Earth. Every function here is a plain function
+of numbers or numpy arrays (broadcasting), and complex-step safe (no ``abs``,
+no ``max``, no branching on values), so that the plant FMU, the guidance law's
+perturbation model and the shooting solver can all use it.
+
+Internal units: ft, s, slug, lbf, radians. Weights (lb) appear only in names
+that say ``weight``/``_lb``; angles of attack enter the aerodynamic polynomials
+in degrees (ERRATA.md item 5), converted inside :func:`aero_coefficients`.
+
+The time origin is lift-off: staging is at ``t_stage_s`` = 153.54 s.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+#: Degrees per radian.
+DEG = 180.0 / np.pi
+
+
+@dataclass(frozen=True)
+class VehicleData:
+    """Vehicle, Earth and atmosphere data (defaults: the report, chapter 3).
+
+    Every field carries its unit in its name. ``atmosphere``,
+    ``back_pressure`` and ``spherical_earth`` switch the perturbations of the
+    zeroth-order (vacuum, flat-Earth) problem on and off: with all three off,
+    the equations of motion are (3.24)-(3.28).
+    """
+
+    thrust_vac_per_engine_lbf: float = 580110.0  # Sec. 3.2
+    engines_stage1: int = 10  # Sec. 3.2: 7 booster + 3 core engines
+    engines_stage2: int = 3
+    nozzle_exit_area_per_engine_ft2: float = 5814.8 / 144.0  # Sec. 3.2
+    isp_s: float = 430.0  # Sec. 3.2
+    g_s_ft_s2: float = 32.174  # Sec. 3.5
+    r_e_ft: float = 2.09256725e7  # Sec. 3.5
+    rho_s_slug_ft3: float = 0.002377  # Sec. 3.5, (3.12)
+    h_s_ft: float = 23800.0  # density scale height, (3.12)
+    p_s_lbf_ft2: float = 2116.24  # (3.16)
+    h_p_ft: float = 23200.0  # pressure scale height, (3.16)
+    gamma_air: float = 1.4  # ratio of specific heats, Sec. 3.5
+    t_stage_s: float = 153.54  # time of staging from lift-off, Sec. 3.4, ERRATA 7
+    staging_drop_weight_lb: float = 216880.0  # booster inert weight, Table 3.1
+    liftoff_weight_lb: float = 3493290.0  # Table 3.1
+    booster_propellant_weight_lb: float = 1449980.0  # Table 3.1
+    s_ref_ft2: float = 1413.7  # reference area, ERRATA.md item 3
+    # Stage-2 aerodynamics (3.11), coefficients per degree (ERRATA.md item 5),
+    # used for the whole flight (chapter 7).
+    cd0: float = 0.2011
+    cd_alpha_per_deg: float = 0.0
+    cd_alpha2_per_deg2: float = 0.001811
+    cl_alpha_per_deg: float = 0.039962
+    cl_alpha2_per_deg2: float = 0.00100272
+    # Perturbation switches (all on: the full problem).
+    atmosphere: bool = True  # density (aerodynamic lift and drag)
+    back_pressure: bool = True  # thrust loss n p A_e
+    spherical_earth: bool = True  # inverse-square gravity and the V/r term
+
+    # ------------------------------------------------------------------
+    def replace(self, **changes: Any) -> "VehicleData":
+        """A copy with some fields changed (unknown names raise ``TypeError``)."""
+        return replace(self, **changes)
+
+    def vacuum_flat_earth(self) -> "VehicleData":
+        """The zeroth-order limit: no atmosphere, no back pressure, flat Earth."""
+        return replace(self, atmosphere=False, back_pressure=False, spherical_earth=False)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    # Derived quantities ------------------------------------------------
+    @property
+    def sigma_s_per_ft(self) -> float:
+        """Specific fuel consumption sigma = 1 / (I_sp g_s), s/ft. Eq. (3.8)."""
+        return 1.0 / (self.isp_s * self.g_s_ft_s2)
+
+    def engines(self, stage: int) -> int:
+        """Number of burning engines in ``stage`` (1 or 2)."""
+        return self.engines_stage1 if stage == 1 else self.engines_stage2
+
+    def thrust_vac_lbf(self, stage: int) -> float:
+        """Total vacuum thrust of ``stage``, lbf (T_vac = n x 580,110 lbf)."""
+        return self.engines(stage) * self.thrust_vac_per_engine_lbf
+
+    def mass_flow_slug_s(self, stage: int) -> float:
+        """Mass flow sigma T_vac of ``stage``, slug/s. Eq. (3.7)."""
+        return self.sigma_s_per_ft * self.thrust_vac_lbf(stage)
+
+    def weight_flow_lb_s(self, stage: int) -> float:
+        """Weight flow T_vac / I_sp of ``stage``, lb/s (ERRATA.md item 7)."""
+        return self.thrust_vac_lbf(stage) / self.isp_s
+
+    @property
+    def staging_drop_mass_slug(self) -> float:
+        """Mass dropped at staging, slug."""
+        return self.staging_drop_weight_lb / self.g_s_ft_s2
+
+    def staging_time_from_propellant_s(self) -> float:
+        """t_stage = booster propellant / (7 sigma T_vac), s (section 3.4)."""
+        booster_engines = self.engines_stage1 - self.engines_stage2
+        return self.booster_propellant_weight_lb / (
+            booster_engines * self.thrust_vac_per_engine_lbf / self.isp_s
+        )
+
+
+# ----------------------------------------------------------------------
+# Atmosphere and gravity (section 3.5)
+
+def density_slug_ft3(h_ft, data: VehicleData):
+    """Atmospheric density rho = rho_s exp(-h/h_s), slug/ft^3. Eq. (3.12).
+
+    Zero when ``data.atmosphere`` is off.
+    """
+    scale = 1.0 if data.atmosphere else 0.0
+    return scale * data.rho_s_slug_ft3 * np.exp(-h_ft / data.h_s_ft)
+
+
+def pressure_lbf_ft2(h_ft, data: VehicleData):
+    """Atmospheric pressure p = p_s exp(-h/h_p), lbf/ft^2. Eq. (3.16)."""
+    return data.p_s_lbf_ft2 * np.exp(-h_ft / data.h_p_ft)
+
+
+def speed_of_sound_ft_s(h_ft, data: VehicleData):
+    """Speed of sound sqrt(Gamma p / rho) of the exponential atmosphere, ft/s.
+
+    Uses the atmosphere's own density even when ``data.atmosphere`` is off, so
+    that the Mach number stays defined in the vacuum limit.
+    """
+    rho = data.rho_s_slug_ft3 * np.exp(-h_ft / data.h_s_ft)
+    return np.sqrt(data.gamma_air * pressure_lbf_ft2(h_ft, data) / rho)
+
+
+def gravity_ft_s2(h_ft, data: VehicleData):
+    """Gravity g = g_s r_e^2 / (r_e + h)^2, ft/s^2 (section 3.5); g_s when flat."""
+    if not data.spherical_earth:
+        return data.g_s_ft_s2 + 0.0 * h_ft
+    r = data.r_e_ft + h_ft
+    return data.g_s_ft_s2 * (data.r_e_ft / r) ** 2
+
+
+# ----------------------------------------------------------------------
+# Propulsion (section 3.2) and aerodynamics (section 3.3)
+
+def thrust_lbf(h_ft, n_engines, data: VehicleData):
+    """Thrust T = n (T_vac,e - p A_e), lbf, of ``n_engines`` burning engines.
+
+    Section 3.2; the back-pressure loss is dropped when ``data.back_pressure``
+    is off.
+    """
+    loss = pressure_lbf_ft2(h_ft, data) * data.nozzle_exit_area_per_engine_ft2
+    if not data.back_pressure:
+        loss = 0.0 * loss
+    return n_engines * (data.thrust_vac_per_engine_lbf - loss)
+
+
+def aero_coefficients(alpha_rad, data: VehicleData):
+    """Lift and drag coefficients (C_L, C_D) of the stage-2 model. Eq. (3.11).
+
+    The polynomials take alpha in degrees (ERRATA.md item 5).
+    """
+    a = alpha_rad * DEG
+    cl = data.cl_alpha_per_deg * a + data.cl_alpha2_per_deg2 * a * a
+    cd = data.cd0 + data.cd_alpha_per_deg * a + data.cd_alpha2_per_deg2 * a * a
+    return cl, cd
+
+
+def dynamic_pressure_lbf_ft2(h_ft, V_ft_s, data: VehicleData):
+    """Dynamic pressure q = rho V^2 / 2, lbf/ft^2 (zero in vacuum)."""
+    return 0.5 * density_slug_ft3(h_ft, data) * V_ft_s * V_ft_s
+
+
+def mach_number(h_ft, V_ft_s, data: VehicleData):
+    """Mach number V / sos (ERRATA.md item 6)."""
+    return V_ft_s / speed_of_sound_ft_s(h_ft, data)
+
+
+def aero_forces_lbf(h_ft, V_ft_s, alpha_rad, data: VehicleData):
+    """Lift and drag (L, D) = (C_L, C_D) q S, lbf. Eq. (3.9)."""
+    cl, cd = aero_coefficients(alpha_rad, data)
+    qs = dynamic_pressure_lbf_ft2(h_ft, V_ft_s, data) * data.s_ref_ft2
+    return cl * qs, cd * qs
+
+
+# ----------------------------------------------------------------------
+# Equations of motion (3.1)-(3.7) with beta = mu = 0, chi = phi = 0
+
+def equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data: VehicleData,
+                        burning=1.0):
+    """Time derivatives of (h, V, gamma, theta, m). Eqs. (3.1)-(3.3), (3.5), (3.7).
+
+    Parameters
+    ----------
+    h_ft, V_ft_s, gamma_rad, m_slug : float or ndarray
+        Altitude (ft), speed (ft/s), flight-path angle (rad), mass (slug).
+    alpha_rad : float or ndarray
+        Angle of attack, rad.
+    n_engines : int, float or ndarray
+        Number of burning engines (10 in stage 1, 3 in stage 2).
+    data : VehicleData
+        Vehicle data and perturbation switches.
+    burning : float or ndarray, optional
+        1 while the engines burn, 0 after cut-off (thrust and flow vanish).
+
+    Returns
+    -------
+    tuple of float or ndarray
+        (dh/dt ft/s, dV/dt ft/s^2, dgamma/dt rad/s, dtheta/dt rad/s,
+        dm/dt slug/s).
+    """
+    T = burning * thrust_lbf(h_ft, n_engines, data)
+    L, D = aero_forces_lbf(h_ft, V_ft_s, alpha_rad, data)
+    g = gravity_ft_s2(h_ft, data)
+    r = data.r_e_ft + h_ft
+    sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
+    curvature = 1.0 if data.spherical_earth else 0.0
+    h_dot = V_ft_s * sg  # Eq. (3.1)
+    V_dot = (T * np.cos(alpha_rad) - D) / m_slug - g * sg  # Eq. (3.2)
+    gamma_dot = (T * np.sin(alpha_rad) + L) / (m_slug * V_ft_s) + (
+        curvature * V_ft_s / r - g / V_ft_s) * cg  # Eq. (3.3)
+    theta_dot = V_ft_s * cg / (r if data.spherical_earth else data.r_e_ft)  # Eq. (3.5), (3.27)
+    m_dot = -burning * data.sigma_s_per_ft * n_engines * data.thrust_vac_per_engine_lbf  # Eq. (3.7)
+    return h_dot, V_dot, gamma_dot, theta_dot, m_dot
+
+
+def mass_slug(t_s, t0_s: float, m0_slug: float, data: VehicleData):
+    """Mass on the burn as a known function of time, slug (staging at a fixed time).
+
+    Linear in each stage (3.28); drops by the booster's inert mass at
+    ``data.t_stage_s``. Valid for ``t0_s`` before or after staging (if after,
+    ``m0_slug`` is already a stage-2 mass).
+    """
+    t = np.asarray(t_s, dtype=float)
+    ts = data.t_stage_s
+    f1, f2 = data.mass_flow_slug_s(1), data.mass_flow_slug_s(2)
+    if t0_s >= ts:
+        return m0_slug - f2 * (t - t0_s)
+    m_stage1 = m0_slug - f1 * (ts - t0_s)
+    m1 = m0_slug - f1 * (t - t0_s)
+    m2 = m_stage1 - data.staging_drop_mass_slug - f2 * (t - ts)
+    return np.where(t < ts, m1, m2)
+
+
+def weight_lb(m_slug, data: VehicleData):
+    """Sea-level weight m g_s, lb, of a mass in slugs."""
+    return m_slug * data.g_s_ft_s2
+
+
+def mass_from_weight_slug(weight_lb_, data: VehicleData):
+    """Mass in slugs of a sea-level weight in lb."""
+    return weight_lb_ / data.g_s_ft_s2

@@ -1,0 +1,85 @@
+"""Hand-checked facts of the chapter 3 vehicle (report sections 3.2-3.5, Table 3.1)."""
+import numpy as np
+import pytest
+
+from fmus.vehicle import model
+from fmus.vehicle.model import VehicleData
+
+D = VehicleData()
+
+
+def test_staging_time_from_booster_propellant_section_3_4():
+    assert D.staging_time_from_propellant_s() == pytest.approx(153.54, abs=0.005)
+
+
+def test_flow_rates_errata_item_7():
+    assert D.weight_flow_lb_s(1) == pytest.approx(13490.93, abs=0.01)
+    assert D.weight_flow_lb_s(2) == pytest.approx(4047.28, abs=0.01)
+
+
+def test_weights_before_and_after_staging_section_3_4():
+    # From lift-off weight (Table 3.1), 10-engine flow until 153.54 s.
+    m_liftoff = model.mass_from_weight_slug(D.liftoff_weight_lb, D)
+    m35 = model.mass_slug(35.0, 0.0, m_liftoff, D)
+    assert model.weight_lb(m35, D) == pytest.approx(3021107.44, abs=1.0)
+    before = model.weight_lb(model.mass_slug(D.t_stage_s - 1e-9, 0.0, m_liftoff, D), D)
+    after = model.weight_lb(model.mass_slug(D.t_stage_s, 0.0, m_liftoff, D), D)
+    assert before == pytest.approx(1421890.0, abs=25.0)
+    assert after == pytest.approx(1205010.0, abs=25.0)
+
+
+def test_sea_level_thrust_of_ten_engines():
+    expected = 10 * (580110.0 - 2116.24 * 5814.8 / 144.0)
+    assert model.thrust_lbf(0.0, 10, D) == pytest.approx(expected, rel=1e-12)
+    assert expected == pytest.approx(4_946_550.5, abs=1.0)  # 15% below vacuum
+    assert model.thrust_lbf(0.0, 10, D.replace(back_pressure=False)) == 5801100.0
+
+
+def test_atmosphere_sea_level_and_one_altitude():
+    assert model.density_slug_ft3(0.0, D) == pytest.approx(0.002377)
+    assert model.pressure_lbf_ft2(0.0, D) == pytest.approx(2116.24)
+    assert model.speed_of_sound_ft_s(0.0, D) == pytest.approx(1116.4, abs=0.1)
+    h = 47600.0  # two density scale heights
+    assert model.density_slug_ft3(h, D) == pytest.approx(0.002377 * np.exp(-2.0), rel=1e-12)
+    p = 2116.24 * np.exp(-h / 23200.0)
+    assert model.pressure_lbf_ft2(h, D) == pytest.approx(p, rel=1e-12)
+    assert model.speed_of_sound_ft_s(h, D) == pytest.approx(
+        np.sqrt(1.4 * p / (0.002377 * np.exp(-2.0))), rel=1e-12)
+
+
+def test_aero_polynomials_take_degrees_errata_item_5():
+    cl, cd = model.aero_coefficients(np.deg2rad(np.array([-5.0, 5.0])), D)
+    np.testing.assert_allclose(cl, [-0.174743, 0.224879], atol=1e-6)
+    np.testing.assert_allclose(cd, [0.2011 + 0.001811 * 25] * 2, rtol=1e-12)
+
+
+def test_vacuum_flat_earth_limit_is_eqs_3_24_to_3_28():
+    v = D.vacuum_flat_earth()
+    h, V, g, m, a = 1e5, 5000.0, 0.3, 50000.0, 0.05
+    hd, Vd, gd, thd, md = model.equations_of_motion(h, V, g, m, a, 3, v)
+    T = 3 * 580110.0
+    assert hd == pytest.approx(V * np.sin(g))
+    assert Vd == pytest.approx(T / m * np.cos(a) - 32.174 * np.sin(g))
+    assert gd == pytest.approx(T / (m * V) * np.sin(a) - 32.174 / V * np.cos(g))
+    assert thd == pytest.approx(V * np.cos(g) / 2.09256725e7)
+    assert md == pytest.approx(-T / (430.0 * 32.174))
+
+
+def test_equations_of_motion_broadcast_on_arrays():
+    h = np.linspace(1e4, 4e5, 7)
+    out = model.equations_of_motion(h, 3000.0, 0.5, 60000.0, 0.01, 10, D)
+    for o in out[:4]:
+        assert np.shape(o) == (7,)
+    scalar = model.equations_of_motion(h[3], 3000.0, 0.5, 60000.0, 0.01, 10, D)
+    for o, s in zip(out, scalar):
+        assert o[3] == pytest.approx(s, rel=1e-14)
+
+
+def test_equations_of_motion_are_complex_step_safe():
+    # d(V_dot)/d(alpha) by complex step against central differences.
+    args = (2e4, 1500.0, 0.8, 70000.0)
+    step = 1e-30
+    cs = model.equations_of_motion(*args, 0.02 + 1j * step, 10, D)[1].imag / step
+    fd = (model.equations_of_motion(*args, 0.02 + 1e-6, 10, D)[1]
+          - model.equations_of_motion(*args, 0.02 - 1e-6, 10, D)[1]) / 2e-6
+    assert cs == pytest.approx(fd, rel=1e-6)
