@@ -71,7 +71,7 @@ def test_equations_of_motion_broadcast_on_arrays():
     for o in out[1:4]:  # (h_dot and m_dot do not depend on h)
         assert np.shape(o) == (7,)
     scalar = model.equations_of_motion(h[3], 3000.0, 0.5, 60000.0, 0.01, 10, D)
-    for o, s in zip(out, scalar):
+    for o, s in zip(out[1:4], scalar[1:4]):
         assert o[3] == pytest.approx(s, rel=1e-14)
 
 
