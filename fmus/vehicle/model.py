@@ -15,13 +15,18 @@ The time origin is lift-off: staging is at ``t_stage_s`` = 153.54 s.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
 #: Degrees per radian.
 DEG = 180.0 / np.pi
+
+
+def _f(default: Any, unit: str, description: str):
+    """A dataclass field with its unit and description (used for FMI parameters)."""
+    return field(default=default, metadata={"unit": unit, "description": description})
 
 
 @dataclass(frozen=True)
@@ -34,34 +39,34 @@ class VehicleData:
     the equations of motion are (3.24)-(3.28).
     """
 
-    thrust_vac_per_engine_lbf: float = 580110.0  # Sec. 3.2
-    engines_stage1: int = 10  # Sec. 3.2: 7 booster + 3 core engines
-    engines_stage2: int = 3
-    nozzle_exit_area_per_engine_ft2: float = 5814.8 / 144.0  # Sec. 3.2
-    isp_s: float = 430.0  # Sec. 3.2
-    g_s_ft_s2: float = 32.174  # Sec. 3.5
-    r_e_ft: float = 2.09256725e7  # Sec. 3.5
-    rho_s_slug_ft3: float = 0.002377  # Sec. 3.5, (3.12)
-    h_s_ft: float = 23800.0  # density scale height, (3.12)
-    p_s_lbf_ft2: float = 2116.24  # (3.16)
-    h_p_ft: float = 23200.0  # pressure scale height, (3.16)
-    gamma_air: float = 1.4  # ratio of specific heats, Sec. 3.5
-    t_stage_s: float = 153.54  # time of staging from lift-off, Sec. 3.4, ERRATA 7
-    staging_drop_weight_lb: float = 216880.0  # booster inert weight, Table 3.1
-    liftoff_weight_lb: float = 3493290.0  # Table 3.1
-    booster_propellant_weight_lb: float = 1449980.0  # Table 3.1
-    s_ref_ft2: float = 1413.7  # reference area, ERRATA.md item 3
+    thrust_vac_per_engine_lbf: float = _f(580110.0, "lbf", "vacuum thrust per engine (Sec. 3.2)")
+    engines_stage1: int = _f(10, "1", "engines burning in stage 1: 7 booster + 3 core (Sec. 3.2)")
+    engines_stage2: int = _f(3, "1", "engines burning in stage 2 (Sec. 3.2)")
+    nozzle_exit_area_per_engine_ft2: float = _f(5814.8 / 144.0, "ft2", "nozzle exit area per engine A_e (Sec. 3.2)")
+    isp_s: float = _f(430.0, "s", "specific impulse I_sp (Sec. 3.2)")
+    g_s_ft_s2: float = _f(32.174, "ft/s2", "sea-level gravity g_s (Sec. 3.5)")
+    r_e_ft: float = _f(2.09256725e7, "ft", "radius of the Earth r_e (Sec. 3.5)")
+    rho_s_slug_ft3: float = _f(0.002377, "slug/ft3", "sea-level density rho_s, Eq. (3.12)")
+    h_s_ft: float = _f(23800.0, "ft", "density scale height h_s, Eq. (3.12)")
+    p_s_lbf_ft2: float = _f(2116.24, "lbf/ft2", "sea-level pressure p_s, Eq. (3.16)")
+    h_p_ft: float = _f(23200.0, "ft", "pressure scale height h_p, Eq. (3.16)")
+    gamma_air: float = _f(1.4, "1", "ratio of specific heats of air (Sec. 3.5)")
+    t_stage_s: float = _f(153.54, "s", "staging time from lift-off (Sec. 3.4, ERRATA 7)")
+    staging_drop_weight_lb: float = _f(216880.0, "lb", "weight dropped at staging: booster inert weight (Table 3.1)")
+    liftoff_weight_lb: float = _f(3493290.0, "lb", "total weight at lift-off (Table 3.1)")
+    booster_propellant_weight_lb: float = _f(1449980.0, "lb", "booster propellant weight (Table 3.1)")
+    s_ref_ft2: float = _f(1413.7, "ft2", "aerodynamic reference area S (ERRATA 3)")
     # Stage-2 aerodynamics (3.11), coefficients per degree (ERRATA.md item 5),
     # used for the whole flight (chapter 7).
-    cd0: float = 0.2011
-    cd_alpha_per_deg: float = 0.0
-    cd_alpha2_per_deg2: float = 0.001811
-    cl_alpha_per_deg: float = 0.039962
-    cl_alpha2_per_deg2: float = 0.00100272
+    cd0: float = _f(0.2011, "1", "zero-lift drag coefficient C_D0, Eq. (3.11)")
+    cd_alpha_per_deg: float = _f(0.0, "1/deg", "linear drag coefficient C_D_alpha, Eq. (3.11)")
+    cd_alpha2_per_deg2: float = _f(0.001811, "1/deg2", "quadratic drag coefficient C_D_alpha2, Eq. (3.11)")
+    cl_alpha_per_deg: float = _f(0.039962, "1/deg", "lift slope C_L_alpha, Eq. (3.11)")
+    cl_alpha2_per_deg2: float = _f(0.00100272, "1/deg2", "quadratic lift coefficient C_L_alpha2, Eq. (3.11)")
     # Perturbation switches (all on: the full problem).
-    atmosphere: bool = True  # density (aerodynamic lift and drag)
-    back_pressure: bool = True  # thrust loss n p A_e
-    spherical_earth: bool = True  # inverse-square gravity and the V/r term
+    atmosphere: bool = _f(True, "1", "aerodynamic forces on (density rho > 0)")
+    back_pressure: bool = _f(True, "1", "nozzle back-pressure thrust loss n p A_e on")
+    spherical_earth: bool = _f(True, "1", "inverse-square gravity and the V/r term on (off: flat Earth, g = g_s)")
 
     # ------------------------------------------------------------------
     def replace(self, **changes: Any) -> "VehicleData":
@@ -73,8 +78,10 @@ class VehicleData:
         return replace(self, atmosphere=False, back_pressure=False, spherical_earth=False)
 
     @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
+    def field_specs(cls) -> tuple[tuple[str, type, str, str], ...]:
+        """(name, type, unit, description) of every field, in declaration order."""
+        return tuple((f.name, type(f.default), f.metadata["unit"], f.metadata["description"])
+                     for f in fields(cls))
 
     # Derived quantities ------------------------------------------------
     @property

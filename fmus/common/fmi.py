@@ -1,0 +1,194 @@
+"""Thin FMI 2.0 glue shared by our pythonfmu slaves: units, descriptions, start values.
+
+pythonfmu 0.7.0 writes neither units nor ``UnitDefinitions`` and leaves
+``ModelStructure/InitialUnknowns`` empty. :class:`UnitSlave` fixes both when the
+model description is generated: every variable is registered with a unit and a
+description, outputs are declared ``initial="exact"`` with the start value the
+slave holds after ``__init__`` (so no InitialUnknowns are needed), and the units
+used are declared with their SI base units so that other tools can convert.
+
+No module-level mutable state: everything lives on the slave instance.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Optional
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
+
+#: Unit name -> (SI base-unit exponents, factor, offset) for UnitDefinitions.
+UNITS: dict[str, tuple[dict[str, int], float]] = {
+    "1": ({}, 1.0),
+    "s": ({"s": 1}, 1.0),
+    "ft": ({"m": 1}, 0.3048),
+    "ft/s": ({"m": 1, "s": -1}, 0.3048),
+    "ft/s2": ({"m": 1, "s": -2}, 0.3048),
+    "ft2": ({"m": 2}, 0.3048 ** 2),
+    "lb": ({"kg": 1}, 0.45359237),  # weight in pounds (sea-level), as mass
+    "lbf": ({"kg": 1, "m": 1, "s": -2}, 4.4482216152605),
+    "lbf/ft2": ({"kg": 1, "m": -1, "s": -2}, 4.4482216152605 / 0.3048 ** 2),
+    "slug": ({"kg": 1}, 14.5939029372064),
+    "slug/ft3": ({"kg": 1, "m": -3}, 14.5939029372064 / 0.3048 ** 3),
+    "slug/s": ({"kg": 1, "s": -1}, 14.5939029372064),
+    "lb/s": ({"kg": 1, "s": -1}, 0.45359237),
+    "deg": ({"rad": 1}, math.pi / 180.0),
+    "rad": ({"rad": 1}, 1.0),
+    "1/deg": ({"rad": -1}, 180.0 / math.pi),
+    "1/deg2": ({"rad": -2}, (180.0 / math.pi) ** 2),
+    # Costate units depend on the cost normalisation; declared dimensionless-per-state.
+    "s2/ft": ({"s": 2, "m": -1}, 1.0 / 0.3048),
+    "s/ft": ({"s": 1, "m": -1}, 1.0 / 0.3048),
+    "s/deg": ({"s": 1, "rad": -1}, 180.0 / math.pi),
+    "s/rad": ({"s": 1, "rad": -1}, 1.0),
+}
+
+_CAUSALITY = {
+    "parameter": Fmi2Causality.parameter,
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+    "local": Fmi2Causality.local,
+}
+
+
+class UnitSlave(Fmi2Slave):
+    """A pythonfmu slave whose variables all carry a unit and a description."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._units: dict[str, str] = {}
+
+    # ------------------------------------------------------------------
+    def add_real(self, name: str, causality: str, unit: str, description: str, *,
+                 tunable: bool = False, getter: Optional[Callable[[], float]] = None,
+                 setter: Optional[Callable[[float], None]] = None) -> None:
+        """Register a Real variable; its start value is the attribute's current value."""
+        if unit not in UNITS:
+            raise ValueError(f"unit {unit!r} of variable {name!r} is not declared in fmus.common.fmi.UNITS")
+        self._register(Real, name, causality, description, tunable, getter, setter)
+        self._units[name] = unit
+
+    def add_integer(self, name: str, causality: str, description: str, *, tunable: bool = False,
+                    getter=None, setter=None) -> None:
+        self._register(Integer, name, causality, description, tunable, getter, setter)
+
+    def add_boolean(self, name: str, causality: str, description: str, *, tunable: bool = False,
+                    getter=None, setter=None) -> None:
+        self._register(Boolean, name, causality, description, tunable, getter, setter)
+
+    def add_string(self, name: str, causality: str, description: str, *, tunable: bool = False,
+                   getter=None, setter=None) -> None:
+        self._register(String, name, causality, description, tunable, getter, setter)
+
+    def _register(self, cls, name, causality, description, tunable, getter, setter) -> None:
+        c = _CAUSALITY[causality]
+        kw: dict[str, Any] = dict(causality=c, description=description)
+        if causality == "parameter":
+            kw["variability"] = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
+        elif causality == "output":
+            kw["variability"] = Fmi2Variability.continuous if cls is Real else Fmi2Variability.discrete
+            kw["initial"] = Fmi2Initial.exact
+        elif causality == "input":
+            kw["variability"] = Fmi2Variability.continuous if cls is Real else Fmi2Variability.discrete
+        if getter is not None:
+            kw["getter"] = getter
+        if setter is not None:
+            kw["setter"] = setter
+        self.register_variable(cls(name, **kw))
+
+    # ------------------------------------------------------------------
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
+        root = super().to_xml(model_options)
+        used: list[str] = []
+        for sv in root.iter("ScalarVariable"):
+            unit = self._units.get(sv.get("name"))
+            if unit is None:
+                continue
+            real = sv.find("Real")
+            if real is not None:
+                real.set("unit", unit)
+                if unit not in used:
+                    used.append(unit)
+        if used:
+            # UnitDefinitions goes before TypeDefinitions/LogCategories (FMI 2.0 schema order).
+            defs = Element("UnitDefinitions")
+            for u in used:
+                exps, factor = UNITS[u]
+                unit_el = SubElement(defs, "Unit", name=u)
+                attrs = {k: str(v) for k, v in exps.items()}
+                if factor != 1.0:
+                    attrs["factor"] = repr(factor)
+                SubElement(unit_el, "BaseUnit", attrs)
+            children = list(root)
+            idx = next(i for i, ch in enumerate(children) if ch.tag not in ("CoSimulation", "ModelExchange"))
+            root.insert(idx, defs)
+        return root
+
+
+# ----------------------------------------------------------------------
+# Vehicle data as FMI parameters: one naming for every FMU and SSP file.
+
+def register_vehicle_parameters(slave: UnitSlave, prefix: str = "") -> None:
+    """Register every :class:`~fmus.vehicle.model.VehicleData` field as a fixed parameter.
+
+    The FMI names are the field names (with ``prefix``), so one SSP parameter
+    set binds the same vehicle data to the plant, the guidance and the open
+    loop. Booleans become Boolean parameters, integers Integer parameters.
+    """
+    from fmus.vehicle.model import VehicleData
+
+    defaults = VehicleData()
+    for name, typ, unit, description in VehicleData.field_specs():
+        attr = prefix + name
+        setattr(slave, attr, getattr(defaults, name))
+        if typ is bool:
+            slave.add_boolean(attr, "parameter", description)
+        elif typ is int:
+            slave.add_integer(attr, "parameter", description)
+        else:
+            slave.add_real(attr, "parameter", unit, description)
+
+
+def vehicle_data_from(slave: UnitSlave, prefix: str = ""):
+    """The :class:`~fmus.vehicle.model.VehicleData` held by ``slave``'s parameters.
+
+    Raises
+    ------
+    ValueError
+        If a value is not finite or not of the expected sign, naming the
+        parameter and the value.
+    """
+    from fmus.vehicle.model import VehicleData
+
+    values = {}
+    for name, typ, unit, _ in VehicleData.field_specs():
+        v = getattr(slave, prefix + name)
+        if typ is float:
+            v = float(v)
+            if not math.isfinite(v):
+                raise ValueError(f"parameter {prefix + name} = {v!r} [{unit}]: expected a finite number")
+        elif typ is int:
+            v = int(v)
+        else:
+            v = bool(v)
+        values[name] = v
+    data = VehicleData(**values)
+    validate_vehicle_data(data, prefix)
+    return data
+
+
+def validate_vehicle_data(data, prefix: str = "") -> None:
+    """Raise ``ValueError`` naming the first physically impossible vehicle datum."""
+    positive = ["thrust_vac_per_engine_lbf", "isp_s", "g_s_ft_s2", "r_e_ft", "h_s_ft", "h_p_ft",
+                "gamma_air", "t_stage_s", "liftoff_weight_lb", "s_ref_ft2", "engines_stage1",
+                "engines_stage2", "booster_propellant_weight_lb"]
+    non_negative = ["nozzle_exit_area_per_engine_ft2", "rho_s_slug_ft3", "p_s_lbf_ft2",
+                    "staging_drop_weight_lb"]
+    for name in positive:
+        v = getattr(data, name)
+        if not v > 0:
+            raise ValueError(f"parameter {prefix + name} = {v!r}: expected > 0")
+    for name in non_negative:
+        v = getattr(data, name)
+        if not v >= 0:
+            raise ValueError(f"parameter {prefix + name} = {v!r}: expected >= 0")
