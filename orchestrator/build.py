@@ -1,0 +1,253 @@
+"""Build the project's FMUs with pythonfmu (``python -m orchestrator build``).
+
+Each FMU script (``fmus/<part>/<part>_fmu.py``) is built as
+
+    pythonfmu build -f <script> <staged copy of fmus> -d <out_dir>
+
+in a subprocess of the current interpreter (so that a build neither
+pollutes this process's ``sys.path``/``sys.modules`` nor sees stale imported
+modules). The ``fmus`` package is staged into a temporary folder first,
+without ``__pycache__``, ``*.pyc``, ``*.fmu`` or test caches, and shipped in
+the FMU's ``resources`` folder, where the pythonfmu loader imports it.
+
+Rebuild policy: an FMU is rebuilt only when it does not exist or when any file
+of the ``fmus`` package (which every FMU ships whole) or the script is newer
+than the FMU; ``force=True`` (``--force``) always rebuilds. An existing FMU
+is recognised by its ``resources/slavemodule.txt`` (the script's module name),
+so the model identifier (the slave's class name, e.g. ``Vehicle``) need not be
+known before building.
+
+Failures raise :class:`BuildError` carrying pythonfmu's output; nothing fails
+silently.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
+
+#: The repository root (the folder holding the ``fmus`` package).
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+#: FMU scripts, relative to the repository root, in build order.
+FMU_SCRIPTS: tuple[str, ...] = (
+    "fmus/vehicle/vehicle_fmu.py",
+    "fmus/guidance/guidance_fmu.py",
+    "fmus/openloop/openloop_fmu.py",
+)
+
+_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.fmu", ".pytest_cache",
+                                 ".hypothesis", "*.egg-info")
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built; the message carries pythonfmu's output."""
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    """Outcome of building one FMU.
+
+    Attributes
+    ----------
+    script : Path
+        The FMU script.
+    fmu : Path
+        The FMU file.
+    rebuilt : bool
+        False when the FMU was up to date and left as it was.
+    wall_time_s : float
+        Wall time of the build, s.
+    """
+
+    script: Path
+    fmu: Path
+    rebuilt: bool
+    wall_time_s: float
+
+
+# ----------------------------------------------------------------------
+def present_scripts(repo: Path = REPO_ROOT) -> list[Path]:
+    """The FMU scripts of :data:`FMU_SCRIPTS` that exist in ``repo``."""
+    return [repo / s for s in FMU_SCRIPTS if (repo / s).is_file()]
+
+
+def _package_dir(script: Path) -> Path:
+    """The top-level package folder (``fmus``) above ``script``."""
+    script = script.resolve()
+    for parent in script.parents:
+        if parent.name == "fmus" and (parent / "__init__.py").is_file():
+            return parent
+    raise BuildError(f"script {script} is not inside an 'fmus' package folder")
+
+
+def _newest_mtime(paths: Iterable[Path]) -> float:
+    newest = 0.0
+    for root in paths:
+        if root.is_file():
+            newest = max(newest, root.stat().st_mtime)
+            continue
+        for dirpath, dirnames, filenames in os.walk(root):
+            dirnames[:] = [d for d in dirnames if d not in ("__pycache__", ".pytest_cache", ".hypothesis")]
+            for f in filenames:
+                if f.endswith((".pyc", ".pyo", ".fmu")):
+                    continue
+                newest = max(newest, (Path(dirpath) / f).stat().st_mtime)
+    return newest
+
+
+def existing_fmu(script: Path, out_dir: Path) -> Optional[Path]:
+    """The FMU in ``out_dir`` built from ``script`` (by its slavemodule.txt), or None."""
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        return None
+    module = Path(script).stem
+    for fmu in sorted(out_dir.glob("*.fmu")):
+        try:
+            with zipfile.ZipFile(fmu) as z:
+                if z.read("resources/slavemodule.txt").decode().strip() == module:
+                    return fmu
+        except (KeyError, zipfile.BadZipFile, OSError):
+            continue
+    return None
+
+
+def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
+                     timeout_s: float = 300.0) -> BuildResult:
+    """Build one FMU from ``script`` into ``out_dir`` (see the module docstring).
+
+    Parameters
+    ----------
+    script : Path
+        An FMU script inside the ``fmus`` package.
+    out_dir : Path
+        Destination folder (created if missing).
+    force : bool, optional
+        Rebuild even if the FMU is newer than every source file.
+    timeout_s : float, optional
+        Time limit of the pythonfmu subprocess, s.
+
+    Returns
+    -------
+    BuildResult
+
+    Raises
+    ------
+    BuildError
+        If the script is missing or pythonfmu fails (its output is in the message).
+    """
+    t0 = time.perf_counter()
+    script = Path(script).resolve()
+    out_dir = Path(out_dir).resolve()
+    if not script.is_file():
+        raise BuildError(f"FMU script {script} does not exist")
+    package = _package_dir(script)
+    old = existing_fmu(script, out_dir)
+    if old is not None and not force and old.stat().st_mtime >= _newest_mtime([package, script]):
+        return BuildResult(script, old, False, time.perf_counter() - t0)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="fmubuild_") as tmp:
+        staged = Path(tmp) / "fmus"
+        shutil.copytree(package, staged, ignore=_IGNORE)
+        dest = Path(tmp) / "out"
+        dest.mkdir()
+        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), str(staged), "-d", str(dest)]
+        env = dict(os.environ)
+        # The script imports ``fmus``: make the package importable at build time
+        # even without an installed project, and keep bytecode out of the sources.
+        env["PYTHONPATH"] = os.pathsep.join([str(package.parent)] + (
+            [env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+        try:
+            proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=timeout_s)
+        except subprocess.TimeoutExpired as exc:
+            raise BuildError(f"pythonfmu build of {script} timed out after {timeout_s} s") from exc
+        built = sorted(dest.glob("*.fmu"))
+        if proc.returncode != 0 or len(built) != 1:
+            raise BuildError(
+                f"pythonfmu build of {script} failed (exit code {proc.returncode}, "
+                f"{len(built)} FMU files):\n{proc.stdout}\n{proc.stderr}")
+        target = out_dir / built[0].name
+        if old is not None and old != target:
+            old.unlink()
+        # Move into place (os.replace is atomic on one file system; copy first across them).
+        tmp_target = out_dir / (built[0].name + ".part")
+        shutil.copy2(built[0], tmp_target)
+        os.replace(tmp_target, target)
+    return BuildResult(script, target, True, time.perf_counter() - t0)
+
+
+def build_fmu(script: Path, out_dir: Path, *, force: bool = False) -> Path:
+    """Build one FMU from ``script`` into ``out_dir``; return the FMU's path.
+
+    See :func:`build_fmu_result` (same parameters) for the policy and errors.
+    """
+    return build_fmu_result(script, out_dir, force=force).fmu
+
+
+def build_all(out_dir: Path = Path("build"), *, force: bool = False,
+              repo: Path = REPO_ROOT) -> list[Path]:
+    """Build every FMU script of :data:`FMU_SCRIPTS` present in ``repo``.
+
+    Returns
+    -------
+    list of Path
+        The FMUs, in the order of :data:`FMU_SCRIPTS` (missing scripts skipped).
+
+    Raises
+    ------
+    BuildError
+        On the first failing build.
+    """
+    return [build_fmu(s, out_dir, force=force) for s in present_scripts(repo)]
+
+
+# ----------------------------------------------------------------------
+# CLI: ``python -m orchestrator build`` (orchestrator/cli.py calls these)
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``build`` subcommand's options to ``parser``."""
+    parser.add_argument("-o", "--out-dir", type=Path, default=Path("build"),
+                        help="folder for the FMUs (default: build)")
+    parser.add_argument("--force", action="store_true",
+                        help="rebuild even when the FMUs are newer than their sources")
+    parser.add_argument("scripts", nargs="*", type=Path,
+                        help="FMU scripts to build (default: every one present of "
+                             + ", ".join(FMU_SCRIPTS) + ")")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the ``build`` subcommand; print what was built; return an exit code."""
+    scripts = [Path(s) for s in args.scripts] or present_scripts()
+    if not scripts:
+        print("no FMU script found", file=sys.stderr)
+        return 1
+    status = 0
+    for script in scripts:
+        try:
+            r = build_fmu_result(script, args.out_dir, force=args.force)
+        except BuildError as exc:
+            print(f"FAILED {script}: {exc}", file=sys.stderr)
+            status = 1
+            continue
+        what = "built" if r.rebuilt else "up to date"
+        print(f"{what:10s} {r.fmu}  (from {script}, {r.wall_time_s:.1f} s)")
+    return status
+
+
+def _cli(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m orchestrator.build", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return main(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(_cli())
