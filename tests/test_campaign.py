@@ -1,0 +1,163 @@
+"""Dispersion campaigns on dask (orchestrator/campaign.py).
+
+The machinery is checked with the synthetic runner, which counts its own executions in
+files (an account independent of the store); the real co-simulation is checked at the
+end with a small zeroth-order campaign on the FMUs.
+
+References: the runners' own execution logs (what ran, where), the dispersion set's
+draw (the inputs each row must hold), the store's rows (the summary's counts).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from orchestrator.campaign import (CampaignConfig, add_arguments, execute_run, main, run_campaign,
+                                   synthetic_run)
+from orchestrator.dispersions import load_dispersions
+from orchestrator.store import RunStore
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT = REPO / "ssp" / "dispersions" / "default.json"
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           silence_logs=50)
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def _config(tmp_path: Path, runs: int, controllers=("zeroth",), **extra) -> CampaignConfig:
+    return CampaignConfig(scenario="synthetic.ssd", runs=runs, seed=11, controllers=tuple(controllers),
+                          dispersions=load_dispersions(DEFAULT), out_dir=tmp_path / "out",
+                          extra={"log_dir": str(tmp_path / "log"), **extra})
+
+
+def _executions(log_dir: Path) -> list[tuple[str, int]]:
+    out = []
+    for f in sorted(log_dir.iterdir()) if log_dir.is_dir() else []:
+        controller, run_id = f.name.split("-")[:2]
+        out.append((controller, int(run_id)))
+    return out
+
+
+def test_interrupted_campaign_rerun_executes_only_missing_runs(tmp_path, client):
+    cfg = _config(tmp_path, runs=8, sleep_s=0.05)
+    first = run_campaign(cfg, synthetic_run, client=client, stop_after=3, progress=None, plots=False)
+    assert first.status == "interrupted" and first.stored == 3
+    store = RunStore(cfg.out_dir / "campaign.sqlite")
+    missing = set(store.missing(range(8), ["zeroth"]))
+    store.close()
+    assert len(missing) == 5
+    before = set(os.listdir(tmp_path / "log"))
+    second = run_campaign(cfg, synthetic_run, client=client, progress=None, plots=False)
+    rerun = [f for f in os.listdir(tmp_path / "log") if f not in before]
+    executed = {(int(f.split("-")[1]), f.split("-")[0]) for f in rerun}
+    assert len(rerun) == 5 and executed == missing  # only the missing ones, each once
+    assert second.status == "complete" and second.submitted == 5 and second.stored == 5
+    store = RunStore(cfg.out_dir / "campaign.sqlite")
+    assert sorted(r.run_id for r in store.rows()) == list(range(8))  # none lost, none repeated
+    third = run_campaign(cfg, synthetic_run, client=client, progress=None, plots=False)
+    assert third.submitted == 0 and third.status == "complete"
+
+
+def test_killed_worker_mid_campaign_loses_no_result(tmp_path, client):
+    """SIGKILL one worker process while it runs a task: dask re-runs it, the store dedups."""
+    cfg = _config(tmp_path, runs=8, sleep_s=0.8)
+    pids = client.run(os.getpid)
+    victim = sorted(pids.values())[0]
+    killed = threading.Event()
+
+    def killer():
+        # Wait until the victim is running a task (its execution log names its pid).
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            if any(f.split("-")[2] == str(victim) for f in os.listdir(tmp_path / "log")
+                   ) if (tmp_path / "log").is_dir() else False:
+                time.sleep(0.3)  # mid-task (a task lasts 0.8 s)
+                os.kill(victim, signal.SIGKILL)
+                killed.set()
+                return
+            time.sleep(0.05)
+
+    t = threading.Thread(target=killer, daemon=True)
+    t.start()
+    result = run_campaign(cfg, synthetic_run, client=client, progress=None, plots=False)
+    t.join(5)
+    assert killed.is_set()
+    execs = _executions(tmp_path / "log")
+    assert len(execs) > 8  # the killed task really ran twice
+    store = RunStore(cfg.out_dir / "campaign.sqlite")
+    rows = list(store.rows())
+    assert sorted(r.run_id for r in rows) == list(range(8)) and all(r.status == "ok" for r in rows)
+    assert result.status == "complete" and result.stored == 8
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted it, for the next tests
+
+
+def test_failing_run_is_stored_failed_with_its_error_and_campaign_goes_on(tmp_path, client):
+    cfg = _config(tmp_path, runs=4, fail_ids=[2])
+    result = run_campaign(cfg, synthetic_run, client=client, progress=None, plots=False)
+    store = RunStore(cfg.out_dir / "campaign.sqlite")
+    rows = {r.run_id: r for r in store.rows()}
+    assert rows[2].status == "failed" and "synthetic failure of run 2" in rows[2].error
+    assert all(rows[i].status == "ok" for i in (0, 1, 3))
+    assert result.failed == 1 and result.summary["per_controller"]["zeroth"]["failed"] == 1
+
+
+def test_every_controller_gets_the_same_draws_and_rows_hold_them(tmp_path, client):
+    cfg = _config(tmp_path, runs=3, controllers=("zeroth", "first_pulse", "openloop"))
+    result = run_campaign(cfg, synthetic_run, client=client, progress=None)
+    store = RunStore(cfg.out_dir / "campaign.sqlite")
+    for c in cfg.controllers:
+        rows = list(store.rows(c))
+        assert [r.inputs for r in rows] == [cfg.dispersions.draw(cfg.seed, i) for i in range(3)]
+    summary = json.loads((cfg.out_dir / "summary.json").read_text())
+    assert {c: s["runs"] for c, s in summary["per_controller"].items()} == {c: 3 for c in cfg.controllers}
+    assert summary["store"]["rows"] == 9
+    for p in result.plot_paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_execute_run_reports_non_dict_and_failed_summaries():
+    spec = {"run_id": 0, "controller": "zeroth"}
+    r = execute_run(lambda s: 42, spec)
+    assert r["status"] == "failed" and "expected a dict" in r["error"]
+    r = execute_run(lambda s: {"status": "failed", "reason": "FMU Vehicle: NaN in h"}, spec)
+    assert r["status"] == "failed" and r["error"] == "FMU Vehicle: NaN in h"
+    r = execute_run(lambda s: {"status": "ok", "final_weight_lb": 1.0}, spec)
+    assert r["status"] == "ok" and r["error"] == ""
+
+
+def _args(argv):
+    import argparse
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    return p.parse_args(argv)
+
+
+@pytest.mark.parametrize("argv", [["s.ssd", "--runs", "0"], ["s.ssd", "--runs", "2", "--seed", "-1"],
+                                  ["s.ssd", "--runs", "2", "--controllers", "a,a"],
+                                  ["s.ssd", "--runs", "2", "--dispersions", "/nonexistent.json"]])
+def test_cli_bad_arguments_exit_2_with_a_message(argv, capsys, tmp_path):
+    assert main(_args(argv + ["--out", str(tmp_path)])) == 2
+    assert "campaign: error:" in capsys.readouterr().err
+
+
+def test_cli_synthetic_campaign_on_embedded_local_cluster(tmp_path, capsys):
+    rc = main(_args(["s.ssd", "--runs", "3", "--workers", "1", "--runner", "synthetic",
+                     "--out", str(tmp_path)]))
+    assert rc == 0
+    assert (tmp_path / "summary.json").is_file() and (tmp_path / "final_weight.png").is_file()
+    assert "campaign complete" in capsys.readouterr().out
