@@ -1,0 +1,103 @@
+"""The perturbation eps g = f_full - f_zeroth (Eqs. 5.2, 6.12, 6.20) against the report's terms typed by hand."""
+import numpy as np
+import pytest
+
+from fmus.guidance import perturbation as pt
+from fmus.vehicle.model import VehicleData
+
+D = VehicleData()
+RNG = np.random.default_rng(5)
+N = 40
+H = RNG.uniform(0.0, 4.9e5, N)
+V = RNG.uniform(600.0, 25000.0, N)
+G = RNG.uniform(-0.05, 1.1, N)
+M = RNG.uniform(2.0e4, 9.5e4, N)
+A = RNG.uniform(-0.3, 0.3, N)
+NE = RNG.choice([3, 10], N)
+
+
+def eq_5_2_by_hand(h, V, g, m, a, n):
+    """(dV, dgamma) of Eq. (5.2) without the factor r_e/h_s (i.e. eps g), typed from the report.
+
+    The report's gravity term reads g_s r_e (2 r_e + h)/(r_e + h)^2; by (3.17) it is
+    g_s h (2 r_e + h)/(r_e + h)^2 (so that it vanishes at h = 0), as in (6.12).
+    """
+    re, gs = 2.09256725e7, 32.174
+    rho = 0.002377 * np.exp(-h / 23800.0)
+    p = 2116.24 * np.exp(-h / 23200.0)
+    ad = np.degrees(a)
+    cl = 0.039962 * ad + 0.00100272 * ad ** 2
+    cd = 0.2011 + 0.001811 * ad ** 2
+    q = 0.5 * rho * V ** 2 * 1413.7
+    L, Dr = cl * q, cd * q
+    npa = n * p * 5814.8 / 144.0
+    dg = gs * h * (2 * re + h) / (re + h) ** 2
+    dV = -(Dr / m - dg * np.sin(g) + npa / m * np.cos(a))
+    dgam = (L / m + (V ** 2 / (re + h) + dg) * np.cos(g) - npa / m * np.sin(a)) / V
+    return dV, dgam
+
+
+def test_eq_5_2_perturbation_typed_by_hand():
+    gV, gg = pt.perturbation_wind(H, V, G, M, A, NE, D)
+    rV, rg = eq_5_2_by_hand(H, V, G, M, A, NE)
+    np.testing.assert_allclose(gV, rV, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(gg, rg, rtol=1e-11, atol=1e-15)
+
+
+def test_integrand_is_minus_eps_R1_errata_17():
+    lV = RNG.uniform(-0.02, 0.0, N)
+    lg = RNG.uniform(-10.0, 2.0, N)
+    rV, rg = eq_5_2_by_hand(H, V, G, M, A, NE)
+    eps_R1 = -(lV * rV + lg * rg)  # R1 = -P0x g (5.2)
+    got = pt.first_order_integrand(lV, lg, H, V, G, M, A, NE, D)
+    np.testing.assert_allclose(got, -eps_R1, rtol=1e-10, atol=1e-14)
+
+
+def test_local_pulse_equal_to_the_aero_force_removes_it_eq_6_12():
+    f = pt.aerodynamic_force_components(H, V, G, A, D)
+    gV, gg = pt.perturbation_wind(H, V, G, M, A, NE, D, A_x_lbf=f["A_x_lbf"], A_z_lbf=f["A_z_lbf"])
+    rV, rg = pt.perturbation_wind(H, V, G, M, A, NE, D.replace(atmosphere=False))
+    np.testing.assert_allclose(gV, rV, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(gg, rg, rtol=1e-9, atol=1e-13)
+
+
+def test_body_pulse_equal_to_the_aero_force_removes_it_eq_6_20():
+    f = pt.aerodynamic_force_components(H, V, G, A, D)
+    gV, gg = pt.perturbation_wind(H, V, G, M, A, NE, D, A_A_lbf=f["A_A_lbf"], A_N_lbf=f["A_N_lbf"])
+    rV, rg = pt.perturbation_wind(H, V, G, M, A, NE, D.replace(atmosphere=False))
+    np.testing.assert_allclose(gV, rV, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(gg, rg, rtol=1e-9, atol=1e-13)
+
+
+def test_pulse_accelerations_eq_6_5_in_cartesian():
+    """Local pulses add A_x/m to du/dt and A_z/m to dw/dt (Eq. 6.5, w down)."""
+    Ax, Az = RNG.uniform(-1e6, 1e6, N), RNG.uniform(-1e6, 1e6, N)
+    dV, dg = pt.pulse_wind_accelerations(V, G, M, A_x_lbf=Ax, A_z_lbf=Az)
+    du = dV * np.cos(G) - V * dg * np.sin(G)
+    dw = -dV * np.sin(G) - V * dg * np.cos(G)
+    np.testing.assert_allclose(du, Ax / M, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(dw, Az / M, rtol=1e-10, atol=1e-9)
+
+
+def test_body_pulses_eq_6_14_in_cartesian():
+    """Body pulses: du = (A_A cos th - A_N sin th)/m, dw = (-A_A sin th - A_N cos th)/m, th = alpha + gamma."""
+    AA, AN = RNG.uniform(-1e6, 1e6, N), RNG.uniform(-1e6, 1e6, N)
+    dV, dg = pt.pulse_wind_accelerations(V, G, M, A, A_A_lbf=AA, A_N_lbf=AN)
+    th = A + G
+    du = dV * np.cos(G) - V * dg * np.sin(G)
+    dw = -dV * np.sin(G) - V * dg * np.cos(G)
+    np.testing.assert_allclose(du, (AA * np.cos(th) - AN * np.sin(th)) / M, rtol=1e-9, atol=1e-8)
+    np.testing.assert_allclose(dw, (-AA * np.sin(th) - AN * np.cos(th)) / M, rtol=1e-9, atol=1e-8)
+
+
+def test_vacuum_problem_has_no_perturbation():
+    gV, gg = pt.perturbation_wind(H, V, G, M, A, NE, D.vacuum_flat_earth())
+    assert np.all(gV == 0.0) and np.all(gg == 0.0)
+
+
+def test_complex_step_safe():
+    h = 1e-30
+    d = pt.first_order_integrand(-0.01, -1.0, 5e4, 3000.0 + 1j * h, 0.5, 6e4, 0.05, 10, D)
+    fd = (pt.first_order_integrand(-0.01, -1.0, 5e4, 3000.0 + 1e-3, 0.5, 6e4, 0.05, 10, D)
+          - pt.first_order_integrand(-0.01, -1.0, 5e4, 3000.0 - 1e-3, 0.5, 6e4, 0.05, 10, D)) / 2e-3
+    assert np.imag(d) / h == pytest.approx(fd, rel=1e-6)
