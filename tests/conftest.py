@@ -14,19 +14,31 @@ fmu_instance
     A factory ``fmu_instance(path, name="instance") -> FmuInstance`` whose
     instances are freed at the end of the test.
 
+vehicle_reference (session)
+    :class:`VehicleReference`: the report's initial state, a piecewise-constant
+    alpha schedule on a communication grid through 150 s and 300 s (with a
+    step straddling staging at 153.54 s), and the plant integrated on it by
+    ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-11), independent of the
+    RK4 code under test.
+
 Helpers (import from ``tests.conftest``)
 ----------------------------------------
 FmuInstance
     Drives one FMU instance through fmpy's ``FMU2Slave`` by variable name and
     captures its log messages (``.messages``: list of (status, category, text)).
+ivp_reference
+    The solve_ivp reference of the plant on any grid and alpha schedule.
 """
 from __future__ import annotations
 
+import math
 import shutil
 from ctypes import byref
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Optional
 
+import numpy as np
 import pytest
 
 from orchestrator import build
@@ -208,3 +220,134 @@ def fmu_instance() -> Iterable[Callable[..., FmuInstance]]:
     for inst in reversed(made):
         inst.free()
 
+
+
+# ----------------------------------------------------------------------
+# Independent reference of the plant: solve_ivp (DOP853) on a piecewise-constant alpha
+
+#: The report's initial state at t0 = 35 s (chapter 7, ERRATA.md items 1-2).
+T0_S, H0_FT, V0_FT_S, GAMMA0_DEG, THETA0_DEG, WEIGHT0_LB = 35.0, 9406.0, 660.0, 58.0, -79.0, 3021107.44
+
+
+def ivp_reference(y0: np.ndarray, grid: np.ndarray, alphas_rad: np.ndarray, data,
+                  cutoff_velocity_ft_s: float = math.inf, cutoff_time_s: float = math.inf,
+                  rtol: float = 1e-11, atol: float = 1e-12) -> tuple[np.ndarray, float]:
+    """The plant integrated by ``solve_ivp`` (DOP853) step by step with alpha held.
+
+    Parameters
+    ----------
+    y0 : ndarray, shape (5,)
+        (h ft, V ft/s, gamma rad, theta rad, m slug) at ``grid[0]`` (burning;
+        stage 1 if ``grid[0] < data.t_stage_s``).
+    grid : ndarray, shape (n + 1,)
+        Communication points, s.
+    alphas_rad : ndarray, shape (n,)
+        Angle of attack over each step, rad.
+    data : VehicleData
+        Vehicle data.
+    cutoff_velocity_ft_s, cutoff_time_s : float
+        Engine cut-off on velocity (a terminal solve_ivp event, then a coast)
+        and at a fixed time (a split), as the plant does.
+
+    Returns
+    -------
+    states : ndarray, shape (n + 1, 5)
+        The state at every grid point.
+    t_cut : float
+        Time of the engine cut-off, s (nan if none).
+    """
+    from scipy.integrate import solve_ivp
+
+    from fmus.vehicle import model
+
+    def rhs(t, y, alpha, n, burning):  # Eqs. (3.1)-(3.3), (3.5), (3.7)
+        return np.array(model.equations_of_motion(y[0], y[1], y[2], y[4], alpha, n, data, burning))
+
+    def v_event(t, y, *args):
+        return y[1] - cutoff_velocity_ft_s
+    v_event.terminal = True
+    v_event.direction = 1
+
+    y = np.array(y0, dtype=float)
+    stage = 1 if grid[0] < data.t_stage_s else 2
+    burning = True
+    t_cut = math.nan
+    out = [y.copy()]
+    for a, b, alpha in zip(grid[:-1], grid[1:], alphas_rad):
+        cuts = {a, b}
+        if stage == 1 and a < data.t_stage_s < b:
+            cuts.add(data.t_stage_s)
+        if burning and a < cutoff_time_s < b:
+            cuts.add(cutoff_time_s)
+        cuts = sorted(cuts)
+        for p, q in zip(cuts[:-1], cuts[1:]):
+            events = v_event if burning and math.isfinite(cutoff_velocity_ft_s) else None
+            r = solve_ivp(rhs, (p, q), y, method="DOP853", rtol=rtol, atol=atol, events=events,
+                          args=(alpha, data.engines(stage), 1.0 if burning else 0.0))
+            assert r.success, r.message
+            y = r.y[:, -1]
+            if r.status == 1:  # velocity cut-off, then coast
+                t_cut = float(r.t_events[0][0])
+                y = r.y_events[0][0]
+                burning = False
+                r = solve_ivp(rhs, (t_cut, q), y, method="DOP853", rtol=rtol, atol=atol,
+                              args=(alpha, data.engines(stage), 0.0))
+                assert r.success, r.message
+                y = r.y[:, -1]
+            if stage == 1 and q == data.t_stage_s:
+                stage = 2
+                y = y.copy()
+                y[4] -= data.staging_drop_mass_slug
+            if burning and q == cutoff_time_s:
+                burning = False
+                t_cut = q
+        out.append(np.array(y, dtype=float))
+    return np.array(out), t_cut
+
+
+def alpha_schedule_deg(t_s: np.ndarray) -> np.ndarray:
+    """A test schedule of alpha, deg: a slow ramp (lofts the climb) plus a ripple that varies per step."""
+    t = np.asarray(t_s, dtype=float)
+    return 6.0 - 3.0 * (t - 35.0) / 300.0 + 0.5 * np.sin(t / 7.0)
+
+
+@dataclass(frozen=True)
+class VehicleReference:
+    """The solve_ivp reference on the test grid (see :func:`vehicle_reference`).
+
+    Attributes
+    ----------
+    grid : ndarray
+        Communication points, s: 383 steps of 0.300 s from 35 to 150 s, then
+        277 steps of 0.542 s to 300 s (the step 153.25 -> 153.79 s straddles
+        staging at 153.54 s).
+    alphas_deg : ndarray
+        alpha over each step, deg (:func:`alpha_schedule_deg` at the step start).
+    states : ndarray, shape (len(grid), 5)
+        Reference states (h ft, V ft/s, gamma rad, theta rad, m slug).
+    i150, i300 : int
+        Grid indices of t = 150 s and t = 300 s.
+    """
+
+    grid: np.ndarray
+    alphas_deg: np.ndarray
+    states: np.ndarray
+    i150: int
+    i300: int
+    y0: np.ndarray
+
+
+@pytest.fixture(scope="session")
+def vehicle_reference() -> VehicleReference:
+    """The report's initial state flown on the test schedule, integrated by solve_ivp."""
+    from fmus.vehicle import model
+
+    data = model.VehicleData()
+    grid = np.concatenate([np.linspace(35.0, 150.0, 384), np.linspace(150.0, 300.0, 278)[1:]])
+    alphas = alpha_schedule_deg(grid[:-1])
+    y0 = np.array([H0_FT, V0_FT_S, math.radians(GAMMA0_DEG), math.radians(THETA0_DEG),
+                   model.mass_from_weight_slug(WEIGHT0_LB, data)])
+    states, _ = ivp_reference(y0, grid, np.radians(alphas), data)
+    i150, i300 = 383, len(grid) - 1
+    assert grid[i150] == 150.0 and grid[i300] == 300.0
+    return VehicleReference(grid, alphas, states, i150, i300, y0)
