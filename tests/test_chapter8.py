@@ -1,0 +1,123 @@
+"""Chapter 8 (expanded Euler-Lagrange equations, numerical state-transition matrix) against
+independent references: the report's A-matrix entries (section 8.6), finite differences of the
+first-order return function P1 (re-solving the zeroth-order problem), and Table 8.1."""
+import math
+
+import numpy as np
+import pytest
+
+from fmus.guidance import chapter8 as c8
+from fmus.guidance.perturbation import engines_at, first_order_integrand
+from fmus.vehicle.model import VehicleData
+
+D = VehicleData()
+TARGETS = (486080.0, 25770.0, 0.0)
+X0 = dict(t0_s=35.0, h0_ft=9406.0, V0_ft_s=660.0, gamma0_rad=math.radians(58.0),
+          m0_slug=3021107.44 / 32.174)  # ERRATA 1
+GUESS = (-1.44e-5, -6.14e-3, 5.15e-3, 367.2)
+P_SCALE = D.mass_flow_slug_s(2)  # ERRATA 4: Table 8.1 is 125.79 slug/s x minimum-time costates
+
+
+def solve(**over):
+    x = dict(X0, **over)
+    r = c8.solve_zeroth_numerically(x["t0_s"], x["h0_ft"], x["V0_ft_s"], x["gamma0_rad"], x["m0_slug"],
+                                    TARGETS, D, GUESS)
+    assert r.status == "converged", r.message
+    return r.constants
+
+
+@pytest.fixture(scope="module")
+def zeroth():
+    return solve()
+
+
+def p1_by_quadrature(c, n_nodes=64):
+    """eps P1 = int lambda0^T (f_full - f_zeroth) along the numerically integrated path (ERRATA 17)."""
+    total = 0.0
+    for a, b in ((c.t0_s, D.t_stage_s), (D.t_stage_s, c.t_f_s)):
+        x, w = np.polynomial.legendre.leggauss(n_nodes)
+        t = a + 0.5 * (b - a) * (x + 1)
+        _, ts, z = c8.integrate_zeroth_path(c, D, t_eval=t)
+        assert np.allclose(ts, t)
+        V, g = c8.wind_from_cartesian(z[0], z[1])
+        lV, lg = c8.multipliers_to_wind(z[3], z[4], V, g)
+        theta = np.arctan2(z[3], -z[4])  # Eq. (4.25)
+        m = np.array([float(np.squeeze(__import__("fmus.vehicle.model", fromlist=["x"]).mass_slug(
+            ti, c.t0_s, c.m0_slug, D))) for ti in t])
+        f = first_order_integrand(lV, lg, z[2], V, g, m, theta - g, engines_at(t, D), D)
+        total += 0.5 * (b - a) * np.sum(w * f)
+    return total
+
+
+def test_numerical_zeroth_bvp_meets_targets_and_transversality(zeroth):
+    r = c8.first_order_multipliers_ch8(zeroth, D, targets=TARGETS)
+    assert r.status == "ok", r.message
+    assert np.all(np.abs(r.terminal_state_error) < np.array([1e-5, 1e-5, 1e-3]))
+    assert r.H0_tf == pytest.approx(-1.0, abs=1e-10)
+
+
+def test_a_matrix_entries_section_8_6(zeroth):
+    """a_14, a_15 = a_24, a_25 of section 8.6 (denominator lambda_u cos th - lambda_w sin th),
+    the -1 of dh/dt = -w and the +1 of dlambda_w/dt = lambda_h, against the complex-step A."""
+    for tau in (40.0, 120.0, 200.0, 350.0):
+        _, _, z = c8.integrate_zeroth_path(zeroth, D, t_eval=np.array([tau]))
+        z = z[:, 0]
+        A = c8.canonical_jacobian(zeroth, D, tau, z)
+        lw, lu = z[3], z[4]
+        th = math.atan2(lw, -lu)
+        n_eng = int(engines_at(tau, D))
+        T = n_eng * 580110.0
+        from fmus.vehicle.model import mass_slug
+        m = float(mass_slug(tau, zeroth.t0_s, zeroth.m0_slug, D))
+        den = lu * math.cos(th) - lw * math.sin(th)
+        a14 = T / m * math.cos(th) ** 2 / den
+        a25 = T / m * math.sin(th) ** 2 / den
+        a15 = T / m * math.cos(th) * math.sin(th) / den
+        assert A[0, 3] == pytest.approx(a14, rel=1e-10)
+        assert A[1, 4] == pytest.approx(a25, rel=1e-10)
+        assert A[0, 4] == pytest.approx(a15, rel=1e-10)
+        assert A[1, 3] == pytest.approx(a15, rel=1e-10)
+        expected_zero = np.ones((6, 6), bool)
+        expected_zero[[0, 0, 1, 1], [3, 4, 3, 4]] = False
+        expected_zero[2, 0] = expected_zero[3, 5] = False
+        assert A[2, 0] == pytest.approx(-1.0, rel=1e-14) and A[3, 5] == pytest.approx(1.0, rel=1e-14)
+        assert np.all(np.abs(A[expected_zero]) < 1e-12 * np.abs(A).max())
+
+
+def test_zeroth_order_depends_on_the_state_only_through_hdot_eq_4_19(zeroth):
+    _, _, z = c8.integrate_zeroth_path(zeroth, D, t_eval=np.array([100.0]))
+    J = c8.zeroth_state_jacobian(zeroth, D, 100.0, z[:, 0])
+    expected = np.zeros((3, 3))
+    expected[2, 0] = -1.0
+    np.testing.assert_allclose(J, expected, atol=1e-13)
+
+
+def test_final_time_change_equals_P1_quadrature_errata_17(zeroth):
+    """tau_1f of the Euler-Lagrange expansion is the first-order change of the optimal final time,
+    i.e. eps P1 = + int lambda0^T (f_full - f_zeroth) (ERRATA 17), computed here by Gauss-Legendre."""
+    r = c8.first_order_multipliers_ch8(zeroth, D)
+    assert r.tau_1f_s == pytest.approx(p1_by_quadrature(zeroth), rel=1e-8)
+    assert r.tau_1f_s > 0.0  # the atmosphere costs time
+
+
+def test_first_order_multipliers_equal_finite_differences_of_P1(zeroth):
+    """lambda1(t0) = d(eps P1)/dx with x = (V0, gamma0): central differences, each side re-solving
+    the zeroth-order problem numerically (no pulses)."""
+    r = c8.first_order_multipliers_ch8(zeroth, D)
+    dV, dg = 0.05, 1e-5
+    fV = (p1_by_quadrature(solve(V0_ft_s=X0["V0_ft_s"] + dV))
+          - p1_by_quadrature(solve(V0_ft_s=X0["V0_ft_s"] - dV))) / (2 * dV)
+    fg = (p1_by_quadrature(solve(gamma0_rad=X0["gamma0_rad"] + dg))
+          - p1_by_quadrature(solve(gamma0_rad=X0["gamma0_rad"] - dg))) / (2 * dg)
+    assert r.lambda_V1 == pytest.approx(fV, rel=2e-6)
+    assert r.lambda_gamma1 == pytest.approx(fg, rel=2e-6)
+
+
+def test_table_8_1_new_first_row_at_35_s(zeroth):
+    """Table 8.1 'new first' at T0 = 35 s: P_V = -2.2535, P_gamma = -843.12 (ERRATA 4 units).
+
+    ERRATA.md: an independent evaluation with our defaults (ERRATA 1-3: swapped h0/V0,
+    guessed S) reproduces this row to about 0.3% and 3%."""
+    r = c8.first_order_multipliers_ch8(zeroth, D)
+    assert P_SCALE * r.lambda_V == pytest.approx(-2.2535, rel=0.01)
+    assert P_SCALE * r.lambda_gamma == pytest.approx(-843.12, rel=0.04)
