@@ -1,0 +1,91 @@
+"""orchestrator.build: every FMU present builds, validates with fmpy, declares units and descriptions."""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+import pytest
+
+from orchestrator import build
+
+
+def test_every_present_fmu_script_builds(built_fmus):
+    assert not built_fmus.errors, "\n".join(f"{s}: {e}" for s, e in built_fmus.errors.items())
+    assert len(built_fmus) == len(build.present_scripts())
+    assert "Vehicle" in built_fmus
+
+
+def test_fmpy_validate_finds_no_problems(built_fmus):
+    from fmpy.validation import validate_fmu
+
+    for name, fmu in built_fmus.items():
+        assert validate_fmu(str(fmu)) == [], name
+
+
+def test_every_variable_has_description_and_every_real_a_declared_unit(built_fmus):
+    for name, fmu in built_fmus.items():
+        with zipfile.ZipFile(fmu) as z:
+            root = ElementTree.fromstring(z.read("modelDescription.xml"))
+        declared = {u.get("name") for u in root.iter("Unit")}
+        for sv in root.iter("ScalarVariable"):
+            assert sv.get("description"), f"{name}: {sv.get('name')} has no description"
+            real = sv.find("Real")
+            if real is not None:
+                assert real.get("unit") in declared, f"{name}: {sv.get('name')} unit {real.get('unit')!r}"
+
+
+def test_vehicle_outputs_declare_no_direct_feedthrough(built_fmus):
+    with zipfile.ZipFile(built_fmus["Vehicle"]) as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    unknowns = root.findall("ModelStructure/Outputs/Unknown")
+    outputs = [sv for sv in root.iter("ScalarVariable") if sv.get("causality") == "output"]
+    assert len(unknowns) == len(outputs) == 16
+    assert all(u.get("dependencies") == "" for u in unknowns)
+
+
+def test_fmu_ships_the_fmus_package_without_pycache(built_fmus):
+    for name, fmu in built_fmus.items():
+        with zipfile.ZipFile(fmu) as z:
+            names = z.namelist()
+        assert "resources/fmus/vehicle/model.py" in names, name
+        assert "resources/fmus/common/fmi.py" in names, name
+        assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")], name
+
+
+def test_rebuild_only_when_a_source_is_newer(tmp_path):
+    script = build.REPO_ROOT / "fmus/vehicle/vehicle_fmu.py"
+    first = build.build_fmu_result(script, tmp_path)
+    assert first.rebuilt and first.fmu == tmp_path / "Vehicle.fmu"
+    again = build.build_fmu_result(script, tmp_path)
+    assert not again.rebuilt and again.fmu == first.fmu
+    # An FMU older than its sources is rebuilt (age the FMU instead of touching the sources).
+    old = time.time() - 10 * 365 * 86400
+    os.utime(first.fmu, (old, old))
+    assert build.build_fmu_result(script, tmp_path).rebuilt
+    assert build.build_fmu_result(script, tmp_path, force=True).rebuilt
+
+
+def test_build_all_and_cli_main(tmp_path, capsys):
+    paths = build.build_all(tmp_path)
+    assert [p.name for p in paths][0] == "Vehicle.fmu" and all(p.is_file() for p in paths)
+    parser = argparse.ArgumentParser()
+    build.add_arguments(parser)
+    assert build.main(parser.parse_args(["-o", str(tmp_path)])) == 0
+    out = capsys.readouterr().out
+    assert "up to date" in out and "Vehicle.fmu" in out
+
+
+def test_build_error_is_reported(tmp_path):
+    with pytest.raises(build.BuildError, match="does not exist"):
+        build.build_fmu(Path("fmus/nothing/nothing_fmu.py"), tmp_path)
+    bad = tmp_path / "fmus"
+    (bad / "x").mkdir(parents=True)
+    (bad / "__init__.py").write_text("")
+    (bad / "x" / "__init__.py").write_text("")
+    (bad / "x" / "x_fmu.py").write_text("raise RuntimeError('broken script')\n")
+    with pytest.raises(build.BuildError, match="broken script"):
+        build.build_fmu(bad / "x" / "x_fmu.py", tmp_path / "out")
