@@ -83,3 +83,18 @@ def test_equations_of_motion_are_complex_step_safe():
     fd = (model.equations_of_motion(*args, 0.02 + 1e-6, 10, D)[1]
           - model.equations_of_motion(*args, 0.02 - 1e-6, 10, D)[1]) / 2e-6
     assert cs == pytest.approx(fd, rel=1e-6)
+
+
+def test_gravity_inverse_square_section_3_5():
+    # g = g_s r_e^2 / (r_e + h)^2: a quarter of g_s one Earth radius up; g_s on the flat Earth.
+    assert model.gravity_ft_s2(D.r_e_ft, D) == pytest.approx(32.174 / 4.0, rel=1e-14)
+    h = 486080.0  # the report's final altitude h_f (chapter 7)
+    assert model.gravity_ft_s2(h, D) == pytest.approx(32.174 * (2.09256725e7 / (2.09256725e7 + h)) ** 2,
+                                                      rel=1e-14)
+    assert model.gravity_ft_s2(h, D) == pytest.approx(30.73, abs=0.005)  # 4.5% below g_s
+    assert model.gravity_ft_s2(h, D.replace(spherical_earth=False)) == 32.174
+
+
+def test_staging_drop_is_the_booster_inert_weight_table_3_1():
+    # 1,421,890 lb before, 1,205,010 lb after (ERRATA item 2): the drop is 216,880 lb.
+    assert model.weight_lb(D.staging_drop_mass_slug, D) == pytest.approx(1421890.0 - 1205010.0, rel=1e-12)
