@@ -1,0 +1,70 @@
+"""Pulse schedule and averaging (Eq. 6.6 with ERRATA 9) against hand quadrature and limits."""
+import math
+
+import numpy as np
+import pytest
+
+from fmus.guidance.perturbation import aerodynamic_force_components
+from fmus.guidance.pulses import PulseSchedule, average_pulses, default_edges
+from fmus.vehicle.model import VehicleData
+
+D = VehicleData()
+
+
+def smooth_path(t):
+    t = np.asarray(t, dtype=float)
+    return {"h_ft": 9406.0 + 40.0 * (t - 35.0) ** 2, "V_ft_s": 660.0 + 60.0 * (t - 35.0),
+            "gamma_rad": np.radians(58.0) - 0.004 * (t - 35.0), "alpha_rad": 0.2 * np.sin(0.03 * t)}
+
+
+def test_eq_6_6_average_against_a_dense_trapezoid_rule_errata_9():
+    edges = (35.0, 90.0, 153.54)
+    ps = average_pulses(smooth_path, edges, D, "local", n_nodes=48)
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        t = np.linspace(a, b, 400001)
+        p = smooth_path(t)
+        f = aerodynamic_force_components(p["h_ft"], p["V_ft_s"], p["gamma_rad"], p["alpha_rad"], D)
+        for key, got in (("A_x_lbf", ps.A1_lbf[i]), ("A_z_lbf", ps.A2_lbf[i])):
+            ref = np.trapezoid(f[key], t) / (b - a)  # 1/(t_{i+1} - t_i): ERRATA 9
+            assert got == pytest.approx(ref, rel=1e-8)
+    # Drag dominates in x: the averaged horizontal force opposes the motion (would flip sign
+    # with the report's 1/(t_i - t_{i+1})).
+    assert all(a < 0.0 for a in ps.A1_lbf)
+
+
+def test_body_average_of_a_constant_state_is_the_force_there():
+    def const(t):
+        t = np.asarray(t, dtype=float)
+        return {k: np.full_like(t, v) for k, v in
+                dict(h_ft=3e4, V_ft_s=2000.0, gamma_rad=0.5, alpha_rad=0.1).items()}
+    ps = average_pulses(const, (35.0, 153.54), D, "body", n_nodes=8)
+    f = aerodynamic_force_components(3e4, 2000.0, 0.5, 0.1, D)
+    assert ps.A1_lbf[0] == pytest.approx(float(f["A_A_lbf"]), rel=1e-12)
+    assert ps.A2_lbf[0] == pytest.approx(float(f["A_N_lbf"]), rel=1e-12)
+    # Body components of (L, D): |A| = sqrt(L^2 + D^2)
+    assert math.hypot(ps.A1_lbf[0], ps.A2_lbf[0]) == pytest.approx(
+        math.hypot(float(f["L_lbf"]), float(f["D_lbf"])), rel=1e-12)
+
+
+def test_default_edges_one_pulse_per_remaining_stage():
+    assert default_edges(35.0, 369.6, D) == (35.0, D.t_stage_s, 369.6)
+    assert default_edges(200.0, 369.6, D) == (200.0, 369.6)
+    e = default_edges(35.0, 369.6, D, pulses_per_stage=2)
+    assert e == pytest.approx((35.0, (35.0 + D.t_stage_s) / 2, D.t_stage_s,
+                               (D.t_stage_s + 369.6) / 2, 369.6))
+    with pytest.raises(ValueError, match="pulses_per_stage"):
+        default_edges(35.0, 369.6, D, pulses_per_stage=0)
+
+
+def test_schedule_lookup_and_validation():
+    ps = PulseSchedule("local", (35.0, 153.54, 369.6), (-1e6, -4e3), (-7e5, -3e3))
+    a1, a2 = ps.values(np.array([0.0, 35.0, 100.0, 153.54, 300.0, 400.0]))
+    np.testing.assert_array_equal(a1, [-1e6, -1e6, -1e6, -4e3, -4e3, -4e3])
+    assert ps.kwargs(100.0)["A_z_lbf"] == -7e5
+    assert ps.breakpoints(35.0, 369.6) == [153.54]
+    with pytest.raises(ValueError, match="frame"):
+        PulseSchedule("wind", (0.0, 1.0), (0.0,), (0.0,))
+    with pytest.raises(ValueError, match="increasing"):
+        PulseSchedule("local", (1.0, 0.0), (0.0,), (0.0,))
+    with pytest.raises(ValueError, match="2 values"):
+        PulseSchedule("body", (0.0, 1.0, 2.0), (0.0,), (0.0,))
