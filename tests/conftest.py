@@ -41,6 +41,11 @@ from typing import Any, Callable, Iterable, Mapping, Optional
 import numpy as np
 import pytest
 
+# Pin the ``fmus`` package to this repository before any FMU is instantiated: the
+# pythonfmu loader inserts the FMU's extracted resources folder (which holds a copy
+# of ``fmus``) at sys.path[0], and FmuInstance.free() deletes that folder, so an
+# ``fmus`` first imported from there would break later imports of its submodules.
+import fmus  # noqa: F401,E402
 from orchestrator import build
 
 

@@ -132,6 +132,7 @@ def test_start_values_are_the_initial_state(built_fmus):
     assert float(start["downrange_ft"]) == 0.0 and float(start["time_s"]) == 35.0
     assert int(start["stage"]) == 1 and start["burning"] in ("true", True)
     assert float(start["cutoff_time_out_s"]) == -1.0
+    assert float(start["V_at_cutoff_ft_s"]) == 0.0 and float(start["weight_at_cutoff_lb"]) == 0.0
     assert float(start["thrust_lbf"]) == pytest.approx(model.thrust_lbf(9406.0, 10, D), rel=1e-12)
 
 
@@ -148,8 +149,14 @@ def test_velocity_cutoff_through_the_fmu(vehicle):
     m_c = inst.get("mass_slug")
     assert m_c == pytest.approx(model.mass_slug(t_c, 35.0, model.mass_from_weight_slug(3021107.44, D), D),
                                 rel=1e-12)
+    # The state at the cut-off instant: V = V_cut (located inside the step), weight there.
+    assert inst.get("V_at_cutoff_ft_s") == pytest.approx(3000.0, rel=1e-9)
+    assert inst.get("weight_at_cutoff_lb") == pytest.approx(m_c * D.g_s_ft_s2, rel=1e-14)
+    assert inst.get("V_ft_s") != inst.get("V_at_cutoff_ft_s")  # the coast after it, to the step's end
+    h_c, gamma_c = inst.get("h_at_cutoff_ft"), inst.get("gamma_at_cutoff_deg")
     inst.do_step(t, dt)  # the coast goes on: no mass flow
     assert inst.get("mass_slug") == m_c and inst.get("time_s") == t + dt
+    assert (inst.get("h_at_cutoff_ft"), inst.get("gamma_at_cutoff_deg")) == (h_c, gamma_c)
 
 
 # ----------------------------------------------------------------------

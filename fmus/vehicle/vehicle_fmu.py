@@ -29,6 +29,9 @@ input is set, so no output depends directly on an input at the same
 communication point: every ``ModelStructure/Outputs/Unknown`` is declared with
 ``dependencies=""`` (no direct feedthrough). ``thrust_lbf``, ``lift_lbf`` and
 ``drag_lbf`` are evaluated at the end of the step with the alpha of that step.
+The state at the cut-off instant itself (inside a step, before the coast to the
+end of the step) is output as ``*_at_cutoff_*`` (0 before cut-off), so that a
+master can read the terminal conditions and the final weight at the cut-off.
 
 No module-level mutable state: two instances in one process are independent.
 """
@@ -109,6 +112,10 @@ class Vehicle(UnitSlave):
         self.burning = True
         self.cutoff_time_out_s = -1.0
         self.time_s = 0.0
+        self.h_at_cutoff_ft = 0.0
+        self.V_at_cutoff_ft_s = 0.0
+        self.gamma_at_cutoff_deg = 0.0
+        self.weight_at_cutoff_lb = 0.0
         self.add_real("h_ft", "output", "ft", "altitude h")
         self.add_real("V_ft_s", "output", "ft/s", "speed V")
         self.add_real("gamma_deg", "output", "deg", "flight-path angle gamma")
@@ -125,10 +132,17 @@ class Vehicle(UnitSlave):
         self.add_boolean("burning", "output", "true while the engines burn (false after cut-off)")
         self.add_real("cutoff_time_out_s", "output", "s", "time of engine cut-off from lift-off (-1 before cut-off)")
         self.add_real("time_s", "output", "s", "time of the vehicle state from lift-off")
+        self.add_real("h_at_cutoff_ft", "output", "ft", "altitude at the engine cut-off instant (0 before cut-off)")
+        self.add_real("V_at_cutoff_ft_s", "output", "ft/s", "speed at the engine cut-off instant (0 before cut-off)")
+        self.add_real("gamma_at_cutoff_deg", "output", "deg",
+                      "flight-path angle at the engine cut-off instant (0 before cut-off)")
+        self.add_real("weight_at_cutoff_lb", "output", "lb",
+                      "sea-level weight at the engine cut-off instant (0 before cut-off)")
 
         self._start_time_s: Optional[float] = None
         self._data = model.VehicleData()
         self._state: Optional[PlantState] = None
+        self._cutoff_state: Optional[PlantState] = None
         self._error: Optional[str] = None
         self._init_state()  # start values of the outputs
         self._error = None
@@ -166,6 +180,7 @@ class Vehicle(UnitSlave):
             return
         self._data = data
         self._state = state
+        self._cutoff_state = None
         self._error = None
         self._publish(state, math.radians(float(self.alpha_deg)) if math.isfinite(float(self.alpha_deg)) else 0.0)
 
@@ -189,6 +204,11 @@ class Vehicle(UnitSlave):
         self.burning = bool(s.burning)
         self.cutoff_time_out_s = -1.0 if math.isnan(s.cutoff_time_s) else s.cutoff_time_s
         self.time_s = s.t_s
+        c = self._cutoff_state
+        self.h_at_cutoff_ft = c.h_ft if c is not None else 0.0
+        self.V_at_cutoff_ft_s = c.V_ft_s if c is not None else 0.0
+        self.gamma_at_cutoff_deg = math.degrees(c.gamma_rad) if c is not None else 0.0
+        self.weight_at_cutoff_lb = float(model.weight_lb(c.m_slug, d)) if c is not None else 0.0
 
     def _fail(self, message: str) -> bool:
         self.log(message, Fmi2Status.error)
@@ -240,6 +260,8 @@ class Vehicle(UnitSlave):
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) failed: "
                               f"{type(exc).__name__}: {exc}")
         self._state = r.state
+        if r.cutoff_state is not None:
+            self._cutoff_state = r.cutoff_state
         self._publish(r.state, alpha)
         if r.status:
             self.log(f"t = {r.state.t_s!r} s: {r.message}", Fmi2Status.ok)
