@@ -81,12 +81,17 @@ def present_scripts(repo: Path = REPO_ROOT) -> list[Path]:
 
 
 def _package_dir(script: Path) -> Path:
-    """The top-level package folder (``fmus``) above ``script``."""
+    """The ``fmus`` package folder to ship with ``script``.
+
+    The ``fmus`` package above the script if there is one (a script of the
+    package), else this repository's ``fmus`` (e.g. a test-only FMU script
+    kept outside the package).
+    """
     script = script.resolve()
     for parent in script.parents:
         if parent.name == "fmus" and (parent / "__init__.py").is_file():
             return parent
-    raise BuildError(f"script {script} is not inside an 'fmus' package folder")
+    return REPO_ROOT / "fmus"
 
 
 def _newest_mtime(paths: Iterable[Path]) -> float:
@@ -127,7 +132,8 @@ def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
     Parameters
     ----------
     script : Path
-        An FMU script inside the ``fmus`` package.
+        An FMU script (inside the ``fmus`` package, or anywhere: then this
+        repository's ``fmus`` package is shipped with it).
     out_dir : Path
         Destination folder (created if missing).
     force : bool, optional

@@ -89,3 +89,34 @@ def test_build_error_is_reported(tmp_path):
     (bad / "x" / "x_fmu.py").write_text("raise RuntimeError('broken script')\n")
     with pytest.raises(build.BuildError, match="broken script"):
         build.build_fmu(bad / "x" / "x_fmu.py", tmp_path / "out")
+
+
+TINY = '''
+from fmus.common.fmi import UnitSlave
+
+
+class Tiny(UnitSlave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.x_ft = 1.0
+        self.add_real("x_ft", "output", "ft", "x, grows by the step")
+
+    def do_step(self, current_time, step_size):
+        self.x_ft += step_size
+        return True
+'''
+
+
+def test_unitslave_subclass_outside_the_package_builds_and_runs(tmp_path, fmu_instance):
+    # pythonfmu 0.7.0 finds the slave class by inheritance (not by searching the text for
+    # "class X(Fmi2Slave)"); a script outside fmus/ ships this repository's fmus package.
+    script = tmp_path / "tiny_fmu.py"
+    script.write_text(TINY)
+    fmu = build.build_fmu(script, tmp_path / "out")
+    assert fmu.name == "Tiny.fmu"
+    with zipfile.ZipFile(fmu) as z:
+        assert "resources/fmus/common/fmi.py" in z.namelist()
+    inst = fmu_instance(fmu, "tiny")
+    inst.initialize(0.0)
+    inst.do_step(0.0, 0.25)
+    assert inst.get("x_ft") == 1.25
