@@ -175,7 +175,7 @@ class Vehicle(UnitSlave):
                                   math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
                                   model.mass_from_weight_slug(float(self.weight0_lb), data), data,
                                   float(self.max_below_ground_ft))
-        except ValueError as exc:
+        except (ValueError, TypeError, OverflowError) as exc:
             self._error = f"initialization failed: {exc}"
             return
         self._data = data
