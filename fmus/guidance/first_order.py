@@ -1,0 +1,314 @@
+"""First-order HJB correction of the multipliers, chapter 5 and section 6.1.2.
+
+For the current state x = (V0, gamma0) (h0, m0, t0 held) the first-order term of
+the optimal return function is the quadrature along the zeroth-order path
+(Eqs. 2.26, 5.2, 6.12; sign of ERRATA.md item 17)
+
+    eps P1(x) = int_t0^tf lambda0^T (f_full - f_zeroth) dtau = int F dtau,
+
+and its gradient (Eqs. 2.39, 5.3, 6.13)
+
+    eps P1x = int_t0^tf dF/dx dtau + F(t_f) dt_f/dx,
+
+where dF/dx is the total derivative at fixed time: through the path states
+(h, u, w) and multipliers (lambda_u = C_u, lambda_w = C_w + lambda_h (t - t0))
+*and* through the variations of the zeroth-order constants p = (lambda_h, C_u,
+C_w, t_f) that keep the terminal conditions and H(t_f) = -1 satisfied: the
+linear system (5.31), here the implicit function theorem on the boundary-value
+residual R(p, x) = (h_f - h_T, u_f - u_T, w_f - w_T, H_f + 1),
+dp/dx = -R_p^{-1} R_x.
+
+How the partials are obtained (all exact to round-off):
+
+* path partials d(u, w, h)/d(lambda_h, C_u, C_w) at fixed time: the analytic
+  derivatives of the closed-form arcs, :meth:`ZerothOrderPath.partials`
+  (G0's :mod:`fmus.guidance.zeroth_order`); the initial-state partials are
+  du/du0 = 1, dw/dw0 = 1, dh/dw0 = -(t - t0), with (5.27)-(5.28) for
+  (u0, w0) in terms of (V0, gamma0);
+* the integrand's gradient in (h, u, w, lambda_u, lambda_w): complex-step
+  differentiation of :func:`fmus.guidance.perturbation.first_order_integrand`
+  composed with the frame transformation (4.11)-(4.17) and the pitch law
+  (4.25) (or 6.16 with body-axes pulses) -- the vehicle model is complex-step
+  safe;
+* R_p and R_x: assembled from the same path partials at t_f, the rates at t_f
+  and the Hamiltonian (5.29)-(5.35); checked against finite differences.
+
+Quadrature: Gauss-Legendre with ``n_nodes`` per arc (the arcs split at staging
+and at pulse edges, where the integrand has kinks); tests/test_first_order.py
+shows the convergence in the node count. Pulses are held fixed when
+differentiating (ERRATA.md, "What the report leaves open").
+
+Units: multipliers in the minimum-time normalisation (H(t_f) = -1):
+lambda_V in s/(ft/s) (s^2/ft), lambda_gamma in s/rad; P1 in s.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from fmus.guidance.perturbation import engines_at, first_order_integrand
+from fmus.guidance.pulses import PulseSchedule, gauss_legendre
+from fmus.guidance.zeroth_order import ZerothOrderPath
+from fmus.vehicle.model import VehicleData
+
+_CS = 1e-30
+
+#: Default Gauss-Legendre nodes per arc (see the convergence test: P1x to ~1e-9 relative).
+DEFAULT_NODES = 24
+
+
+@dataclass(frozen=True)
+class FirstOrderResult:
+    """Result of :func:`first_order_correction`.
+
+    Attributes
+    ----------
+    P1_s : float
+        eps P1, the first-order change of the optimal final time, s.
+    P1x : ndarray, shape (2,)
+        eps dP1/d(V0, gamma0): s/(ft/s), s/rad.
+    lambda0 : ndarray, shape (2,)
+        Zeroth-order multipliers (lambda_V, lambda_gamma) at t0 (P0x).
+    lambda_corrected : ndarray, shape (2,)
+        lambda0 + P1x.
+    terminal_term : ndarray, shape (2,)
+        F(t_f) dt_f/dx, the terminal part of P1x.
+    dp_dx : ndarray, shape (4, 2)
+        d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0) from the linear system (5.31).
+    t_f0_s : float
+        Zeroth-order final time, s.
+    n_nodes : int
+        Gauss-Legendre nodes per arc.
+    status : str
+        ``"ok"`` or ``"failed"``.
+    message : str
+    residual : float
+        Relative residual of the 4x4 sensitivity solve.
+    nfev : int
+        Integrand evaluations (node-array calls of the vehicle model count once each).
+    wall_time_s : float
+    """
+
+    P1_s: float
+    P1x: np.ndarray
+    lambda0: np.ndarray
+    lambda_corrected: np.ndarray
+    terminal_term: np.ndarray
+    dp_dx: np.ndarray
+    t_f0_s: float
+    n_nodes: int
+    status: str
+    message: str
+    residual: float
+    nfev: int
+    wall_time_s: float
+
+    @property
+    def lambda_V(self) -> float:
+        """Corrected lambda_V = P0_V + eps P1_V, s/(ft/s)."""
+        return float(self.lambda_corrected[0])
+
+    @property
+    def lambda_gamma(self) -> float:
+        """Corrected lambda_gamma = P0_gamma + eps P1_gamma, s/rad."""
+        return float(self.lambda_corrected[1])
+
+
+# ----------------------------------------------------------------------
+# The integrand as a function of the Cartesian path quantities (complex-step safe)
+
+def integrand_cartesian(t_s, h_ft, u_ft_s, w_ft_s, lambda_u, lambda_w, m_slug, data: VehicleData,
+                        pulses: Optional[PulseSchedule] = None):
+    """F = lambda0^T eps g (5.2, 6.12, 6.20) from Cartesian states and multipliers at times ``t_s``.
+
+    Frame transformation (4.11)-(4.17), pitch law (4.25) (cos, sin) = (-l_u, l_w)/rho
+    written as arctan(-l_w/l_u) (valid for l_u < 0, u > 0, checked by the callers),
+    body-axes pitch (6.16) theta_p = theta_eff - atan(A_N/(T + A_A)).
+    Complex-step safe in every state and multiplier argument.
+    """
+    V = np.sqrt(u_ft_s * u_ft_s + w_ft_s * w_ft_s)  # Eq. (4.16)
+    gamma = np.arctan(-w_ft_s / u_ft_s)  # Eq. (4.17), u > 0
+    lam_V = lambda_u * np.cos(gamma) - lambda_w * np.sin(gamma)  # Eq. (4.12)
+    lam_g = -V * (lambda_u * np.sin(gamma) + lambda_w * np.cos(gamma))  # Eq. (4.13)
+    theta = np.arctan(-lambda_w / lambda_u)  # Eq. (4.25)
+    n = engines_at(t_s, data)
+    kw = {}
+    if pulses is not None:
+        kw = pulses.kwargs(t_s)
+        if pulses.frame == "body":
+            T = n * data.thrust_vac_per_engine_lbf
+            theta = theta - np.arctan(kw["A_N_lbf"] / (T + kw["A_A_lbf"]))  # Eq. (6.16)
+    return first_order_integrand(lam_V, lam_g, h_ft, V, gamma, m_slug, theta - gamma, n, data, **kw)
+
+
+def _integrand_gradient(t, h, u, w, lu, lw, m, data, pulses):
+    """F and dF/d(h, u, w, lambda_u, lambda_w) at arrays of nodes, by complex step."""
+    args = [np.asarray(a, dtype=float) for a in (h, u, w, lu, lw)]
+    F = integrand_cartesian(t, *args, m, data, pulses)
+    grad = np.empty((5,) + np.shape(F))
+    for j in range(5):
+        z = [a.astype(complex) for a in args]
+        z[j] = z[j] + 1j * _CS
+        grad[j] = np.imag(integrand_cartesian(t, *z, m, data, pulses)) / _CS
+    return np.real(F), grad
+
+
+# ----------------------------------------------------------------------
+# Sensitivities of the zeroth-order constants: the linear system (5.31)
+
+def initial_state_partials(V0_ft_s: float, gamma0_rad: float) -> np.ndarray:
+    """d(u0, w0)/d(V0, gamma0), Eq. (5.28): [[cos g, -V sin g], [-sin g, -V cos g]]."""
+    s, c = math.sin(gamma0_rad), math.cos(gamma0_rad)
+    return np.array([[c, -V0_ft_s * s], [-s, -V0_ft_s * c]])  # Eq. (5.28)
+
+
+def terminal_jacobians(path: ZerothOrderPath) -> tuple[np.ndarray, np.ndarray]:
+    """R_p (4x4) and R_(u0, w0) (4x2) of R = (h_f - h_T, u_f - u_T, w_f - w_T, H_f + 1).
+
+    p = (lambda_h, C_u, C_w, t_f). From the analytic path partials at t_f
+    (5.36)-(5.38), the rates at t_f, and the Hamiltonian (5.29) with its
+    partials (5.32)-(5.35):
+    H = -lambda_h w - T rho/m + (C_u A_x + lambda_w A_z)/m + lambda_w g_s, rho = |(C_u, lambda_w)|.
+    """
+    tf = np.array([path.t_f_s])
+    st, d_u, d_w, d_h = path.partials(tf)
+    u_dot, w_dot, h_dot, _ = path.rates(tf)
+    lw = float(path.lambda_w(tf)[0])
+    cu, lh = path.c_u, path.lambda_h
+    m = float(path.mass_slug(tf)[0])
+    T = float(path.thrust_lbf(tf)[0])
+    ax, az = (float(v[0]) for v in path.pulses_lbf(tf))
+    rho = math.hypot(cu, lw)
+    w = float(st.w_ft_s[0])
+    dH_dlw = -T * lw / (m * rho) + az / m + path.g_s_ft_s2
+    dH_dcu = -T * cu / (m * rho) + ax / m
+    dt = path.t_f_s - path.t0_s
+    Rp = np.zeros((4, 4))
+    Rp[0, :3], Rp[1, :3], Rp[2, :3] = d_h[0], d_u[0], d_w[0]
+    Rp[:3, 3] = [float(h_dot[0]), float(u_dot[0]), float(w_dot[0])]
+    Rp[3, 0] = -w - lh * d_w[0, 0] + dH_dlw * dt  # Eq. (5.32)
+    Rp[3, 1] = -lh * d_w[0, 1] + dH_dcu  # Eq. (5.33)
+    Rp[3, 2] = -lh * d_w[0, 2] + dH_dlw  # Eq. (5.34)
+    Rp[3, 3] = float(path.hamiltonian_rate(tf)[0])  # Eq. (5.35): dH/dt_f along the path
+    Rx = np.zeros((4, 2))  # columns: u0, w0
+    Rx[0] = [0.0, -dt]  # dh_f/dw0 = -(t_f - t0)
+    Rx[1] = [1.0, 0.0]
+    Rx[2] = [0.0, 1.0]
+    Rx[3] = [0.0, -lh]  # dH_f/dw0 = -lambda_h dw_f/dw0
+    return Rp, Rx
+
+
+def constant_sensitivities(path: ZerothOrderPath, V0_ft_s: float, gamma0_rad: float) -> tuple[np.ndarray, float]:
+    """dp/d(V0, gamma0), p = (lambda_h, C_u, C_w, t_f): -R_p^{-1} R_x (5.31). Returns (dp_dx, residual)."""
+    Rp, Rx = terminal_jacobians(path)
+    rhs = -Rx @ initial_state_partials(V0_ft_s, gamma0_rad)
+    scale = np.array([1e-5, 1e-3, 1e-3, 1e2])  # typical sizes of the unknowns
+    A = Rp * scale[None, :]
+    rs = np.max(np.abs(A), axis=1)
+    y = np.linalg.solve(A / rs[:, None], rhs / rs[:, None])
+    dp = y * scale[:, None]
+    resid = float(np.linalg.norm(Rp @ dp - rhs) / max(np.linalg.norm(rhs), 1e-300))
+    return dp, resid
+
+
+# ----------------------------------------------------------------------
+# The first-order correction
+
+def _check_path(u_ft_s, lambda_u, where: str) -> None:
+    if np.any(np.asarray(u_ft_s) <= 0.0):
+        raise ValueError(f"first-order correction: u <= 0 on the zeroth-order path ({where}); "
+                         "the complex-step frame map assumes u > 0")
+    if np.any(np.asarray(lambda_u) >= 0.0):
+        raise ValueError(f"first-order correction: lambda_u = C_u >= 0 ({where}); expected < 0 "
+                         "(thrust with a forward component)")
+
+
+def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: float, gamma0_rad: float,
+                           pulses: Optional[PulseSchedule] = None, n_nodes: int = DEFAULT_NODES,
+                           dp_dx: Optional[np.ndarray] = None) -> FirstOrderResult:
+    """eps P1, eps P1x and the corrected multipliers at t0. Eqs. (2.26), (2.39), (5.2)-(5.38), (6.12)-(6.13).
+
+    Parameters
+    ----------
+    path : ZerothOrderPath
+        The zeroth-order solution from the current state (vacuum, or with the
+        pulse forces of ``pulses``, which must be the same ones the path carries).
+    data : VehicleData
+        The full problem.
+    V0_ft_s, gamma0_rad : float
+        Current speed and flight-path angle (the path's initial state).
+    pulses : PulseSchedule, optional
+        The pulses carried by the zeroth-order problem (held fixed).
+    n_nodes : int
+        Gauss-Legendre nodes per arc.
+    dp_dx : ndarray (4, 2), optional
+        d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0); default from
+        :func:`constant_sensitivities`.
+
+    Returns
+    -------
+    FirstOrderResult
+    """
+    t_wall = time.perf_counter()
+    resid = 0.0
+    if dp_dx is None:
+        dp_dx, resid = constant_sensitivities(path, V0_ft_s, gamma0_rad)
+    dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
+    t0 = path.t0_s
+    ts, ws = [], []
+    for arc in path.arcs:
+        t, w = gauss_legendre(arc.t_start_s, arc.t_end_s, n_nodes)
+        ts.append(t)
+        ws.append(w)
+    t = np.concatenate(ts)
+    wq = np.concatenate(ws)
+    st, d_u, d_w, d_h = path.partials(t)
+    lw = path.lambda_w(t)
+    lu = np.full_like(t, path.c_u)
+    m = path.mass_slug(t)
+    _check_path(st.u_ft_s, lu, "quadrature nodes")
+    F, grad = _integrand_gradient(t, st.h_ft, st.u_ft_s, st.w_ft_s, lu, lw, m, data, pulses)
+    dp3 = dp_dx[:3]  # (3, 2)
+    s = (t - t0)[:, None]
+    du = dx0[0][None, :] + d_u @ dp3
+    dw = dx0[1][None, :] + d_w @ dp3
+    dh = -s * dx0[1][None, :] + d_h @ dp3
+    dlu = np.broadcast_to(dp_dx[1][None, :], du.shape)
+    dlw = dp_dx[2][None, :] + s * dp_dx[0][None, :]
+    dF = (grad[0][:, None] * dh + grad[1][:, None] * du + grad[2][:, None] * dw
+          + grad[3][:, None] * dlu + grad[4][:, None] * dlw)  # (N, 2)
+    P1 = float(np.sum(wq * F))  # Eq. (2.26), ERRATA 17
+    integral = np.sum(wq[:, None] * dF, axis=0)  # Eq. (2.39)
+    tf = np.array([path.t_f_s])
+    sf = path.states(tf)
+    Ff = float(np.real(integrand_cartesian(tf, sf.h_ft, sf.u_ft_s, sf.w_ft_s, np.array([path.c_u]),
+                                           path.lambda_w(tf), path.mass_slug(tf), data, pulses))[0])
+    terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
+    P1x = integral + terminal  # Eq. (6.13)
+    s0 = path.evaluate(np.array([t0]))
+    lam0 = np.array([float(s0.lambda_V[0]), float(s0.lambda_gamma[0])])
+    ok = bool(np.all(np.isfinite(P1x)) and math.isfinite(P1) and resid < 1e-8)
+    return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
+                            terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
+                            status="ok" if ok else "failed",
+                            message=f"{len(path.arcs)} arcs x {n_nodes} nodes; sensitivity solve residual {resid:.1e}",
+                            residual=resid, nfev=6, wall_time_s=time.perf_counter() - t_wall)
+
+
+def first_order_P1(path: ZerothOrderPath, data: VehicleData, pulses: Optional[PulseSchedule] = None,
+                   n_nodes: int = DEFAULT_NODES) -> float:
+    """eps P1 alone (the quadrature of Eq. 2.26 with the sign of ERRATA 17), s."""
+    ts, ws = [], []
+    for arc in path.arcs:
+        t, w = gauss_legendre(arc.t_start_s, arc.t_end_s, n_nodes)
+        ts.append(t)
+        ws.append(w)
+    t = np.concatenate(ts)
+    st = path.states(t)
+    F = integrand_cartesian(t, st.h_ft, st.u_ft_s, st.w_ft_s, np.full_like(t, path.c_u), path.lambda_w(t),
+                            path.mass_slug(t), data, pulses)
+    return float(np.sum(np.concatenate(ws) * np.real(F)))
