@@ -246,6 +246,18 @@ def main(args: argparse.Namespace) -> int:
             continue
         what = "built" if r.rebuilt else "up to date"
         print(f"{what:10s} {r.fmu}  (from {script}, {r.wall_time_s:.1f} s)")
+    # Pack the scenarios ssp/*.ssd into <out_dir>/<name>.ssp with these FMUs (orchestrator/ssp.py).
+    from orchestrator import ssp
+
+    try:
+        packed, skipped = ssp.pack_all(args.out_dir)
+    except ssp.SSPError as exc:
+        print(f"FAILED packing the scenarios: {exc}", file=sys.stderr)
+        return 1
+    for p in packed:
+        print(f"{'packed':10s} {p}")
+    for line in skipped:
+        print(f"{'skipped':10s} {line}")
     return status
 
 

@@ -1,0 +1,4 @@
+"""``python -m orchestrator``: see :mod:`orchestrator.cli`."""
+from orchestrator.cli import main
+
+raise SystemExit(main())

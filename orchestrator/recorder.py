@@ -1,0 +1,203 @@
+"""Recording of a co-simulation run: CSV written as it happens, summary.json, a PNG plot.
+
+* :class:`CsvRecorder` writes one row per communication point and flushes
+  every row, so a run that dies at step 700 leaves its first rows on disk.
+  Columns: ``time [s]`` then ``component.variable [unit]`` for every output of
+  every FMU (:func:`column_name`); Booleans are written 1/0, Reals with
+  ``repr`` (round-trip precision), NaN as ``nan``.
+* :func:`write_summary` writes ``summary.json`` atomically (NaN/inf become
+  null: strict JSON).
+* :func:`plot_trajectories` draws alpha, h, V and gamma against time into a PNG
+  with matplotlib's Agg canvas (no pyplot, no global backend switch).
+* :func:`environment_versions` and :func:`sha256_file` give the provenance
+  fields of the summary.
+
+No module-level mutable state.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import platform
+import sys
+from pathlib import Path
+from typing import Any, Mapping, Optional, Sequence
+
+import numpy as np
+
+#: Unit shown for Integer and Boolean columns.
+DIMENSIONLESS = "1"
+
+
+def column_name(component: str, variable: str, unit: Optional[str]) -> str:
+    """``component.variable [unit]`` (``[1]`` when the variable has no unit)."""
+    return f"{component}.{variable} [{unit or DIMENSIONLESS}]"
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+class CsvRecorder:
+    """A CSV file written row by row, flushed after every row.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file (created, parent folders too; an existing file is replaced).
+    columns : sequence of str
+        Column names after ``time [s]``.
+
+    Attributes
+    ----------
+    rows : int
+        Data rows written so far.
+    """
+
+    def __init__(self, path: Path, columns: Sequence[str]) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.columns = ["time [s]"] + list(columns)
+        self._fh = open(self.path, "w", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._fh)
+        self._writer.writerow(self.columns)
+        self._fh.flush()
+        self.rows = 0
+
+    def record(self, time_s: float, values: Sequence[Any]) -> None:
+        """Write one row (``time_s`` then ``values`` in column order) and flush it."""
+        if len(values) != len(self.columns) - 1:
+            raise ValueError(f"{len(values)} values for {len(self.columns) - 1} columns")
+        self._writer.writerow([_cell(float(time_s))] + [_cell(v) for v in values])
+        self._fh.flush()
+        self.rows += 1
+
+    def close(self) -> None:
+        """Close the file (idempotent)."""
+        if not self._fh.closed:
+            self._fh.flush()
+            self._fh.close()
+
+    def __enter__(self) -> "CsvRecorder":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """Read a recorder CSV: (column names, float array rows x columns; strings become NaN)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        rows = []
+        for r in reader:
+            vals = []
+            for x in r:
+                try:
+                    vals.append(float(x))
+                except ValueError:
+                    vals.append(math.nan)
+            rows.append(vals)
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    return header, data
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, (np.floating,)):
+        return _json_safe(float(obj))
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, Mapping):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_summary(path: Path, summary: Mapping[str, Any]) -> Path:
+    """Write ``summary`` as strict JSON (NaN/inf -> null), atomically (temp file + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def environment_versions() -> dict[str, str]:
+    """Versions of python, numpy, scipy, fmpy, pythonfmu, lxml, matplotlib and the platform."""
+    from importlib import metadata
+
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for dist in ("numpy", "scipy", "fmpy", "pythonfmu", "lxml", "matplotlib"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def plot_trajectories(time_s: np.ndarray, series: Sequence[tuple[str, np.ndarray, bool]],
+                      png: Path, title: str = "") -> Path:
+    """Plot series against time, one panel each, into a PNG (Agg canvas).
+
+    Parameters
+    ----------
+    time_s : ndarray
+        Communication points, s.
+    series : sequence of (label, values, held)
+        ``held``: the value is held over the step that ends at its time (a
+        controller output), drawn as steps ending at each point.
+    png : Path
+        Output file.
+    title : str, optional
+        Figure title.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = max(1, len(series))
+    fig = Figure(figsize=(8.0, 2.1 * n + 0.6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (label, y, held) in zip(axes, series):
+        if held:
+            ax.plot(time_s, y, drawstyle="steps-pre", lw=1.0)
+        else:
+            ax.plot(time_s, y, lw=1.0)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time from lift-off [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    png = Path(png)
+    png.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    png.write_bytes(buf.getvalue())
+    return png
