@@ -87,6 +87,13 @@ class ZerothConstants:
     t_f_s: float
 
 
+def constants_from_bvp(bvp) -> ZerothConstants:
+    """The :class:`ZerothConstants` of a converged :class:`fmus.guidance.bvp.BVPResult`."""
+    st = bvp.state
+    return ZerothConstants(st.t0_s, st.h0_ft, st.V0_ft_s, st.gamma0_rad, st.m0_slug, bvp.lambda_h, bvp.c_u,
+                           bvp.c_w, bvp.t_f_s)
+
+
 @dataclass(frozen=True)
 class Chapter8Result:
     """Result of :func:`first_order_multipliers_ch8`.

@@ -30,8 +30,9 @@ How the partials are obtained (all exact to round-off):
   composed with the frame transformation (4.11)-(4.17) and the pitch law
   (4.25) (or 6.16 with body-axes pulses) -- the vehicle model is complex-step
   safe;
-* R_p and R_x: assembled from the same path partials at t_f, the rates at t_f
-  and the Hamiltonian (5.29)-(5.35); checked against finite differences.
+* R_p: G0's analytic Jacobian of the BVP residual (:func:`fmus.guidance.bvp.residual_and_jacobian`,
+  (5.29)-(5.38)) and :meth:`fmus.guidance.bvp.BVPResult.sensitivity`; checked against
+  re-solved boundary-value problems in the tests.
 
 Quadrature: Gauss-Legendre with ``n_nodes`` per arc (the arcs split at staging
 and at pulse edges, where the integrand has kinks); tests/test_first_order.py
@@ -52,6 +53,7 @@ import numpy as np
 
 from fmus.guidance.perturbation import engines_at, first_order_integrand
 from fmus.guidance.pulses import PulseSchedule, gauss_legendre
+from fmus.guidance.bvp import BVPResult
 from fmus.guidance.zeroth_order import ZerothOrderPath
 from fmus.vehicle.model import VehicleData
 
@@ -86,8 +88,6 @@ class FirstOrderResult:
     status : str
         ``"ok"`` or ``"failed"``.
     message : str
-    residual : float
-        Relative residual of the 4x4 sensitivity solve.
     nfev : int
         Integrand evaluations (node-array calls of the vehicle model count once each).
     wall_time_s : float
@@ -103,7 +103,6 @@ class FirstOrderResult:
     n_nodes: int
     status: str
     message: str
-    residual: float
     nfev: int
     wall_time_s: float
 
@@ -166,53 +165,15 @@ def initial_state_partials(V0_ft_s: float, gamma0_rad: float) -> np.ndarray:
     return np.array([[c, -V0_ft_s * s], [-s, -V0_ft_s * c]])  # Eq. (5.28)
 
 
-def terminal_jacobians(path: ZerothOrderPath) -> tuple[np.ndarray, np.ndarray]:
-    """R_p (4x4) and R_(u0, w0) (4x2) of R = (h_f - h_T, u_f - u_T, w_f - w_T, H_f + 1).
+def constant_sensitivities(bvp: BVPResult) -> np.ndarray:
+    """d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0): the linear system (5.31) on G0's BVP.
 
-    p = (lambda_h, C_u, C_w, t_f). From the analytic path partials at t_f
-    (5.36)-(5.38), the rates at t_f, and the Hamiltonian (5.29) with its
-    partials (5.32)-(5.35):
-    H = -lambda_h w - T rho/m + (C_u A_x + lambda_w A_z)/m + lambda_w g_s, rho = |(C_u, lambda_w)|.
+    :meth:`fmus.guidance.bvp.BVPResult.sensitivity` solves J dp/dx0 = -dr/dx0 with
+    the analytic Jacobian J of the residual at the solution, x0 = (h0, u0, w0);
+    the (u0, w0) columns are mapped to (V0, gamma0) by (5.28).
     """
-    tf = np.array([path.t_f_s])
-    st, d_u, d_w, d_h = path.partials(tf)
-    u_dot, w_dot, h_dot, _ = path.rates(tf)
-    lw = float(path.lambda_w(tf)[0])
-    cu, lh = path.c_u, path.lambda_h
-    m = float(path.mass_slug(tf)[0])
-    T = float(path.thrust_lbf(tf)[0])
-    ax, az = (float(v[0]) for v in path.pulses_lbf(tf))
-    rho = math.hypot(cu, lw)
-    w = float(st.w_ft_s[0])
-    dH_dlw = -T * lw / (m * rho) + az / m + path.g_s_ft_s2
-    dH_dcu = -T * cu / (m * rho) + ax / m
-    dt = path.t_f_s - path.t0_s
-    Rp = np.zeros((4, 4))
-    Rp[0, :3], Rp[1, :3], Rp[2, :3] = d_h[0], d_u[0], d_w[0]
-    Rp[:3, 3] = [float(h_dot[0]), float(u_dot[0]), float(w_dot[0])]
-    Rp[3, 0] = -w - lh * d_w[0, 0] + dH_dlw * dt  # Eq. (5.32)
-    Rp[3, 1] = -lh * d_w[0, 1] + dH_dcu  # Eq. (5.33)
-    Rp[3, 2] = -lh * d_w[0, 2] + dH_dlw  # Eq. (5.34)
-    Rp[3, 3] = float(path.hamiltonian_rate(tf)[0])  # Eq. (5.35): dH/dt_f along the path
-    Rx = np.zeros((4, 2))  # columns: u0, w0
-    Rx[0] = [0.0, -dt]  # dh_f/dw0 = -(t_f - t0)
-    Rx[1] = [1.0, 0.0]
-    Rx[2] = [0.0, 1.0]
-    Rx[3] = [0.0, -lh]  # dH_f/dw0 = -lambda_h dw_f/dw0
-    return Rp, Rx
-
-
-def constant_sensitivities(path: ZerothOrderPath, V0_ft_s: float, gamma0_rad: float) -> tuple[np.ndarray, float]:
-    """dp/d(V0, gamma0), p = (lambda_h, C_u, C_w, t_f): -R_p^{-1} R_x (5.31). Returns (dp_dx, residual)."""
-    Rp, Rx = terminal_jacobians(path)
-    rhs = -Rx @ initial_state_partials(V0_ft_s, gamma0_rad)
-    scale = np.array([1e-5, 1e-3, 1e-3, 1e2])  # typical sizes of the unknowns
-    A = Rp * scale[None, :]
-    rs = np.max(np.abs(A), axis=1)
-    y = np.linalg.solve(A / rs[:, None], rhs / rs[:, None])
-    dp = y * scale[:, None]
-    resid = float(np.linalg.norm(Rp @ dp - rhs) / max(np.linalg.norm(rhs), 1e-300))
-    return dp, resid
+    st = bvp.state
+    return bvp.sensitivity()[:, 1:3] @ initial_state_partials(st.V0_ft_s, st.gamma0_rad)
 
 
 # ----------------------------------------------------------------------
@@ -228,8 +189,8 @@ def _check_path(u_ft_s, lambda_u, where: str) -> None:
 
 
 def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: float, gamma0_rad: float,
-                           pulses: Optional[PulseSchedule] = None, n_nodes: int = DEFAULT_NODES,
-                           dp_dx: Optional[np.ndarray] = None) -> FirstOrderResult:
+                           dp_dx: np.ndarray, pulses: Optional[PulseSchedule] = None,
+                           n_nodes: int = DEFAULT_NODES) -> FirstOrderResult:
     """eps P1, eps P1x and the corrected multipliers at t0. Eqs. (2.26), (2.39), (5.2)-(5.38), (6.12)-(6.13).
 
     Parameters
@@ -241,22 +202,19 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
         The full problem.
     V0_ft_s, gamma0_rad : float
         Current speed and flight-path angle (the path's initial state).
+    dp_dx : ndarray (4, 2)
+        d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0), e.g. :func:`constant_sensitivities`.
     pulses : PulseSchedule, optional
         The pulses carried by the zeroth-order problem (held fixed).
     n_nodes : int
         Gauss-Legendre nodes per arc.
-    dp_dx : ndarray (4, 2), optional
-        d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0); default from
-        :func:`constant_sensitivities`.
 
     Returns
     -------
     FirstOrderResult
     """
     t_wall = time.perf_counter()
-    resid = 0.0
-    if dp_dx is None:
-        dp_dx, resid = constant_sensitivities(path, V0_ft_s, gamma0_rad)
+    dp_dx = np.asarray(dp_dx, dtype=float)
     dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
     t0 = path.t0_s
     ts, ws = [], []
@@ -291,12 +249,25 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     P1x = integral + terminal  # Eq. (6.13)
     s0 = path.evaluate(np.array([t0]))
     lam0 = np.array([float(s0.lambda_V[0]), float(s0.lambda_gamma[0])])
-    ok = bool(np.all(np.isfinite(P1x)) and math.isfinite(P1) and resid < 1e-8)
+    ok = bool(np.all(np.isfinite(P1x)) and math.isfinite(P1))
     return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
                             status="ok" if ok else "failed",
-                            message=f"{len(path.arcs)} arcs x {n_nodes} nodes; sensitivity solve residual {resid:.1e}",
-                            residual=resid, nfev=6, wall_time_s=time.perf_counter() - t_wall)
+                            message=f"{len(path.arcs)} arcs x {n_nodes} nodes",
+                            nfev=6, wall_time_s=time.perf_counter() - t_wall)
+
+
+def first_order_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional[PulseSchedule] = None,
+                         n_nodes: int = DEFAULT_NODES) -> FirstOrderResult:
+    """:func:`first_order_correction` on a converged G0 BVP solution (path, state and sensitivities).
+
+    ``pulses`` must be the forces the BVP was solved with (``None`` for the vacuum problem).
+    """
+    if not bvp.converged:
+        raise ValueError(f"first_order_from_bvp: the zeroth-order BVP did not converge ({bvp.message})")
+    st = bvp.state
+    return first_order_correction(bvp.path, data, st.V0_ft_s, st.gamma0_rad, constant_sensitivities(bvp),
+                                  pulses=pulses, n_nodes=n_nodes)
 
 
 def first_order_P1(path: ZerothOrderPath, data: VehicleData, pulses: Optional[PulseSchedule] = None,
