@@ -283,3 +283,114 @@ def first_order_P1(path: ZerothOrderPath, data: VehicleData, pulses: Optional[Pu
     F = integrand_cartesian(t, st.h_ft, st.u_ft_s, st.w_ft_s, np.full_like(t, path.c_u), path.lambda_w(t),
                             path.mass_slug(t), data, pulses)
     return float(np.sum(np.concatenate(ws) * np.real(F)))
+
+
+# ----------------------------------------------------------------------
+# Guidance-law strategies (the extension point of fmus.guidance.law)
+
+class FirstOrderStrategy:
+    """Order ``"first"``: vacuum zeroth-order BVP, first-order multipliers P0x + eps P1x, and the
+    alpha that minimises the full Hamiltonian with them (chapter 7).
+
+    State kept on the instance (never at module level): the previous alpha (the
+    warm start of the Hamiltonian minimisation, so that the control does not jump
+    between minima, ERRATA 5), the last vacuum solution (the warm start of the
+    vacuum BVP), and the first-order result of each solution handed to the law.
+    On a fallback (the law flies an older solution) the last correction P1x is
+    added to that solution's zeroth-order multipliers at the current state.
+
+    Parameters
+    ----------
+    n_nodes : int
+        Gauss-Legendre nodes per arc of the first-order quadrature.
+    """
+
+    name = "first"
+    uses_pulses = False
+
+    def __init__(self, n_nodes: int = DEFAULT_NODES, pulses_per_stage: int = 1, pulse_nodes: int = 48) -> None:
+        self.n_nodes = int(n_nodes)
+        self.pulses_per_stage = int(pulses_per_stage)
+        self.pulse_nodes = int(pulse_nodes)
+        self._alpha: Optional[float] = None
+        self._vacuum = None
+        self._first: dict[int, FirstOrderResult] = {}
+        self.last_first_order: Optional[FirstOrderResult] = None
+        self.last_pulses: Optional[PulseSchedule] = None
+        self.last_control_message = ""
+
+    def reset(self) -> None:
+        """Forget the warm starts."""
+        self.__init__(self.n_nodes, self.pulses_per_stage, self.pulse_nodes)
+
+    # -- the zeroth-order problem and its first-order correction
+    def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
+        return vacuum, None
+
+    def solve(self, state, targets, data: VehicleData, guess, tol, max_iter: int):
+        from fmus.guidance import bvp
+
+        vguess = self._vacuum if self._vacuum is not None else (guess if not self.uses_pulses else None)
+        vac = bvp.solve(state, targets, data, guess=vguess, tol=tol, max_iter=max_iter)
+        if not vac.converged:
+            return vac
+        self._vacuum = vac
+        sol, pulses = self._pulse_solve(state, targets, data, vac, guess, tol, max_iter)
+        if not sol.converged:
+            return sol
+        try:
+            res = first_order_from_bvp(sol, data, pulses=pulses, n_nodes=self.n_nodes)
+        except ValueError as exc:  # e.g. u <= 0 on the path: report as a failed solve
+            from dataclasses import replace as dc_replace
+            return dc_replace(sol, status="failed", message=f"first-order correction: {exc}")
+        if res.status != "ok":
+            from dataclasses import replace as dc_replace
+            return dc_replace(sol, status="failed", message=f"first-order correction: {res.message}")
+        self._first = {id(sol): res}
+        self.last_first_order, self.last_pulses = res, pulses
+        return sol
+
+    # -- the command
+    def control(self, solution, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float, m_slug: float,
+                data: VehicleData):
+        from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
+        from fmus.guidance.law import Control
+
+        res = self._first.get(id(solution), self.last_first_order)
+        lw = solution.c_w + solution.lambda_h * (t_s - solution.t0_s)  # Eq. (4.28)
+        sg, cg = math.sin(gamma_rad), math.cos(gamma_rad)
+        lV0 = solution.c_u * cg - lw * sg  # Eq. (4.12)
+        lg0 = -V_ft_s * (solution.c_u * sg + lw * cg)  # Eq. (4.13)
+        if res is None:
+            lV, lg = lV0, lg0
+        elif solution.t0_s == t_s and id(solution) in self._first:
+            lV, lg = res.lambda_V, res.lambda_gamma
+        else:  # an older solution (fallback or frozen): hold the last correction
+            lV, lg = lV0 + float(res.P1x[0]), lg0 + float(res.P1x[1])
+        n = int(engines_at(t_s, data))
+        r = minimize_hamiltonian(lV, lg, h_ft, V_ft_s, gamma_rad, m_slug, n, data, alpha_start_rad=self._alpha)
+        if r.converged:
+            alpha = r.alpha_rad
+            self.last_control_message = r.message
+        else:  # keep flying: the vacuum law of the corrected multipliers (4.8), said so
+            alpha = vacuum_alpha_rad(lV, lg, V_ft_s)
+            self.last_control_message = f"Hamiltonian minimisation {r.status}: {r.message}; vacuum law (4.8) used"
+        self._alpha = alpha
+        return Control(float(alpha), float(alpha + gamma_rad), float(solution.lambda_h), float(lV), float(lg))
+
+
+class FirstPulseStrategy(FirstOrderStrategy):
+    """Order ``"first_pulse"`` (the report's method, chapter 6): one local-horizon pulse per remaining
+    stage (``pulses_per_stage``) averaged along the vacuum zeroth-order path (6.6, ERRATA 9), the
+    zeroth-order problem re-solved with them (6.10)-(6.11), the pulses moved into the perturbation
+    (6.12), first-order multipliers and full-Hamiltonian alpha as for ``"first"``. Pulses are
+    re-averaged at every update."""
+
+    name = "first_pulse"
+    uses_pulses = True
+
+    def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
+        from fmus.guidance.pulses import solve_with_pulses
+
+        return solve_with_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
+                                 n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter)

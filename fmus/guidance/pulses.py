@@ -162,3 +162,63 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
         a1.append(float(np.sum(w * f[k1]) / (b - a)))  # Eq. (6.6), ERRATA 9
         a2.append(float(np.sum(w * f[k2]) / (b - a)))
     return PulseSchedule(frame, tuple(float(t) for t in t_edges_s), tuple(a1), tuple(a2))
+
+
+# ----------------------------------------------------------------------
+# The zeroth-order problem re-solved with the pulses (6.10)-(6.11)
+
+def to_bvp_pulses(schedule: PulseSchedule):
+    """The same local-horizon forces as :class:`fmus.guidance.zeroth_order.PulseSchedule` (G0's arcs)."""
+    from fmus.guidance.zeroth_order import PulseSchedule as ArcPulses
+
+    if schedule.frame != "local":
+        raise ValueError(f"to_bvp_pulses: frame {schedule.frame!r}; the closed-form arcs take local-horizon "
+                         "A_x, A_z only")
+    return ArcPulses(tuple(float(t) for t in schedule.t_edges_s[1:-1]), tuple(schedule.A1_lbf),
+                     tuple(schedule.A2_lbf))
+
+
+def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
+    """``path(t)`` for :func:`average_pulses` from a vacuum :class:`fmus.guidance.bvp.BVPResult`:
+    states and the zeroth-order alpha along the vacuum zeroth-order path."""
+    def path(t: np.ndarray) -> dict[str, np.ndarray]:
+        s = vacuum.evaluate(np.asarray(t, dtype=float))
+        return {"h_ft": s.h_ft, "V_ft_s": s.V_ft_s, "gamma_rad": s.gamma_rad, "alpha_rad": s.alpha_rad}
+    return path
+
+
+def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_stage: int = 1,
+                      n_nodes: int = 48, guess=None, tol=None, max_iter: int = 30):
+    """Average local-horizon pulses along the vacuum path (6.6) and re-solve the BVP with them (6.10)-(6.11).
+
+    Parameters
+    ----------
+    state : fmus.guidance.bvp.BVPState
+        Current state.
+    targets : fmus.guidance.bvp.Targets
+    data : VehicleData
+    vacuum : fmus.guidance.bvp.BVPResult
+        The converged vacuum solution from ``state``.
+    pulses_per_stage : int
+        Equal intervals over the remaining part of each stage.
+    n_nodes : int
+        Gauss-Legendre nodes per interval for the averages.
+    guess : BVPResult or Unknowns, optional
+        Warm start of the pulse problem (default: the vacuum solution).
+    tol, max_iter
+        Newton settings of :func:`fmus.guidance.bvp.solve`.
+
+    Returns
+    -------
+    (BVPResult, PulseSchedule)
+        The pulse problem's solution and the forces it carries (to be removed
+        from the perturbation, Eq. 6.12).
+    """
+    from fmus.guidance import bvp
+
+    edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
+    schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "local", n_nodes)
+    kw = {} if tol is None else {"tol": tol}
+    sol = bvp.solve(state, targets, data, guess=vacuum if guess is None else guess,
+                    pulses=to_bvp_pulses(schedule), max_iter=max_iter, **kw)
+    return sol, schedule

@@ -1,0 +1,123 @@
+"""Speed of the first-order guidance: ms per update, closed-loop wall time, real-time factor.
+
+Run: ``python benchmarks/bench_first_order.py [--orders zeroth first first_pulse] [--steps 400]``.
+Prints, per order, the median / 90th-percentile wall time of one GuidanceLaw update, the wall
+time of the whole closed-loop flight (400 steps per stage, in-process, RK4 plant of
+fmus/vehicle/integrate.py) and the real-time factor (flight time / wall time), plus the final
+time, weight and terminal errors. Not part of the test run.
+
+:func:`fly` is the closed loop used by tests/test_first_order.py as well: GuidanceLaw +
+:func:`fmus.vehicle.integrate.step`, stage-1 steps of (t_stage - t0)/400, stage-2 steps
+re-derived each step as (t_f predicted - t)/(steps left) (DESIGN.md), engine cut-off on velocity
+inside the step, guidance re-solved to the last step.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fmus.guidance.bvp import Targets
+from fmus.guidance.law import GuidanceLaw
+from fmus.vehicle import integrate, model
+from fmus.vehicle.model import VehicleData
+
+
+@dataclass
+class Flight:
+    """Outcome of :func:`fly` (time s, weight lb, errors ft, ft/s, deg; wall times s)."""
+
+    order: str
+    t_f_s: float
+    weight_f_lb: float
+    dh_ft: float
+    dV_ft_s: float
+    dgamma_deg: float
+    wall_time_s: float
+    update_times_s: list = field(default_factory=list)
+    statuses: dict = field(default_factory=dict)
+    n_updates: int = 0
+    log: list = field(default_factory=list)
+
+    @property
+    def real_time_factor(self) -> float:
+        return (self.t_f_s - 35.0) / self.wall_time_s
+
+
+def fly(order: str = "zeroth", data: VehicleData = VehicleData(), targets: Targets = Targets(),
+        steps_per_stage: int = 400, law: GuidanceLaw | None = None, t0_s: float = 35.0, h0_ft: float = 9406.0,
+        V0_ft_s: float = 660.0, gamma0_deg: float = 58.0, weight0_lb: float = 3021107.44,
+        theta0_deg: float = -79.0, keep_log: bool = False) -> Flight:
+    """Fly the closed loop from the chapter-7 initial state (ERRATA 1) to engine cut-off."""
+    wall0 = time.perf_counter()
+    if law is None:
+        law = GuidanceLaw(order=order, targets=targets, data=data)
+    s = integrate.initial_state(t0_s, h0_ft, V0_ft_s, math.radians(gamma0_deg), math.radians(theta0_deg),
+                                model.mass_from_weight_slug(weight0_lb, data), data)
+    v_cut = targets.V_f_ft_s
+    ts = data.t_stage_s
+    dt1 = (ts - t0_s) / steps_per_stage
+    fl = Flight(order, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan)
+    cut = None
+    k = 0
+    left = steps_per_stage
+    extra = 0
+    while cut is None:
+        w = time.perf_counter()
+        out = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+        fl.update_times_s.append(time.perf_counter() - w)
+        fl.statuses[out.status_name] = fl.statuses.get(out.status_name, 0) + 1
+        if keep_log:
+            fl.log.append((s.t_s, out.alpha_rad, out.lambda_V, out.lambda_gamma, out.t_f_pred_s))
+        if s.stage == 1 and s.t_s < ts:
+            k += 1
+            dt = (t0_s + k * dt1 if k < steps_per_stage else ts) - s.t_s
+        else:
+            ttg = out.t_f_pred_s - s.t_s if math.isfinite(out.t_f_pred_s) else 1.0
+            if left > 0:
+                dt = max(ttg / left, 1e-3)
+                left -= 1
+            else:  # past the predicted cut-off: small steps until V reaches V_f
+                dt = max(ttg, 0.05)
+                extra += 1
+                if extra > 200:
+                    raise RuntimeError(f"no cut-off 200 steps after the predicted time (t = {s.t_s} s)")
+        r = integrate.step(s, dt, out.alpha_rad, data, cutoff_velocity_ft_s=v_cut)
+        s = r.state
+        if r.cutoff_state is not None:
+            cut = r.cutoff_state
+    fl.wall_time_s = time.perf_counter() - wall0
+    fl.n_updates = len(fl.update_times_s)
+    fl.t_f_s = cut.t_s
+    fl.weight_f_lb = float(model.weight_lb(cut.m_slug, data))
+    fl.dh_ft = cut.h_ft - targets.h_f_ft
+    fl.dV_ft_s = cut.V_ft_s - targets.V_f_ft_s
+    fl.dgamma_deg = math.degrees(cut.gamma_rad - targets.gamma_f_rad)
+    return fl
+
+
+REPORT = {"zeroth": (371.50, 322861.0), "first": (369.91, 329293.0), "first_pulse": (369.59, 330576.0),
+          "shooting": (369.57, 330678.0)}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--orders", nargs="+", default=["zeroth", "first", "first_pulse"])
+    ap.add_argument("--steps", type=int, default=400)
+    a = ap.parse_args(argv)
+    print(f"{'order':12s} {'t_f s':>9s} {'weight lb':>10s} {'dh ft':>9s} {'dV ft/s':>9s} {'dgam deg':>10s} "
+          f"{'med ms':>7s} {'p90 ms':>7s} {'wall s':>7s} {'RTF':>6s}  report (t_f, weight)")
+    for order in a.orders:
+        f = fly(order, steps_per_stage=a.steps)
+        u = np.array(f.update_times_s) * 1e3
+        rep = REPORT.get(order, (math.nan, math.nan))
+        print(f"{order:12s} {f.t_f_s:9.3f} {f.weight_f_lb:10.0f} {f.dh_ft:9.4f} {f.dV_ft_s:9.2e} "
+              f"{f.dgamma_deg:10.2e} {np.median(u):7.2f} {np.percentile(u, 90):7.2f} {f.wall_time_s:7.2f} "
+              f"{f.real_time_factor:6.1f}  {rep[0]:.2f} s, {rep[1]:.0f} lb  {f.statuses}")
+
+
+if __name__ == "__main__":
+    main()
