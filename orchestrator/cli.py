@@ -147,8 +147,14 @@ def _unavailable(name: str, exc: Exception) -> int:
     return 2
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every available subcommand."""
+def build_parser(argv: Optional[Sequence[str]] = None) -> argparse.ArgumentParser:
+    """The argument parser with every available subcommand.
+
+    The optional commands' modules (heavy imports) are loaded only when
+    ``argv`` selects them or asks for help (``argv`` None: load all).
+    """
+    first = next((a for a in argv if not a.startswith("-")), None) if argv is not None else None
+    load_all = argv is None or first is None
     from orchestrator import build
 
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
@@ -164,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_arguments(p, jacobi=True)
     p.set_defaults(func=lambda a: run_main(a, jacobi=True))
     for name, help_ in OPTIONAL_COMMANDS.items():
+        if not (load_all or first == name):
+            sub.add_parser(name, help=help_)
+            continue
         try:
             mod = importlib.import_module(f"orchestrator.{name}")
         except ModuleNotFoundError as exc:
@@ -182,7 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point; returns the exit code."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     return int(args.func(args))
 

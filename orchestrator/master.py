@@ -346,8 +346,12 @@ class RunResult:
 class Session:
     """The FMU instances of one run, their wiring and the recorder.
 
-    Use as a context manager; :meth:`close` frees every instance and removes
-    the scratch folder.
+    Use as a context manager; :meth:`close` terminates and frees every
+    instance and removes the scratch folder -- except after an fmi2Fatal
+    (:attr:`fatal`), when no FMI function may be called on any instance (FMI
+    2.0): then the instances are left allocated. (With pythonfmu 0.7.0,
+    ``fmi2FreeInstance`` after a Python exception in ``do_step`` corrupts the
+    host process's memory: a later garbage collection segfaults.)
     """
 
     def __init__(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
@@ -361,6 +365,7 @@ class Session:
         self.recorder: Optional[rec.CsvRecorder] = None
         self.applied: dict[str, dict[str, Any]] = {}
         self.log_sink: dict[str, list[tuple[int, str, str]]] = {}
+        self.fatal = False
         try:
             self._setup(structure, model_descriptions, settings)
         except Exception:
@@ -469,6 +474,8 @@ class Session:
         except Exception as exc:  # noqa: BLE001 -- FMICallException or anything from ctypes
             status = getattr(exc, "status", None)
             label = _STATUS_LABEL.get(status, "exception") if status is not None else "exception"
+            if status == 4:
+                self.fatal = True
             log = comp.last_error()
             raise StepFailure(comp.name, t, f"{comp.name}.doStep(t = {t!r} s, dt = {dt!r} s) failed "
                               f"({label}): {exc}" + (f"; FMU log: {log}" if log else ""),
@@ -487,8 +494,9 @@ class Session:
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
-        for comp in getattr(self, "components", {}).values():
-            comp.free()
+        if not self.fatal:
+            for comp in getattr(self, "components", {}).values():
+                comp.free()
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self) -> "Session":
@@ -638,6 +646,7 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     with Session(structure, model_descriptions, out_dir, settings) as session:
         try:
+            session.open_recorder()
             session.initialize(start, overrides)
             result.scenario["parameters_applied"] = session.applied
             result.scenario["fmus_package"] = session.fmus_package
@@ -648,7 +657,6 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                     raise StepFailure(session.plant.name, start, f"the experiment starts at {start!r} s but the "
                                       f"plant's {st} = {t0_plant!r} s", st, kind="configuration")
             result.staging_time_s = session.plant.get(settings.stage_time_parameter)
-            session.open_recorder()
             session.record(start)
             loop(session, result, start)
             result.status = "ok"
@@ -665,6 +673,11 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
         result.rows = session.recorder.rows if session.recorder is not None else 0
         result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
         result.plant_time_s = session.plant.step_time_s
+        if session.fatal:
+            result.notes.append("an FMU returned fmi2Fatal: as FMI 2.0 prescribes, no further FMI function was "
+                                "called on any instance (not even terminate/freeInstance); the instances are "
+                                "left allocated (freeing a pythonfmu 0.7.0 instance after fmi2Fatal corrupts "
+                                "the process's memory)")
         if session.recorder is not None:
             session.recorder.close()
         if plot and result.rows >= 2:

@@ -52,6 +52,7 @@ import math
 import os
 import stat
 import zipfile
+import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from typing import Any, Iterable, Mapping, Optional, Sequence
@@ -947,9 +948,14 @@ def safe_extract(archive: Path, dest: Path, *, max_bytes: int = MAX_UNPACKED_BYT
         if declared > max_bytes:
             raise SSPError(archive, "", f"unpacked size {declared} bytes exceeds the limit {max_bytes}")
         total = 0
+        seen: set[str] = set()
         for info in infos:
             name = info.filename
             entry = f"entry {name!r}"
+            key = PurePosixPath(name).as_posix().rstrip("/")
+            if key in seen:  # a second copy would silently replace the first
+                raise SSPError(archive, entry, "duplicate entry name in archive")
+            seen.add(key)
             mode = (info.external_attr >> 16) & 0xFFFF
             if "\\" in name or name.startswith("/") or (len(name) > 1 and name[1] == ":"):
                 raise SSPError(archive, entry, "absolute path or backslash in archive entry")
@@ -962,19 +968,26 @@ def safe_extract(archive: Path, dest: Path, *, max_bytes: int = MAX_UNPACKED_BYT
             target = (root / name).resolve()
             if target != root and root not in target.parents:
                 raise SSPError(archive, entry, "entry leaves the extraction folder")
-            if info.is_dir():
-                target.mkdir(parents=True, exist_ok=True)
-                continue
-            target.parent.mkdir(parents=True, exist_ok=True)
-            with zf.open(info) as src, open(target, "wb") as out:
-                while True:
-                    chunk = src.read(1 << 20)
-                    if not chunk:
-                        break
-                    total += len(chunk)
-                    if total > max_bytes:
-                        raise SSPError(archive, entry, f"unpacked size exceeds the limit {max_bytes} bytes")
-                    out.write(chunk)
+            if not info.is_dir() and target == root:
+                raise SSPError(archive, entry, "a file entry names the extraction folder itself")
+            try:
+                if info.is_dir():
+                    target.mkdir(parents=True, exist_ok=True)
+                    continue
+                target.parent.mkdir(parents=True, exist_ok=True)
+                with zf.open(info) as src, open(target, "wb") as out:
+                    while True:
+                        chunk = src.read(1 << 20)
+                        if not chunk:
+                            break
+                        total += len(chunk)
+                        if total > max_bytes:
+                            raise SSPError(archive, entry, f"unpacked size exceeds the limit {max_bytes} bytes")
+                        out.write(chunk)
+            except OSError as exc:  # e.g. a file entry and a folder entry of the same name
+                raise SSPError(archive, entry, f"cannot unpack: {exc.strerror or exc}") from None
+            except (zipfile.BadZipFile, EOFError, zlib.error) as exc:  # corrupt data or CRC
+                raise SSPError(archive, entry, f"corrupt archive entry: {exc}") from None
     return dest
 
 

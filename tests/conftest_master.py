@@ -46,11 +46,12 @@ def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def command_ssd(*, command_params: Mapping[str, object] = {}, vehicle_params: Mapping[str, object] = {},  # noqa: B006
                 extra_connections: str = "", master_attrs: str = 'stepsStage1="400" stepsStage2="400"',
-                command_connectors: str = "", start_time: str = "35.0") -> str:
+                command_connectors: str = "", start_time: str = "35.0", system_bindings: str = "") -> str:
     """SSD text: the real Vehicle and the Command test controller, the report's default case.
 
     ``command_params``/``vehicle_params`` go inline (Real unless the value is an
-    int (Integer) or a str (String)).
+    int (Integer) or a str (String)); ``system_bindings`` is a system-level
+    ``ssd:ParameterBindings`` element.
     """
     def inline(params: Mapping[str, object]) -> str:
         if not params:
@@ -70,6 +71,7 @@ def command_ssd(*, command_params: Mapping[str, object] = {}, vehicle_params: Ma
     xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
     xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="command_test">
   <ssd:System name="test">
+    {system_bindings}
     <ssd:Elements>
       <ssd:Component name="vehicle" source="resources/Vehicle.fmu">
         <ssd:Connectors>

@@ -1,0 +1,109 @@
+"""The command line (python -m orchestrator ...), run in subprocesses as a user would.
+
+References: exit codes and stderr as documented in orchestrator/cli.py, the
+files on disk, and, for the closed loop, Table 7.1 of the report.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator import recorder
+from tests.conftest_master import REPO, command_ssd, make_scenario, test_fmus  # noqa: F401 (fixture)
+
+
+def cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def fmus(built_fmus, test_fmus):  # noqa: F811
+    return {"Vehicle": built_fmus["Vehicle"], "Command": test_fmus["Command"]}
+
+
+def test_run_good_scenario_writes_csv_summary_plot(tmp_path, fmus):
+    ssd = make_scenario(tmp_path / "s", fmus, command_ssd(command_params={"alpha_command_deg": 5.0}))
+    p = cli("run", ssd, "--out", tmp_path / "out", "--steps-per-stage", "100", "--set",
+            "command.t_f_pred_command_s=380", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["status"] == "ok" and s["steps"]["stage1"] == 100
+    assert s["scenario"]["parameters_applied"]["command"]["t_f_pred_command_s"] == 380.0
+    header, data = recorder.read_csv(tmp_path / "out" / "trajectory.csv")
+    assert data.shape[0] == s["rows"] == 1 + sum(s["steps"].values())
+    assert (tmp_path / "out" / "trajectories.png").read_bytes()[:4] == b"\x89PNG"
+    assert "ok: engine cut-off" in p.stdout
+
+
+@pytest.mark.parametrize("case,edit,needle", [
+    ("bad_xml", lambda t: t.replace("</ssd:Elements>", "</ssd:Elementz>"), "not well-formed"),
+    ("unknown_component", lambda t: t.replace('endElement="vehicle" endConnector="alpha_deg"',
+                                              'endElement="rocket" endConnector="alpha_deg"'), "rocket"),
+    ("unknown_connector", lambda t: t.replace('<ssd:Connector name="alpha_deg" kind="output">',
+                                              '<ssd:Connector name="alpha_cmd_deg" kind="output">'), "alpha"),
+    ("unknown_parameter", lambda t: t.replace('name="fail_mode"', 'name="failure_mode"'), "failure_mode"),
+    ("wrong_type", lambda t: t.replace('<ssv:Integer value="0"/>', '<ssv:Real value="0.5"/>'), "wrong type"),
+    ("missing_fmu", lambda t: t.replace("resources/Command.fmu", "resources/Nope.fmu"), "Nope.fmu"),
+    ("schema", lambda t: t.replace('kind="input"', 'kind="sideways"', 1), "SystemStructureDescription.xsd"),
+])
+def test_broken_scenario_one_line_error_exit_2(tmp_path, fmus, case, edit, needle):
+    text = edit(command_ssd(command_params={"fail_mode": "discard", "fail_at_step": 0}))
+    ssd = make_scenario(tmp_path / "s", fmus, text)
+    p = cli("run", ssd, "--out", tmp_path / "out", cwd=tmp_path)
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert "Traceback" not in p.stderr and "scenario.ssd" in lines[0] and needle in lines[0]
+
+
+def test_run_missing_file_and_bad_set(tmp_path):
+    p = cli("run", tmp_path / "nope.ssp", cwd=tmp_path)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "nope.ssp" in p.stderr
+    p = cli("run", tmp_path / "nope.ssp", "--set", "novalue", cwd=tmp_path)
+    assert p.returncode == 2 and "component.variable=value" in p.stderr
+
+
+def test_failing_run_exit_1_keeps_rows(tmp_path, fmus):
+    ssd = make_scenario(tmp_path / "s", fmus, command_ssd(command_params={
+        "alpha_command_deg": 5.0, "fail_at_step": 120, "fail_mode": "discard"}))
+    p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path)
+    assert p.returncode == 1
+    assert "run failed" in p.stderr and "Traceback" not in p.stderr
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["status"] == "failed" and s["failure"]["component"] == "command"
+    header, data = recorder.read_csv(tmp_path / "out" / "trajectory.csv")
+    assert data.shape[0] == 120
+
+
+def test_fatal_controller_exit_1_clean(tmp_path, fmus):
+    """An exception inside the FMU (fmi2Fatal): summary written, clean exit 1, no crash."""
+    ssd = make_scenario(tmp_path / "s", fmus, command_ssd(command_params={
+        "alpha_command_deg": 5.0, "fail_at_step": 30, "fail_mode": "exception"}))
+    p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path)
+    assert p.returncode == 1, (p.returncode, p.stderr[-2000:])
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["failure"]["kind"] == "fmi2Fatal" and s["rows"] == 30
+
+
+def test_build_packs_ssp_archives(tmp_path, built_fmus):
+    p = cli("build", "-o", tmp_path / "b", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    packed = sorted((tmp_path / "b").glob("*.ssp"))
+    expect = {"open_loop.ssp"} if "OpenLoop" in built_fmus else set()
+    if "Guidance" in built_fmus:
+        expect.add("closed_loop.ssp")
+    assert expect <= {p.name for p in packed}
+    for arch in packed:
+        with zipfile.ZipFile(arch) as z:
+            names = z.namelist()
+        assert "SystemStructure.ssd" in names and any(n.startswith("resources/") and n.endswith(".fmu")
+                                                      for n in names)
+        assert all(n.endswith(".ssv") or n.startswith("resources/") or n == "SystemStructure.ssd" for n in names)

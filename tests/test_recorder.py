@@ -1,0 +1,84 @@
+"""Recording (orchestrator/recorder.py): rows on disk as they happen, strict JSON, hashes, plot.
+
+References: the file as another reader (or a killed process) sees it, Python's
+json parser in strict mode, hashlib, the PNG signature.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import recorder as rec
+from tests.conftest_master import REPO
+
+
+def test_column_name_carries_unit():
+    assert rec.column_name("vehicle", "h_ft", "ft") == "vehicle.h_ft [ft]"
+    assert rec.column_name("vehicle", "burning", None) == "vehicle.burning [1]"
+
+
+def test_rows_are_on_disk_before_close(tmp_path):
+    r = rec.CsvRecorder(tmp_path / "a.csv", ["x.a [ft]", "x.b [1]"])
+    r.record(1.0, [0.1, True])
+    r.record(2.0, [1 / 3, False])
+    lines = (tmp_path / "a.csv").read_text().splitlines()  # another reader, file still open
+    assert lines == ["time [s],x.a [ft],x.b [1]", "1.0,0.1,1", f"2.0,{1 / 3!r},0"]
+    r.close()
+    header, data = rec.read_csv(tmp_path / "a.csv")
+    assert data[1, 1] == 1 / 3  # round-trip precision
+
+
+def test_killed_writer_leaves_its_rows(tmp_path):
+    """A process killed at row 700 (os._exit: no clean-up) leaves rows 1-699 in the file."""
+    code = (f"import os, sys; sys.path.insert(0, {str(REPO)!r})\n"
+            "from orchestrator.recorder import CsvRecorder\n"
+            f"r = CsvRecorder({str(tmp_path / 'k.csv')!r}, ['c.v [s]'])\n"
+            "for k in range(1, 700): r.record(float(k), [k * 0.5])\n"
+            "os._exit(3)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert proc.returncode == 3
+    header, data = rec.read_csv(tmp_path / "k.csv")
+    assert data.shape == (699, 2) and data[-1, 0] == 699.0
+
+
+def test_record_checks_row_length(tmp_path):
+    with rec.CsvRecorder(tmp_path / "a.csv", ["a", "b"]) as r:
+        with pytest.raises(ValueError):
+            r.record(0.0, [1.0])
+
+
+def test_summary_is_strict_json_with_nan_as_null(tmp_path):
+    p = rec.write_summary(tmp_path / "s.json", {"a": math.nan, "b": [1.0, math.inf], "c": np.float64(2.5),
+                                                "d": {"e": np.int64(3)}, "f": Path("/x")})
+    text = p.read_text()
+    data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+    assert data == {"a": None, "b": [1.0, None], "c": 2.5, "d": {"e": 3}, "f": "/x"}
+
+
+def test_sha256_file_matches_hashlib(tmp_path):
+    p = tmp_path / "f.bin"
+    p.write_bytes(b"abc" * 1000000)
+    assert rec.sha256_file(p) == hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def test_environment_versions_has_the_packages():
+    v = rec.environment_versions()
+    assert v["python"] == sys.version.split()[0]
+    import fmpy, numpy, scipy  # noqa: E401
+
+    assert (v["numpy"], v["scipy"]) == (numpy.__version__, scipy.__version__)
+    assert v["fmpy"] == fmpy.__version__ and v["pythonfmu"] == "0.7.0"
+
+
+def test_plot_writes_a_png(tmp_path):
+    t = np.linspace(35.0, 370.0, 50)
+    p = rec.plot_trajectories(t, [("alpha [deg]", np.sin(t), True), ("h [ft]", t ** 2, False)],
+                              tmp_path / "p.png", title="x")
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
