@@ -296,6 +296,9 @@ class RunResult:
         CSV data rows (communication points, t_0 included).
     wall_time_s, guidance_time_s, plant_time_s : float
         Wall time of the run, in the controllers' doStep, in the plant's doStep, s.
+    setup_time_s, loop_time_s : float
+        Wall time to the first recorded point (reading hashes, unpacking,
+        instantiation, initialization) and of the stepping loop, s.
     failure : dict or None
         ``component``, ``variable``, ``time_s``, ``kind``, ``message`` of a failure.
     """
@@ -314,6 +317,8 @@ class RunResult:
     wall_time_s: float = 0.0
     guidance_time_s: float = 0.0
     plant_time_s: float = 0.0
+    setup_time_s: float = math.nan
+    loop_time_s: float = math.nan
     staging_time_s: float = math.nan
     coast_after_cutoff_s: float = math.nan
     controller_status_counts: dict = field(default_factory=dict)
@@ -333,6 +338,7 @@ class RunResult:
             "terminal_state_source": self.terminal_state_source, "targets": self.targets,
             "steps": self.steps, "rows": self.rows, "wall_time_s": self.wall_time_s,
             "guidance_time_s": self.guidance_time_s, "plant_time_s": self.plant_time_s,
+            "setup_time_s": self.setup_time_s, "loop_time_s": self.loop_time_s,
             "staging_time_s": self.staging_time_s, "coast_after_cutoff_s": self.coast_after_cutoff_s,
             "controller_status_counts": self.controller_status_counts, "notes": self.notes,
             "failure": self.failure, "scenario": self.scenario, "fmus": self.fmus,
@@ -658,7 +664,12 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                                       f"plant's {st} = {t0_plant!r} s", st, kind="configuration")
             result.staging_time_s = session.plant.get(settings.stage_time_parameter)
             session.record(start)
-            loop(session, result, start)
+            t_loop = time.perf_counter()
+            result.setup_time_s = t_loop - wall0
+            try:
+                loop(session, result, start)
+            finally:
+                result.loop_time_s = time.perf_counter() - t_loop
             result.status = "ok"
         except StepFailure as f:
             result.status = "failed"
