@@ -280,6 +280,27 @@ def secure_parser() -> etree.XMLParser:
                            dtd_validation=False, huge_tree=False, remove_blank_text=False)
 
 
+#: "<!DOCTYPE" in the encodings an XML parser auto-detects (UTF-8/ASCII, UTF-16, UTF-32).
+_DOCTYPE_PATTERNS = tuple({"<!DOCTYPE".encode(e) for e in ("utf-8", "utf-16-le", "utf-16-be",
+                                                          "utf-32-le", "utf-32-be")})
+
+
+def refuse_doctype(data: bytes, display: str) -> None:
+    """Refuse a document carrying a DOCTYPE *before* it is parsed.
+
+    Entity declarations live only in a DOCTYPE; libxml2 expands internal entities in
+    attribute values even with ``resolve_entities=False``, so an XML bomb must be
+    stopped before parsing, not by inspecting the parsed tree (the parse is the attack).
+
+    Raises
+    ------
+    SSPError
+    """
+    if any(pat in data for pat in _DOCTYPE_PATTERNS):
+        raise SSPError(display, "<!DOCTYPE>", "DTDs and entity declarations are not supported "
+                       "(no DOCTYPE allowed); refused before parsing")
+
+
 def parse_xml(path: Path, display: Optional[str] = None) -> etree._ElementTree:
     """Parse an XML file safely; a DOCTYPE is refused.
 
@@ -293,6 +314,7 @@ def parse_xml(path: Path, display: Optional[str] = None) -> etree._ElementTree:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise SSPError(display, "", f"cannot read file ({exc.strerror or exc})") from None
+    refuse_doctype(data, display)
     try:
         tree = etree.ElementTree(etree.fromstring(data, secure_parser()))
     except etree.XMLSyntaxError as exc:
@@ -724,6 +746,7 @@ def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
             raise SSPError(structure.display, f"<ssd:Component name=\"{c.name}\">", "FMU not located")
         try:
             _check_zip(c.fmu)
+            _check_model_description_xml(c.fmu)
             md = read_model_description(str(c.fmu), validate=False)
         except SSPError:
             raise
@@ -735,6 +758,23 @@ def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
                            f"{md.fmiVersion}, coSimulation {'yes' if md.coSimulation else 'no'})")
         out[c.name] = md
     return out
+
+
+#: Largest modelDescription.xml accepted, bytes (ours are ~40 kB).
+MAX_MODEL_DESCRIPTION_BYTES = 16 * 1024 * 1024
+
+
+def _check_model_description_xml(path: Path) -> None:
+    """fmpy parses modelDescription.xml with lxml's default parser (entities on): refuse a
+    DOCTYPE (XML bomb, external entities) and an oversized file before fmpy sees it."""
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("modelDescription.xml")
+        if info.file_size > MAX_MODEL_DESCRIPTION_BYTES:
+            raise SSPError(path, "modelDescription.xml", f"{info.file_size} bytes exceeds the limit "
+                           f"{MAX_MODEL_DESCRIPTION_BYTES}")
+        with z.open(info) as f:
+            data = f.read(MAX_MODEL_DESCRIPTION_BYTES + 1)
+    refuse_doctype(data, f"{path}!modelDescription.xml")
 
 
 def _check_zip(path: Path) -> None:
