@@ -219,3 +219,35 @@ def test_jacobi_master_constant_steps_to_cutoff(built_fmus, test_fmus, tmp_path)
     # Jacobi: the controller also got the outputs of the previous point.
     np.testing.assert_array_equal(data[1:, col["command.seen_V_ft_s"]], data[:-1, col["vehicle.V_ft_s"]])
     assert r.steps["stage1"] + r.steps["stage2"] == data.shape[0] - 1
+
+
+# ----------------------------------------------------------------------
+# The step rules as pure functions (DESIGN.md), for any times and step counts
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=200, deadline=None)
+@given(t0=st.floats(0.0, 150.0), span=st.floats(1e-3, 200.0), n=st.integers(1, 2000))
+def test_stage1_times_equal_steps_last_exactly_on_staging(t0, span, n):
+    ts = t0 + span
+    times = master.stage1_times(t0, ts, n)
+    assert len(times) == n and times[-1] == ts
+    steps = np.diff([t0] + times)
+    assert np.all(steps > 0)
+    np.testing.assert_allclose(steps, span / n, rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(t=st.floats(100.0, 200.0), ahead=st.floats(1.0, 300.0), n=st.integers(1, 1000))
+def test_stage2_rule_with_constant_prediction_sums_to_it(t, ahead, n):
+    """dt_k = (t_f - t_k)/(steps left): n steps end on t_f (to rounding), all equal."""
+    tf = t + ahead
+    steps = []
+    for j in range(n):
+        dt = master.stage2_step(tf, t, n - j)
+        steps.append(dt)
+        t += dt
+    assert t == pytest.approx(tf, rel=1e-12)
+    np.testing.assert_allclose(steps, ahead / n, rtol=1e-9)
+    assert master.stage1_times(200.0, 153.54, 400) == []  # t0 after staging: no stage 1
