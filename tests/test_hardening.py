@@ -341,3 +341,112 @@ def test_property_random_archives_unpack_inside_or_raise_ssp_error(tmp_path, ent
     for p in tmp_path.rglob("*"):
         if p not in before:
             assert case in p.parents or p == case, p
+
+
+# ----------------------------------------------------------------------
+# FMU faults mid-run: the master stops cleanly, keeps the rows, writes a failed summary,
+# and the CLI exits non-zero. Test-only controller: tests/fmus/command_fmu.py.
+
+from tests.conftest_master import command_ssd, make_scenario, test_fmus  # noqa: E402,F401
+
+import json  # noqa: E402
+import math  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+
+def _cli_run(ssd: Path, out: Path, *extra: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssd), "--out", str(out),
+                           "--no-plot", *extra], capture_output=True, text=True, timeout=timeout, cwd=REPO)
+
+
+def _csv_rows(path: Path) -> int:
+    lines = [ln for ln in path.read_text().splitlines() if ln and not ln.startswith("#")]
+    return len(lines) - 1  # minus the header
+
+
+@pytest.mark.parametrize("mode, kind_words", [
+    ("discard", ("injected failure", "discard")),
+    ("exception", ("injected exception",)),
+    ("nan", ("nan",)),
+])
+def test_controller_fault_mid_run_cli_exits_nonzero_keeps_rows_and_failed_summary(
+        built_fmus, test_fmus, tmp_path, mode, kind_words):  # noqa: F811
+    """Fault at the 7th doStep: 7 communication points (t0 + 6 steps) stay in the CSV.
+
+    Without the protection the CLI would crash with a traceback (exception/fatal), or
+    fly on with alpha = NaN (the vehicle would discard one step later, blaming itself).
+    """
+    fmus = {"Vehicle": built_fmus["Vehicle"], "Command": test_fmus["Command"]}
+    ssd = make_scenario(tmp_path / "case", fmus, command_ssd(
+        command_params={"fail_at_step": 7, "fail_mode": mode, "alpha_command_deg": 1.0},
+        master_attrs='stepsStage1="20" stepsStage2="20"'))
+    out = tmp_path / "out"
+    proc = _cli_run(ssd, out)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    assert summary["failure"]["component"] == "command"
+    text = (summary["message"] + " " + json.dumps(summary["failure"])).lower()
+    assert all(w.lower() in text for w in kind_words), text
+    assert _csv_rows(out / "trajectory.csv") == 7
+
+
+def test_plant_refusing_a_step_stops_the_run_with_the_plants_reason(built_fmus, test_fmus, tmp_path):  # noqa: F811
+    """An impossible command (alpha = 500 deg) makes the vehicle discard: failed, named, exit 1."""
+    fmus = {"Vehicle": built_fmus["Vehicle"], "Command": test_fmus["Command"]}
+    ssd = make_scenario(tmp_path / "case", fmus, command_ssd(
+        command_params={"alpha_command_deg": 500.0}, master_attrs='stepsStage1="10" stepsStage2="10"'))
+    proc = _cli_run(ssd, tmp_path / "out")
+    assert proc.returncode == 1
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["failure"]["component"] == "vehicle"
+    assert "alpha_deg" in summary["message"] and "500" in summary["message"]
+    assert _csv_rows(tmp_path / "out" / "trajectory.csv") == 1  # only t0
+
+
+# ----------------------------------------------------------------------
+# Property-based: bad parameter values give a clear failed summary, never a crash or hang
+
+_BAD_FLOATS = st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e-300, 1e300, -1e300, 5e-324])
+_VEHICLE_PARAMS = ["h0_ft", "V0_ft_s", "gamma0_deg", "weight0_lb", "isp_s", "thrust_vac_per_engine_lbf",
+                   "rho_s_slug_ft3", "s_ref_ft2", "t_stage_s", "cutoff_velocity_ft_s", "g_s_ft_s2", "h_s_ft"]
+
+
+@pytest.fixture(scope="module")
+def command_scenario(built_fmus, test_fmus, tmp_path_factory):  # noqa: F811
+    from orchestrator import ssp as ssp_mod
+
+    fmus = {"Vehicle": built_fmus["Vehicle"], "Command": test_fmus["Command"]}
+    folder = tmp_path_factory.mktemp("bad_params")
+    ssd = make_scenario(folder / "case", fmus, command_ssd(
+        master_attrs='stepsStage1="5" stepsStage2="5" maxExtraSteps="5"'))
+    return ssp_mod.read_scenario(ssd, folder / "work")
+
+
+@pytest.mark.filterwarnings("ignore:Generating overly large repr")
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(values=st.dictionaries(st.sampled_from(_VEHICLE_PARAMS), _BAD_FLOATS | st.floats(-1e6, 1e7),
+                              min_size=1, max_size=3))
+def test_property_bad_vehicle_parameters_fail_cleanly_naming_the_parameter(command_scenario, tmp_path, values):
+    """Any values: the master returns (no exception), within seconds; ok, or failed with a reason.
+
+    A failure at initialization says so and what was expected (it names the parameter,
+    or for a denormal g_s_ft_s2 the derived quantity, m0_slug = inf, that it broke).
+    """
+    from orchestrator import master
+
+    structure, mds = command_scenario
+    t0 = time.perf_counter()
+    result = master.run_gauss_seidel(structure, mds, Path(tempfile.mkdtemp(dir=tmp_path)),
+                                     overrides={"vehicle": values}, plot=False)
+    assert time.perf_counter() - t0 < 30.0
+    assert result.status in ("ok", "failed")
+    if result.status == "failed":
+        assert result.message and result.failure is not None
+        if result.failure.get("kind") == "initialization":
+            assert "initialization failed" in result.message and "expected" in result.message, result.message
+    else:
+        assert math.isfinite(result.final_time_s) and math.isfinite(result.final_weight_lb)
