@@ -372,6 +372,7 @@ class Session:
         self.applied: dict[str, dict[str, Any]] = {}
         self.log_sink: dict[str, list[tuple[int, str, str]]] = {}
         self.fatal = False
+        self.events_done = 0
         try:
             self._setup(structure, model_descriptions, settings)
         except Exception:
@@ -472,6 +473,22 @@ class Session:
             except Exception as exc:  # noqa: BLE001
                 raise StepFailure(comp.name, t, f"setting input {comp.name}.{inp} = {v!r} failed: {exc}; "
                                   f"FMU log: {comp.last_error()}", inp) from None
+
+    def apply_events(self, t: float, result: "RunResult") -> None:
+        """Apply the scenario events due at ``t`` (time_s <= t + 1e-9), each once, in time order."""
+        events = self.settings.events
+        while self.events_done < len(events) and events[self.events_done].time_s <= t + 1e-9:
+            ev = events[self.events_done]
+            self.events_done += 1
+            comp = self.components[ev.component]
+            try:
+                comp.set(ev.variable, ev.value)
+            except Exception as exc:  # noqa: BLE001
+                raise StepFailure(comp.name, t, f"event at {ev.time_s!r} s: setting {comp.name}.{ev.variable} = "
+                                  f"{ev.value!r} failed: {exc}; FMU log: {comp.last_error()}", ev.variable,
+                                  kind="event") from None
+            result.notes.append(f"event applied at t = {t!r} s (scheduled {ev.time_s!r} s): "
+                                f"{comp.name}.{ev.variable} = {ev.value!r}")
 
     def step_component(self, comp: FmuComponent, t: float, dt: float) -> None:
         """doStep and read the outputs; a failure or a NaN output raises :class:`StepFailure`."""
@@ -670,6 +687,9 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                 loop(session, result, start)
             finally:
                 result.loop_time_s = time.perf_counter() - t_loop
+            for ev in settings.events[session.events_done:]:
+                result.notes.append(f"event at {ev.time_s!r} s not applied: the run ended before it "
+                                    f"({ev.component}.{ev.variable} = {ev.value!r})")
             result.status = "ok"
         except StepFailure as f:
             result.status = "failed"
@@ -717,6 +737,7 @@ def _gauss_seidel_loop(session: Session, result: RunResult, t0: float) -> None:
     def one_step(dt: float, t_next: Optional[float] = None) -> bool:
         """One communication step from t (to ``t_next`` exactly if given); True at cut-off."""
         nonlocal t, last_dt, prev_plant, prev_t
+        session.apply_events(t, result)
         for comp in session.controllers:
             session.set_inputs(comp, t=t)
             session.step_component(comp, t, dt)

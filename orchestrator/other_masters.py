@@ -29,7 +29,7 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from orchestrator.master import RunResult, Session, StepFailure, _run, _status_counts, finish_terminal
+from orchestrator.master import MasterError, RunResult, Session, StepFailure, _run, _status_counts, finish_terminal
 from orchestrator.ssp import MasterSettings, SystemStructure
 
 #: Give-up time of the Jacobi master when the scenario has no stopTime, s.
@@ -68,6 +68,9 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
     """
     if not (math.isfinite(step_size_s) and step_size_s > 0.0):
         raise ValueError(f"step_size_s = {step_size_s!r}: expected > 0")
+    if (settings or structure.master).events:
+        raise MasterError(f"{structure.display}: scenario events (retargeting) are applied by the "
+                          "Gauss-Seidel master only, not by the Jacobi master")
     stop = stop_time_s if stop_time_s is not None else (
         structure.stop_time_s if structure.stop_time_s is not None else DEFAULT_STOP_TIME_S)
 

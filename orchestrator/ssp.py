@@ -55,7 +55,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
-from typing import Any, Iterable, Mapping, Optional, Sequence
+from typing import Any, Iterable, Mapping, NamedTuple, Optional, Sequence
 
 from lxml import etree
 
@@ -182,6 +182,23 @@ class Connection:
     line: int = 0
 
 
+class Event(NamedTuple):
+    """A scenario event: set ``component.variable`` to ``value`` at ``time_s`` (retargeting, ch. 9).
+
+    ``<m:Event time="200" component="guidance" variable="h_f_ft" value="490000"/>`` as a
+    child of ``MasterSettings``. The variable must be a tunable parameter or an input
+    (checked against the FMU by :func:`check_against_fmus`, which also types ``value``).
+    The master applies it at the first communication point t_k >= ``time_s`` (within
+    1e-9 s), before the controllers' doStep at t_k.
+    """
+
+    time_s: float
+    component: str
+    variable: str
+    value: Any
+    line: int = 0
+
+
 @dataclass(frozen=True)
 class MasterSettings:
     """Master settings of a scenario (the SSD annotation, see the module docstring)."""
@@ -206,6 +223,8 @@ class MasterSettings:
     #: plant output -> controller parameter holding its target (terminal error).
     targets: tuple[tuple[str, str], ...] = (("h_ft", "h_f_ft"), ("V_ft_s", "V_f_ft_s"),
                                             ("gamma_deg", "gamma_f_deg"))
+    #: Scenario events (``Event`` children of MasterSettings), by time.
+    events: tuple[Event, ...] = ()
 
 
 #: MasterSettings attribute in XML -> (field, type).
@@ -495,6 +514,28 @@ def _master_settings(root: etree._Element, display: str) -> MasterSettings:
             changes[fname] = v
         else:
             changes[fname] = raw
+    events = []
+    for child in el:
+        if not isinstance(child.tag, str):  # comments, processing instructions
+            continue
+        if child.tag != f"{{{MASTER_NS}}}Event":
+            raise SSPError(display, _describe(child), f"unknown element in MasterSettings (known: Event)")
+        desc = _describe(child, "time", "component", "variable")
+        extra = set(child.attrib) - {"time", "component", "variable", "value"}
+        missing = {"time", "component", "variable", "value"} - set(child.attrib)
+        if extra or missing:
+            raise SSPError(display, desc, f"an Event has exactly the attributes time, component, variable, "
+                           f"value (missing {sorted(missing)}, unknown {sorted(extra)})")
+        try:
+            t_ev = float(child.get("time"))
+        except ValueError:
+            raise SSPError(display, desc, f"time {child.get('time')!r} is not a number") from None
+        if not math.isfinite(t_ev):
+            raise SSPError(display, desc, f"time {child.get('time')!r} is not finite")
+        events.append(Event(t_ev, child.get("component"), child.get("variable"), child.get("value"),
+                            child.sourceline or 0))
+    if events:
+        changes["events"] = tuple(sorted(events, key=lambda e: e.time_s))
     return replace(settings, **changes)
 
 
@@ -686,6 +727,10 @@ def read_ssd(path: Path, display: Optional[str] = None) -> SystemStructure:
     if master.plant not in by_name:
         raise SSPError(display, "<m:MasterSettings>", f"plant {master.plant!r} is not a component "
                        f"(components: {', '.join(by_name)})")
+    for ev in master.events:
+        if ev.component not in by_name:
+            raise SSPError(display, f"<m:Event component=\"{ev.component}\"> (line {ev.line})",
+                           f"component {ev.component!r} is not a component (components: {', '.join(by_name)})")
     if master.controller is not None and master.controller not in by_name:
         raise SSPError(display, "<m:MasterSettings>", f"controller {master.controller!r} is not a component "
                        f"(components: {', '.join(by_name)})")
@@ -888,7 +933,25 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
                 except ValueError as exc:
                     raise SSPError(d, desc, f"mismatched units: {exc}") from None
         conns.append(replace(cn, factor=factor, offset=offset))
-    return replace(structure, connections=tuple(conns))
+    structure = replace(structure, connections=tuple(conns))
+    # Events: a tunable parameter or an input of the FMU, value typed by the FMU.
+    events = []
+    for ev in structure.master.events:
+        desc = f"<m:Event component=\"{ev.component}\" variable=\"{ev.variable}\"> (line {ev.line})"
+        v = {x.name: x for x in model_descriptions[ev.component].modelVariables}.get(ev.variable)
+        if v is None:
+            raise SSPError(d, desc, f"{structure.component(ev.component).fmu.name} has no variable "
+                           f"{ev.variable!r}")
+        if not (v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")):
+            raise SSPError(d, desc, f"{ev.variable!r} has causality {v.causality!r} and variability "
+                           f"{v.variability!r}: only tunable parameters and inputs can change during a run")
+        try:
+            events.append(ev._replace(value=_coerce(ev.value, v.type)))
+        except (TypeError, ValueError) as exc:
+            raise SSPError(d, desc, f"value {ev.value!r}: wrong type for {v.type}: {exc}") from None
+    if events:
+        structure = replace(structure, master=replace(structure.master, events=tuple(events)))
+    return structure
 
 
 def _coerce(value: Any, typ: str) -> Any:
