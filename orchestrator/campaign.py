@@ -550,7 +550,7 @@ def master_overrides(spec: Mapping[str, Any], structure, model_descriptions) -> 
                 if v.unit and units.get(name) else float(value)
             out.setdefault(c, {})[name] = x
     controller = spec.get("controller")
-    if controller and controller != OPENLOOP:
+    if controller and controller != OPENLOOP and controller not in (spec.get("scenario_for") or {}):
         ctrl = structure.master.controller
         if ctrl is None or "order" not in variables.get(ctrl, {}):
             raise ValueError(f"controller {controller!r}: the scenario's controller component "
@@ -565,8 +565,10 @@ def master_run(spec: dict) -> dict:
     The thin wrapper around :func:`orchestrator.ssp.read_scenario`,
     :func:`orchestrator.ssp.check_overrides` and
     :func:`orchestrator.master.run_gauss_seidel` that a campaign worker calls.
-    ``spec["controller"] == "openloop"`` runs ``spec["openloop_scenario"]`` (default:
-    :func:`default_openloop_scenario`); any other controller is a guidance order.
+    Which scenario and controller: a label in ``spec["scenario_for"]`` (``label -> scenario``)
+    runs that scenario as it is; ``"openloop"`` runs ``spec["openloop_scenario"]`` (default:
+    :func:`default_openloop_scenario`); any other label is a guidance order, set on the
+    scenario's controller component.
     ``spec["steps_per_stage"]`` (optional) sets both stages' step counts; ``spec["out_dir"]``
     (optional) keeps the run's CSV and summary (else a scratch folder, removed).
 
@@ -583,7 +585,10 @@ def master_run(spec: dict) -> dict:
     from orchestrator import master, ssp
 
     scenario = spec["scenario"]
-    if spec.get("controller") == OPENLOOP:
+    label = spec.get("controller")
+    if label in (spec.get("scenario_for") or {}):
+        scenario = spec["scenario_for"][label]
+    elif label == OPENLOOP:
         scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
     with tempfile.TemporaryDirectory(prefix="campaign_run_") as work:
         fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
@@ -601,6 +606,32 @@ def master_run(spec: dict) -> dict:
     return summary
 
 
+def parse_controllers(text: str) -> tuple[tuple[str, ...], dict[str, str]]:
+    """``"zeroth,openloop,mine=x.ssd"`` -> (("zeroth", "openloop", "mine"), {"mine": "x.ssd"}).
+
+    Raises
+    ------
+    ValueError
+        Empty or repeated labels, or labels that are not identifiers.
+    """
+    labels, scenario_for = [], {}
+    for item in (c.strip() for c in text.split(",")):
+        if not item:
+            continue
+        label, eq, path = item.partition("=")
+        label = label.strip()
+        if not label.isidentifier():
+            raise ValueError(f"--controllers: {label!r} is not a valid label")
+        if eq:
+            if not path.strip():
+                raise ValueError(f"--controllers: {item!r}: expected label=scenario")
+            scenario_for[label] = path.strip()
+        labels.append(label)
+    if not labels or len(set(labels)) != len(labels):
+        raise ValueError(f"--controllers = {text!r}: expected distinct labels")
+    return tuple(labels), scenario_for
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``campaign`` subcommand's options to ``parser``."""
     parser.add_argument("scenario", help="scenario file (.ssp or .ssd)")
@@ -614,7 +645,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dispersions", type=Path, default=DEFAULT_DISPERSIONS,
                         help=f"dispersion file, JSON or TOML (default {DEFAULT_DISPERSIONS.name})")
     parser.add_argument("--controllers", default="zeroth",
-                        help="comma-separated controllers: guidance orders and/or 'openloop' (default zeroth)")
+                        help="comma-separated controllers, each run on the same draws: guidance orders "
+                             "(zeroth, first, first_pulse, ...: the scenario's controller 'order'), "
+                             "'openloop' (the open-loop scenario), or LABEL=SCENARIO to run another "
+                             "scenario as it is (default zeroth)")
+    parser.add_argument("--openloop-scenario", type=Path, default=None,
+                        help="scenario of the 'openloop' controller (default: open_loop.ssp/.ssd beside "
+                             "the scenario)")
     parser.add_argument("--steps-per-stage", type=int, default=None, help="master steps per stage")
     parser.add_argument("--keep-run-files", action="store_true",
                         help="keep each run's CSV and summary under OUT/runs/")
@@ -631,14 +668,18 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--seed = {args.seed}: expected >= 0")
         if args.steps_per_stage is not None and args.steps_per_stage < 1:
             raise ValueError(f"--steps-per-stage = {args.steps_per_stage}: expected >= 1")
-        controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
-        if not controllers or len(set(controllers)) != len(controllers):
-            raise ValueError(f"--controllers = {args.controllers!r}: expected distinct names")
+        controllers, scenario_for = parse_controllers(args.controllers)
+        extra: dict[str, Any] = {}
+        if scenario_for:
+            extra["scenario_for"] = scenario_for
+        if args.openloop_scenario:
+            extra["openloop_scenario"] = str(args.openloop_scenario)
         dispersions = load_dispersions(args.dispersions)
         runner = resolve_runner(args.runner)
         config = CampaignConfig(scenario=str(args.scenario), runs=args.runs, seed=args.seed,
                                 controllers=controllers, dispersions=dispersions, out_dir=args.out,
-                                steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files)
+                                steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files,
+                                extra=extra)
         result = run_campaign(config, runner, scheduler=args.scheduler, workers=args.workers)
     except (ValueError, OSError, RuntimeError) as exc:
         print(f"campaign: error: {exc}", file=sys.stderr)

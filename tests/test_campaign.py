@@ -161,3 +161,60 @@ def test_cli_synthetic_campaign_on_embedded_local_cluster(tmp_path, capsys):
     assert rc == 0
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "final_weight.png").is_file()
     assert "campaign complete" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------
+# The real master in the workers
+
+from tests.conftest_master import command_ssd, make_scenario, test_fmus  # noqa: E402,F401
+
+
+def test_master_runner_in_workers_applies_draws_and_equals_in_process_run(tmp_path, client, built_fmus,
+                                                                          test_fmus):  # noqa: F811
+    """4 dispersed runs of the real Vehicle FMU (Command controller) in 2 worker processes.
+
+    References: each row's applied parameters (the master's own record) equal the draw;
+    run 2 repeated in this process with the same overrides gives the same final state
+    (two execution paths of one deterministic co-simulation).
+    """
+    from orchestrator.campaign import master_overrides, master_run
+    from orchestrator import master, ssp
+
+    fmus = {"Vehicle": built_fmus["Vehicle"], "Command": test_fmus["Command"]}
+    ssd = make_scenario(tmp_path / "case", fmus, command_ssd(
+        command_params={"alpha_command_deg": 6.0, "t_f_pred_command_s": 369.6},
+        master_attrs='stepsStage1="10" stepsStage2="10" maxExtraSteps="100"'))
+    cfg = CampaignConfig(scenario=str(ssd), runs=4, seed=5, controllers=("command",),
+                         dispersions=load_dispersions(DEFAULT), out_dir=tmp_path / "out",
+                         steps_per_stage=10, extra={"scenario_for": {"command": str(ssd)}})
+    result = run_campaign(cfg, master_run, client=client, progress=None, plots=False)
+    store = RunStore(cfg.out_dir / "campaign.sqlite")
+    rows = {r.run_id: r for r in store.rows()}
+    assert result.status == "complete" and sorted(rows) == [0, 1, 2, 3]
+    for i, r in rows.items():
+        applied = r.outputs["scenario"]["parameters_applied"]["vehicle"]
+        for name, value in cfg.dispersions.draw(cfg.seed, i).items():
+            assert applied[name] == pytest.approx(value, rel=1e-15), (i, name)
+        assert r.worker.startswith("tcp://")
+    weights = [rows[i].outputs["final_weight_lb"] for i in range(4)]
+    assert len(set(weights)) == 4  # the dispersions change the flight
+    # Run 2 again, in this process.
+    structure, mds = ssp.read_scenario(ssd, tmp_path / "w")
+    spec = cfg.spec(2, "command")
+    over = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
+    from dataclasses import replace
+    again = master.run_gauss_seidel(structure, mds, tmp_path / "again", overrides=over, plot=False,
+                                    settings=replace(structure.master, steps_stage1=10, steps_stage2=10))
+    assert again.status == rows[2].outputs["status"]
+    assert again.final_weight_lb == rows[2].outputs["final_weight_lb"]
+    assert again.final_time_s == rows[2].outputs["final_time_s"]
+
+
+def test_parse_controllers_labels_and_scenarios():
+    from orchestrator.campaign import parse_controllers
+
+    assert parse_controllers("zeroth, openloop,mine=ssp/x.ssd") == (("zeroth", "openloop", "mine"),
+                                                                    {"mine": "ssp/x.ssd"})
+    for bad in ("", "a,a", "a=", "1x", "a b"):
+        with pytest.raises(ValueError):
+            parse_controllers(bad)
