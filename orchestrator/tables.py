@@ -36,6 +36,8 @@ LABELS: Mapping[str, str] = MappingProxyType({
     "ch8_pulse": "new pulse (ch. 8)",
     "hjb_first": "HJB first (ch. 5)",
     "hjb_pulse": "HJB pulse (ch. 5-6)",
+    "zeroth_vacuum": "zeroth order, vacuum path",
+    "zeroth_pulse": "zeroth order, pulse path",
 })
 
 
@@ -166,6 +168,12 @@ class Table:
     rows: tuple[tuple, ...]
     formats: tuple[str, ...]
     notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def select(self, headers: Sequence[str]) -> "Table":
+        """The same table with only the columns ``headers`` (in that order)."""
+        idx = [self.headers.index(h) for h in headers]
+        return Table(self.name, self.title, tuple(headers), tuple(tuple(r[i] for i in idx) for r in self.rows),
+                     tuple(self.formats[i] for i in idx), self.notes)
 
     def formatted_rows(self) -> list[list[str]]:
         """Rows as strings ('-' for None/NaN)."""
@@ -346,9 +354,9 @@ def table_8_1(results: Sequence[MultiplierResult], t_stage_s: float = 153.54) ->
                      b.P_gamma if b else math.nan, _nan(p.P_gamma_stage),
                      "; ".join(s for s in ((a.status if a else "not computed"),
                                            (b.status if b else "not computed")) if s != "ok") or "ok"))
-    headers = ("method", "P_V 35 s", "P_V 35 s report", "P_gamma 35 s [1/rad]", "P_gamma 35 s report",
-               f"P_V {t_stage_s:g} s", f"P_V {t_stage_s:g} s report",
-               f"P_gamma {t_stage_s:g} s [1/rad]", f"P_gamma {t_stage_s:g} s report", "status")
+    headers = ("method", "P_V 35 s [slug s/ft]", "P_V 35 s report", "P_gamma 35 s [slug/rad]", "P_gamma 35 s report",
+               f"P_V {t_stage_s:g} s [slug s/ft]", f"P_V {t_stage_s:g} s report",
+               f"P_gamma {t_stage_s:g} s [slug/rad]", f"P_gamma {t_stage_s:g} s report", "status")
     formats = ("s", ".4f", ".4f", ".2f", ".2f", ".4f", ".4f", ".2f", ".2f", "s")
     notes = ("Units (ERRATA.md item 4): P_x = 125.79 slug/s x the minimum-time costate dt_f/dx "
              "(normalised by H(t_f) = -1), i.e. the multipliers of P = -m_f with m in slug; "

@@ -78,10 +78,10 @@ def test_table_8_1_places_values_by_initial_time():
            tb.MultiplierResult("shooting", 153.54, -0.815, -860.6),
            tb.MultiplierResult("hjb_first", 35.0, -2.25, -843.0, status="ok")]
     rows = {r["method"]: r for r in _csv_rows(tb.table_8_1(res))}
-    assert float(rows["shooting"]["P_V 35 s"]) == -1.2754
-    assert float(rows["shooting"]["P_gamma 153.54 s [1/rad]"]) == -860.6
+    assert float(rows["shooting"]["P_V 35 s [slug s/ft]"]) == -1.2754
+    assert float(rows["shooting"]["P_gamma 153.54 s [slug/rad]"]) == -860.6
     assert float(rows["shooting"]["P_gamma 35 s report"]) == -139.48
-    assert rows["HJB first (ch. 5)"]["P_V 153.54 s"] == ""
+    assert rows["HJB first (ch. 5)"]["P_V 153.54 s [slug s/ft]"] == ""
     assert "not computed" in rows["HJB first (ch. 5)"]["status"]
     assert float(rows["new pulse (ch. 8)"]["P_V 35 s report"]) == -1.3925
 
