@@ -121,3 +121,24 @@ def test_table_8_1_new_first_row_at_35_s(zeroth):
     r = c8.first_order_multipliers_ch8(zeroth, D)
     assert P_SCALE * r.lambda_V == pytest.approx(-2.2535, rel=0.01)
     assert P_SCALE * r.lambda_gamma == pytest.approx(-843.12, rel=0.04)
+
+
+# State at 153.54 s on the shooting optimum of the default problem (fmus/openloop/shooting.py,
+# solve_shooting(ShootingProblem())): an input here, not an output of the code under test.
+STAGING_ON_SHOOTING_PATH = dict(t0_s=153.54, h0_ft=188702.162, V0_ft_s=8704.01725, gamma0_rad=0.293694415)
+
+
+def test_table_8_1_new_first_row_at_staging_from_the_shooting_path():
+    """Table 8.1 at T0 = 153.54 s: 'new first' P_V = -0.8547, P_gamma = -908.35, from the state at
+    staging on the optimal path (ERRATA: the tight row, about 0.3%); also ERRATA 17's check
+    t_f0 + eps P1 = 368.2 s."""
+    from fmus.guidance import bvp
+    from fmus.vehicle.model import mass_slug
+    m = float(mass_slug(153.54, X0["t0_s"], X0["m0_slug"], D))
+    vac = bvp.solve(bvp.BVPState(m0_slug=m, **STAGING_ON_SHOOTING_PATH), bvp.Targets(), D)
+    assert vac.converged, vac.message
+    r = c8.first_order_multipliers_ch8(c8.constants_from_bvp(vac), D)
+    assert r.status == "ok", r.message
+    assert P_SCALE * r.lambda_V == pytest.approx(-0.8547, rel=1e-3)
+    assert P_SCALE * r.lambda_gamma == pytest.approx(-908.35, rel=5e-3)
+    assert vac.t_f_s + r.tau_1f_s == pytest.approx(368.2, abs=0.05)

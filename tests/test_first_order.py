@@ -105,3 +105,49 @@ def test_table_8_1_hjb_first_row_at_35_s(at35):
     assert P_SCALE == pytest.approx(125.79, abs=0.01)
     assert P_SCALE * r.lambda_V == pytest.approx(-2.2535, rel=0.01)
     assert P_SCALE * r.lambda_gamma == pytest.approx(-843.12, rel=0.04)
+
+
+# ----------------------------------------------------------------------
+# Closed loop (Table 7.1): GuidanceLaw + the RK4 plant, 400 steps per stage, cut-off on velocity.
+
+@pytest.fixture(scope="module")
+def flights():
+    from benchmarks.bench_first_order import fly
+    return {order: fly(order) for order in ("zeroth", "first", "first_pulse")}
+
+
+@pytest.fixture(scope="module")
+def shooting_weight_lb():
+    from fmus.openloop.shooting import ShootingProblem, solve_shooting
+    r = solve_shooting(ShootingProblem())
+    assert r.success, r.message
+    return float(r.weight_f_lb)
+
+
+def test_table_7_1_ordering_of_the_final_weights(flights, shooting_weight_lb):
+    """Table 7.1: zeroth 322,861 < first 329,293 < first pulse 330,576 <= shooting 330,678 lb."""
+    w = {k: f.weight_f_lb for k, f in flights.items()}
+    assert w["zeroth"] < w["first"] < w["first_pulse"] <= shooting_weight_lb
+
+
+def test_table_7_1_first_pulse_within_0_05_percent_of_the_shooting_optimum(flights, shooting_weight_lb):
+    gap = (shooting_weight_lb - flights["first_pulse"].weight_f_lb) / shooting_weight_lb
+    assert 0.0 <= gap < 5e-4
+
+
+@pytest.mark.parametrize("order", ["first", "first_pulse"])
+def test_table_7_1_terminal_errors(flights, order):
+    """Table 7.1 B.C. errors of the first-order rows: |dh| <= 1 ft, |dV| <= 0.1 ft/s, |dgamma| <= 0.001 deg."""
+    f = flights[order]
+    assert abs(f.dh_ft) <= 1.0
+    assert abs(f.dV_ft_s) <= 0.1
+    assert abs(f.dgamma_deg) <= 1e-3
+    assert f.statuses.get("failed", 0) == 0
+
+
+@pytest.mark.parametrize("order, t_f, weight", [("first", 369.91, 329293.0), ("first_pulse", 369.59, 330576.0)])
+def test_table_7_1_rows_beside_the_report(flights, order, t_f, weight):
+    """Our rows against the report's (ERRATA 1-3 defaults): within 0.1 s and 0.1% of the weight."""
+    f = flights[order]
+    assert f.t_f_s == pytest.approx(t_f, abs=0.1)
+    assert f.weight_f_lb == pytest.approx(weight, rel=1e-3)

@@ -308,10 +308,13 @@ class FirstOrderStrategy:
     name = "first"
     uses_pulses = False
 
-    def __init__(self, n_nodes: int = DEFAULT_NODES, pulses_per_stage: int = 1, pulse_nodes: int = 48) -> None:
+    def __init__(self, n_nodes: int = DEFAULT_NODES, pulses_per_stage: int = 1, pulse_nodes: int = 48,
+                 reaverage: int = 0, relaxation: float = 1.0) -> None:
         self.n_nodes = int(n_nodes)
         self.pulses_per_stage = int(pulses_per_stage)
         self.pulse_nodes = int(pulse_nodes)
+        self.reaverage = int(reaverage)
+        self.relaxation = float(relaxation)
         self._alpha: Optional[float] = None
         self._vacuum = None
         self._first: dict[int, FirstOrderResult] = {}
@@ -321,7 +324,7 @@ class FirstOrderStrategy:
 
     def reset(self) -> None:
         """Forget the warm starts."""
-        self.__init__(self.n_nodes, self.pulses_per_stage, self.pulse_nodes)
+        self.__init__(self.n_nodes, self.pulses_per_stage, self.pulse_nodes, self.reaverage, self.relaxation)
 
     # -- the zeroth-order problem and its first-order correction
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
@@ -393,4 +396,5 @@ class FirstPulseStrategy(FirstOrderStrategy):
         from fmus.guidance.pulses import solve_with_pulses
 
         return solve_with_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
-                                 n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter)
+                                 n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter,
+                                 reaverage=self.reaverage, relaxation=self.relaxation)

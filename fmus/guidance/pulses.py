@@ -188,7 +188,8 @@ def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]
 
 
 def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_stage: int = 1,
-                      n_nodes: int = 48, guess=None, tol=None, max_iter: int = 30):
+                      n_nodes: int = 48, guess=None, tol=None, max_iter: int = 30, reaverage: int = 0,
+                      relaxation: float = 1.0):
     """Average local-horizon pulses along the vacuum path (6.6) and re-solve the BVP with them (6.10)-(6.11).
 
     Parameters
@@ -207,6 +208,12 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
         Warm start of the pulse problem (default: the vacuum solution).
     tol, max_iter
         Newton settings of :func:`fmus.guidance.bvp.solve`.
+    reaverage : int
+        Extra passes (an option beyond the report, section 6.2 discusses it): average
+        the forces again along the last pulse path and re-solve, mixing old and new
+        forces as ``(1 - relaxation) old + relaxation new``. 0: the report's method.
+    relaxation : float
+        Weight of the new averages in a re-averaging pass.
 
     Returns
     -------
@@ -221,4 +228,13 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
     kw = {} if tol is None else {"tol": tol}
     sol = bvp.solve(state, targets, data, guess=vacuum if guess is None else guess,
                     pulses=to_bvp_pulses(schedule), max_iter=max_iter, **kw)
+    for _ in range(int(reaverage)):
+        if not sol.converged:
+            break
+        new = average_pulses(vacuum_path_sampler(sol), edges, data, "local", n_nodes)
+        r = float(relaxation)
+        schedule = PulseSchedule("local", edges,
+                                 tuple((1 - r) * a + r * b for a, b in zip(schedule.A1_lbf, new.A1_lbf)),
+                                 tuple((1 - r) * a + r * b for a, b in zip(schedule.A2_lbf, new.A2_lbf)))
+        sol = bvp.solve(state, targets, data, guess=sol, pulses=to_bvp_pulses(schedule), max_iter=max_iter, **kw)
     return sol, schedule
