@@ -1,0 +1,733 @@
+"""The zeroth-order two-point boundary-value problem: Newton on (lambda_h, C_u, C_w, t_f). Eqs. (4.41)-(4.59), (5.29)-(5.38).
+
+Unknowns
+--------
+``lambda_h`` (s/ft), ``C_u`` = lambda_u (s^2/ft), ``C_w`` = lambda_w at the
+current time t0 (s^2/ft) and the final time ``t_f`` (s). The report uses m_f
+(section 4.3); we use t_f because staging is at a fixed *time*, the arcs are
+cut in time, the master sizes its stage-2 steps from the predicted t_f
+(DESIGN.md), and m_f follows linearly (m_f = m_stage2 - sigma T_2 (t_f - t_stage)).
+
+Equations (all at t_f, from the closed form of :mod:`fmus.guidance.zeroth_order`):
+
+    r = (h_f - h_target, u_f - u_target, w_f - w_target, H_f + 1) = 0     # (4.43), (4.41), (4.42), (5.29)
+
+with u_target = V_f cos(gamma_f), w_target = -V_f sin(gamma_f) (4.11) and
+H_f = -lambda_h w_f - T rho_f/m_f + (C_u A_x + lambda_w,f A_z)/m_f + lambda_w,f g_s
+(5.29, w_f the path's own value). H(t_f) = -1 is the minimum-time normalisation
+(ERRATA 4): the multipliers are d t_f / d state.
+
+Newton
+------
+Analytic Jacobian (:meth:`fmus.guidance.zeroth_order.ZerothOrderPath.partials`:
+exact derivatives of the closed forms; t_f column from the rates at t_f and
+dH/dt = -q dH/dm). The iteration runs in scaled, nearly linear variables
+zeta = (ln rho_0, theta_0, theta_f, t_f): the norm of (C_u, C_w), the pitch at
+t0 and the pitch at t_f of the linear-tangent law tan(theta_p) = lambda_w/(-C_u)
+(a smooth change of variables; its Jacobian is analytic too), with residuals
+weighted by a speed and a distance scale, a step cap (angles and ln rho_0 by at
+most 0.5 per iteration, the time-to-go shrinks at most by half) and Armijo
+backtracking on the weighted residual. Convergence: every residual under its
+tolerance (:class:`Tolerances`). Failures are a status, never an exception.
+
+Cold start (no guess)
+---------------------
+The pitch law depends only on the direction of (lambda_h, C_u, C_w): with
+C_u = -1, tan(theta_p) = C_w + lambda_h (t - t0) is a linear-tangent law fixed by
+its pitch angles theta_a at t0 and theta_b at t_f. On a grid of
+(theta_a, theta_b) (every 5 deg, theta_a in [-30, 85], theta_b in [-60, 60]),
+t_f is bracketed and bisected (vectorised) so that u_f = u_target (u grows
+monotonically with t_f while cos(theta_p) > 0); the candidates are ranked by
+their h and w misses, the multipliers are scaled so that H_f = -1 (homogeneity
+of the state equations in the multipliers), and Newton starts from the best
+ones in turn (up to :data:`COLD_CANDIDATES`). No hand-tuned numbers of the
+launch problem enter.
+
+Warm start: the previous solution's constants, with C_w moved to the new t0
+along lambda_w(t) = C_w + lambda_h (t - t0) (:meth:`Unknowns.at`).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Sequence, Union
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from fmus.guidance.frames import wind_to_cartesian_state
+from fmus.guidance.zeroth_order import (PathSample, PulseSchedule, ZerothOrderPath, burn_arc,
+                                        make_arcs, stage_at)
+from fmus.vehicle.model import VehicleData, weight_lb
+
+__all__ = ["Targets", "BVPState", "Unknowns", "Tolerances", "BVPResult", "solve", "residual_and_jacobian",
+           "cold_guess", "extrapolate", "COLD_CANDIDATES"]
+
+#: How many of the best grid candidates the cold start tries Newton from.
+COLD_CANDIDATES = 6
+#: Fraction of the stage-2 start mass left at the latest admissible t_f.
+_MIN_MASS_FRACTION = 0.02
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Terminal constraints (chapter 7): h_f = 486,080 ft, V_f = 25,770 ft/s, gamma_f = 0 deg."""
+
+    h_f_ft: float = 486080.0
+    V_f_ft_s: float = 25770.0
+    gamma_f_rad: float = 0.0
+
+    @property
+    def u_f_ft_s(self) -> float:
+        """Target horizontal speed V_f cos(gamma_f), ft/s. Eq. (4.11)."""
+        return self.V_f_ft_s * math.cos(self.gamma_f_rad)
+
+    @property
+    def w_f_ft_s(self) -> float:
+        """Target vertical speed -V_f sin(gamma_f) (positive down), ft/s. Eq. (4.11)."""
+        return -self.V_f_ft_s * math.sin(self.gamma_f_rad)
+
+
+@dataclass(frozen=True)
+class BVPState:
+    """The current (initial) state of the boundary-value problem.
+
+    Attributes
+    ----------
+    t0_s : float
+        Time from lift-off, s.
+    h0_ft : float
+        Altitude, ft.
+    V0_ft_s : float
+        Speed, ft/s.
+    gamma0_rad : float
+        Flight-path angle, rad.
+    m0_slug : float
+        Mass, slug.
+    stage : int or None
+        Stage (None: :func:`fmus.guidance.zeroth_order.stage_at`).
+    """
+
+    t0_s: float
+    h0_ft: float
+    V0_ft_s: float
+    gamma0_rad: float
+    m0_slug: float
+    stage: Optional[int] = None
+
+    @property
+    def u0_ft_s(self) -> float:
+        return self.V0_ft_s * math.cos(self.gamma0_rad)  # Eq. (4.11)
+
+    @property
+    def w0_ft_s(self) -> float:
+        return -self.V0_ft_s * math.sin(self.gamma0_rad)  # Eq. (4.11)
+
+    def problem(self) -> Optional[str]:
+        """None if the state is usable, else a message naming the bad value."""
+        for name, unit in (("t0_s", "s"), ("h0_ft", "ft"), ("V0_ft_s", "ft/s"), ("gamma0_rad", "rad"),
+                           ("m0_slug", "slug")):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                return f"{name} = {v!r} [{unit}] is not a finite number"
+        if not self.m0_slug > 0.0:
+            return f"m0_slug = {self.m0_slug!r} [slug] must be > 0"
+        if not self.V0_ft_s > 0.0:
+            return f"V0_ft_s = {self.V0_ft_s!r} [ft/s] must be > 0"
+        if self.stage is not None and self.stage not in (1, 2):
+            return f"stage = {self.stage!r} must be 1 or 2"
+        return None
+
+
+@dataclass(frozen=True)
+class Unknowns:
+    """The BVP unknowns: lambda_h (s/ft), C_u (s^2/ft), C_w = lambda_w(t0_s) (s^2/ft), t_f (s)."""
+
+    lambda_h: float
+    c_u: float
+    c_w: float
+    t_f_s: float
+    t0_s: float
+
+    def at(self, t0_s: float) -> "Unknowns":
+        """The same multiplier functions referred to another current time (C_w moved along lambda_w(t))."""
+        return Unknowns(self.lambda_h, self.c_u, self.c_w + self.lambda_h * (t0_s - self.t0_s), self.t_f_s, t0_s)
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.lambda_h, self.c_u, self.c_w, self.t_f_s])
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Convergence: every |residual| below its tolerance.
+
+    Attributes
+    ----------
+    h_ft : float
+        |h_f - h_target|, ft.
+    v_ft_s : float
+        |u_f - u_target| and |w_f - w_target|, ft/s.
+    hamiltonian : float
+        |H_f + 1| (dimensionless).
+    """
+
+    h_ft: float = 1e-7
+    v_ft_s: float = 1e-9
+    hamiltonian: float = 1e-11
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.h_ft, self.v_ft_s, self.v_ft_s, self.hamiltonian])
+
+
+@dataclass(frozen=True)
+class BVPResult:
+    """Outcome of :func:`solve`.
+
+    Attributes
+    ----------
+    lambda_h, c_u, c_w : float
+        Multiplier constants (s/ft, s^2/ft, s^2/ft); c_w = lambda_w at ``t0_s``.
+    t_f_s : float
+        Final (cut-off) time, s.
+    m_f_slug, weight_f_lb : float
+        Final mass (slug) and sea-level weight (lb).
+    status : str
+        ``"converged"`` or ``"failed"``.
+    message : str
+        What happened (the reason of a failure).
+    iterations : int
+        Newton iterations (Jacobian evaluations with a step), all attempts included.
+    residual : ndarray, shape (4,)
+        (h_f - h_target ft, u_f - u_target ft/s, w_f - w_target ft/s, H_f + 1) at the returned unknowns.
+    residual_norm : float
+        max_i |residual_i| / tolerance_i (< 1 when converged).
+    nfev : int
+        Closed-form path evaluations.
+    wall_time_s : float
+        Wall time, s.
+    t0_s : float
+        Current time of the problem, s.
+    cold_start : bool
+        True if the cold start was used.
+    path : ZerothOrderPath or None
+        The path of the returned unknowns (None if it could not be built).
+    jacobian : ndarray or None, shape (4, 4)
+        d residual / d (lambda_h, C_u, C_w, t_f) at the returned unknowns.
+    state : BVPState or None
+        The problem's initial state.
+    """
+
+    lambda_h: float
+    c_u: float
+    c_w: float
+    t_f_s: float
+    m_f_slug: float
+    weight_f_lb: float
+    status: str
+    message: str
+    iterations: int
+    residual: np.ndarray
+    residual_norm: float
+    nfev: int
+    wall_time_s: float
+    t0_s: float
+    cold_start: bool = False
+    path: Optional[ZerothOrderPath] = field(default=None, repr=False)
+    jacobian: Optional[np.ndarray] = field(default=None, repr=False)
+    state: Optional[BVPState] = field(default=None, repr=False)
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    def unknowns(self) -> Unknowns:
+        return Unknowns(self.lambda_h, self.c_u, self.c_w, self.t_f_s, self.t0_s)
+
+    def _need_path(self) -> ZerothOrderPath:
+        if self.path is None:
+            raise ValueError(f"BVPResult has no path (status {self.status!r}: {self.message})")
+        return self.path
+
+    def evaluate(self, t_s: ArrayLike) -> PathSample:
+        """States, multipliers (Cartesian and wind axes), theta_p, alpha and H at times ``t_s``."""
+        return self._need_path().evaluate(t_s)
+
+    def theta_p_rad(self, t_s: ArrayLike) -> np.ndarray:
+        """Pitch angle of the zeroth-order law (4.25) at times ``t_s``, rad."""
+        return self.evaluate(t_s).theta_p_rad
+
+    def alpha_rad(self, t_s: ArrayLike) -> np.ndarray:
+        """Angle of attack theta_p - gamma along the zeroth-order path at times ``t_s``, rad."""
+        return self.evaluate(t_s).alpha_rad
+
+    def sensitivity(self) -> np.ndarray:
+        """d(lambda_h, C_u, C_w, t_f)/d(h0, u0, w0) at the solution (implicit function theorem).
+
+        The (4, 3) matrix solves J dz/dx0 = -dr/dx0 with dr/dh0 = (1, 0, 0, 0),
+        dr/du0 = (0, 1, 0, 0), dr/dw0 = (-(t_f - t0), 0, 1, -lambda_h): the
+        linear system (5.31) of the report, used by the first-order corrections.
+        """
+        if self.jacobian is None:
+            raise ValueError(f"BVPResult has no Jacobian (status {self.status!r}: {self.message})")
+        drdx = np.array([[1.0, 0.0, -(self.t_f_s - self.t0_s)],
+                         [0.0, 1.0, 0.0],
+                         [0.0, 0.0, 1.0],
+                         [0.0, 0.0, -self.lambda_h]])
+        return -np.linalg.solve(self.jacobian, drdx)
+
+
+# ----------------------------------------------------------------------
+# Residual and Jacobian
+
+def _path(z: np.ndarray, state: BVPState, data: VehicleData, pulses: Optional[PulseSchedule]) -> ZerothOrderPath:
+    arcs = make_arcs(state.t0_s, state.m0_slug, float(z[3]), data, pulses, state.stage)
+    return ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
+                           float(z[2]), data.g_s_ft_s2)
+
+
+def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, targets: Targets,
+                          data: VehicleData, pulses: Optional[PulseSchedule] = None,
+                          jacobian: bool = True):
+    """Residuals (5.29) and h, u, w at t_f, and their analytic Jacobian.
+
+    Parameters
+    ----------
+    z : Unknowns or array_like
+        (lambda_h s/ft, C_u s^2/ft, C_w s^2/ft, t_f s), C_w at ``state.t0_s``.
+    state, targets, data, pulses
+        The problem.
+    jacobian : bool, optional
+        Also return the Jacobian.
+
+    Returns
+    -------
+    r : ndarray, shape (4,)
+        (h_f - h_target ft, u_f - u_target ft/s, w_f - w_target ft/s, H_f + 1).
+    J : ndarray, shape (4, 4) or None
+        d r / d (lambda_h, C_u, C_w, t_f).
+    path : ZerothOrderPath
+
+    Raises
+    ------
+    ValueError
+        If the path cannot be built (t_f <= t0, mass not positive).
+    """
+    zz = z.at(state.t0_s).vector() if isinstance(z, Unknowns) else np.asarray(z, dtype=float)
+    path = _path(zz, state, data, pulses)
+    tf = np.array(path.t_f_s)
+    lh, cu = path.lambda_h, path.c_u
+    if jacobian:
+        s, du, dw, dh = path.partials(tf)
+    else:
+        s = path.states(tf)
+    u_f, w_f, h_f = float(s.u_ft_s), float(s.w_ft_s), float(s.h_ft)
+    H_f = float(path.hamiltonian(tf, w_f))  # Eq. (5.29)
+    r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
+    if not jacobian:
+        return r, None, path
+    last = path.arcs[-1]
+    m_f = path.m_f_slug
+    lw_f = float(path.lambda_w(tf))
+    rho_f = math.hypot(cu, lw_f)
+    ttg = path.t_f_s - path.t0_s
+    dH_dlw = -last.thrust_lbf * lw_f / (rho_f * m_f) + last.az_lbf / m_f + data.g_s_ft_s2
+    dH_dcu = -last.thrust_lbf * cu / (rho_f * m_f) + last.ax_lbf / m_f
+    du_dt, dw_dt, dh_dt, _ = path.rates(tf)
+    J = np.empty((4, 4))
+    J[0, :3] = dh
+    J[1, :3] = du
+    J[2, :3] = dw
+    J[3, 0] = -w_f - lh * dw[0] + ttg * dH_dlw  # (5.32) plus -lambda_h dw_f/dlambda_h
+    J[3, 1] = -lh * dw[1] + dH_dcu  # (5.33)
+    J[3, 2] = -lh * dw[2] + dH_dlw  # (5.34)
+    J[0, 3] = float(dh_dt)
+    J[1, 3] = float(du_dt)
+    J[2, 3] = float(dw_dt)
+    J[3, 3] = float(path.hamiltonian_rate(tf))  # dH/dt = -q dH/dm along the extremal
+    return r, J, path
+
+
+# ----------------------------------------------------------------------
+# Newton
+
+def _to_angles(z: np.ndarray, t0: float) -> np.ndarray:
+    """(lambda_h, C_u, C_w, t_f) -> zeta = (ln rho_0, theta_0, theta_f, t_f).
+
+    rho_0 = |(C_u, C_w)|; theta_0 = atan2(C_w, -C_u) is the pitch (4.25) at t0;
+    theta_f = atan(lambda_w(t_f) / -C_u) the pitch at t_f (the linear-tangent law).
+    """
+    lh, cu, cw, tf = z
+    return np.array([math.log(math.hypot(cu, cw)), math.atan2(cw, -cu),
+                     math.atan((cw + lh * (tf - t0)) / -cu), tf])
+
+
+def _from_angles(zeta: np.ndarray, t0: float) -> tuple[np.ndarray, np.ndarray]:
+    """zeta -> z = (lambda_h, C_u, C_w, t_f) and dz/dzeta (4 x 4)."""
+    s, a, b, tf = zeta
+    rho = math.exp(s)
+    ttg = tf - t0
+    ca, sa, tb = math.cos(a), math.sin(a), math.tan(b)
+    cu, cw = -rho * ca, rho * sa
+    lh = rho * (ca * tb - sa) / ttg  # lambda_w(t_f) = -C_u tan(theta_f)
+    M = np.array([[lh, rho * (-sa * tb - ca) / ttg, rho * ca * (1.0 + tb * tb) / ttg, -lh / ttg],
+                  [cu, rho * sa, 0.0, 0.0],
+                  [cw, rho * ca, 0.0, 0.0],
+                  [0.0, 0.0, 0.0, 1.0]])
+    return np.array([lh, cu, cw, tf]), M
+
+
+def _weights(state: BVPState, targets: Targets, ttg: float) -> np.ndarray:
+    """Residual weights: 1/distance, 1/speed, 1/speed, 1."""
+    v_s = math.hypot(targets.u_f_ft_s - state.u0_ft_s, targets.w_f_ft_s - state.w0_ft_s) + 1.0
+    h_s = 0.5 * v_s * max(ttg, 1e-6) + 1.0
+    return np.array([1.0 / h_s, 1.0 / v_s, 1.0 / v_s, 1.0])
+
+
+def _t_max(state: BVPState, data: VehicleData) -> float:
+    """Latest admissible t_f: the stage-2 mass down to a small fraction."""
+    st = stage_at(state.t0_s, state.m0_slug, data) if state.stage is None else state.stage
+    q2 = data.mass_flow_slug_s(2)
+    if st == 1 and state.t0_s < data.t_stage_s:
+        m2 = state.m0_slug - data.mass_flow_slug_s(1) * (data.t_stage_s - state.t0_s) - data.staging_drop_mass_slug
+        t2 = data.t_stage_s
+    else:
+        m2 = state.m0_slug - (data.staging_drop_mass_slug if st == 1 else 0.0)
+        t2 = state.t0_s
+    return t2 + (1.0 - _MIN_MASS_FRACTION) * m2 / q2
+
+
+def _project_scale(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrderPath, w_f_ft_s: float):
+    """Rescale the multipliers so that H_f = -1; r, J and the path follow analytically.
+
+    The states do not depend on the scale of (lambda_h, C_u, C_w) (the pitch law
+    (4.25) is homogeneous of degree 0) and H is homogeneous of degree 1, so with
+    kappa = -1/H_f: z_mult -> kappa z_mult, r[3] -> kappa H_f + 1 (0 up to
+    rounding), d(h, u, w)/d z_mult -> /kappa, dH/dt_f -> * kappa, dH/dz_mult
+    unchanged. Returns (z, r, J, path); unchanged if H_f >= 0 (wrong branch).
+    """
+    H = r[3] - 1.0
+    if not (math.isfinite(H) and H < 0.0):
+        return z, r, J, path
+    kappa = -1.0 / H
+    z = z.copy()
+    z[:3] *= kappa
+    r = r.copy()
+    new = path.rescaled(kappa)
+    r[3] = float(new.hamiltonian(np.array(new.t_f_s), w_f_ft_s)) + 1.0  # Eq. (5.29)
+    J = J.copy()
+    J[:3, :3] /= kappa
+    J[3, 3] *= kappa
+    return z, r, J, new
+
+
+def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
+            pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
+    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations).
+
+    The iteration runs in zeta = (ln rho_0, theta_0, theta_f, t_f) (:func:`_to_angles`),
+    a change of variables in which the final states depend almost linearly on
+    the unknowns even when the pitch program swings by tens of degrees between
+    two updates (the last seconds of flight); the Jacobian is the analytic one
+    times dz/dzeta. After every evaluation the multiplier scale is projected
+    onto H_f = -1 exactly (:func:`_project_scale`), so Newton effectively works
+    on (theta_0, theta_f, t_f). Step cap: |d theta| <= 0.5 rad, the time-to-go
+    shrinks at most by half, t_f stays before the propellant limit; then Armijo
+    backtracking on the weighted residual.
+    """
+    tolv = tol.vector()
+    t0 = state.t0_s
+
+    def evaluate(z):
+        r, J, path = residual_and_jacobian(z, state, targets, data, pulses)
+        counters["nfev"] += 1
+        z, r, J, path = _project_scale(z, r, J, path, r[2] + targets.w_f_ft_s)
+        return z, r, J, path
+
+    t_max = _t_max(state, data)
+    try:
+        z, r, J, path = evaluate(np.asarray(z0, dtype=float))
+        zeta = _to_angles(z, t0)
+        _, M = _from_angles(zeta, t0)
+    except (ValueError, ZeroDivisionError, OverflowError) as exc:
+        return np.asarray(z0, dtype=float), np.full(4, np.nan), None, None, False, f"initial guess unusable: {exc}", 0
+    it = 0
+    while True:
+        if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
+            return z, r, J, path, False, "non-finite residual or Jacobian", it
+        if np.all(np.abs(r) < tolv):
+            return z, r, J, path, True, f"converged in {it} iterations", it
+        if it >= max_iter:
+            return z, r, J, path, False, f"no convergence in {max_iter} iterations", it
+        ttg = zeta[3] - t0
+        w = _weights(state, targets, ttg)
+        d = np.array([1.0, 1.0, 1.0, ttg])
+        Js = (w[:, None] * (J @ M)) * d[None, :]
+        rs = w * r
+        try:
+            step = d * np.linalg.solve(Js, -rs)
+        except np.linalg.LinAlgError:
+            return z, r, J, path, False, "singular Jacobian", it
+        if not np.all(np.isfinite(step)):
+            return z, r, J, path, False, "singular Jacobian (non-finite Newton step)", it
+        it += 1
+        lam = min(1.0, 0.5 / max(np.max(np.abs(step[1:3])), 1e-300))
+        if step[3] < 0.0:
+            lam = min(lam, 0.5 * ttg / -step[3])
+        if step[3] > 0.0 and zeta[3] + lam * step[3] > t_max:
+            lam = min(lam, 0.5 * (t_max - zeta[3]) / step[3])
+        phi0 = 0.5 * float(rs @ rs)
+        accepted = False
+        for _ in range(40):
+            try:
+                zt, _ = _from_angles(zeta + lam * step, t0)
+                zt, rt, Jt, pt = evaluate(zt)
+                zetat = _to_angles(zt, t0)
+                _, Mt = _from_angles(zetat, t0)
+            except (ValueError, ZeroDivisionError, OverflowError):
+                lam *= 0.5
+                continue
+            rst = w * rt
+            phit = 0.5 * float(rst @ rst)
+            if np.all(np.isfinite(rt)) and np.all(np.isfinite(Jt)) and (
+                    phit <= (1.0 - 1e-4 * lam) * phi0 or np.all(np.abs(rt) < tolv)):
+                accepted = True
+                break
+            lam *= 0.5
+        if not accepted:
+            return z, r, J, path, False, f"line search failed at iteration {it}", it
+        zeta, z, M, r, J, path = zetat, zt, Mt, rt, Jt, pt
+
+
+def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
+                     pulses: Optional[PulseSchedule]) -> list[np.ndarray]:
+    """Cold-start candidates (see the module docstring), best first, scaled to H_f = -1."""
+    t0 = state.t0_s
+    t_max = _t_max(state, data)
+    if not t_max > t0:
+        return []
+    arcs = make_arcs(t0, state.m0_slug, t_max, data, pulses, state.stage)
+    ta = np.radians(np.arange(-30.0, 85.1, 5.0))
+    tb = np.radians(np.arange(-60.0, 60.1, 5.0))
+    A, B = np.meshgrid(np.tan(ta), np.tan(tb), indexing="ij")
+    A, B = A.ravel(), B.ravel()
+    n = A.size
+    cu = -np.ones(n)
+    a_t0 = np.array([a.t_start_s for a in arcs])
+    a_len = np.array([a.t_end_s - a.t_start_s for a in arcs])
+    a_m = np.array([a.m_start_slug for a in arcs])
+    a_T = np.array([a.thrust_lbf for a in arcs])
+    a_q = np.array([a.mass_flow_slug_s for a in arcs])
+    a_ax = np.array([a.ax_lbf for a in arcs])
+    a_az = np.array([a.az_lbf for a in arcs])
+    g = data.g_s_ft_s2
+
+    def final(tf: np.ndarray):
+        lh = (B - A) / (tf - t0)
+        tau = np.clip(tf[:, None] - a_t0[None, :], 0.0, a_len[None, :])
+        l0 = A[:, None] + lh[:, None] * (a_t0[None, :] - t0)
+        s = burn_arc(a_m[None, :] - a_q[None, :] * tau, m0_slug=a_m[None, :], thrust_lbf=a_T[None, :],
+                     mass_flow_slug_s=a_q[None, :], lambda_h=lh[:, None], c_u=cu[:, None], lambda_w0=l0,
+                     u0_ft_s=0.0, w0_ft_s=0.0, h0_ft=0.0, x0_ft=0.0, g_s_ft_s2=g, ax_lbf=a_ax[None, :],
+                     az_lbf=a_az[None, :])
+        w_start = state.w0_ft_s + np.concatenate((np.zeros((n, 1)), np.cumsum(s.w_ft_s, axis=1)[:, :-1]), axis=1)
+        u_f = state.u0_ft_s + s.u_ft_s.sum(axis=1)
+        w_f = state.w0_ft_s + s.w_ft_s.sum(axis=1)
+        h_f = state.h0_ft + (s.h_ft - w_start * tau).sum(axis=1)
+        return u_f, w_f, h_f, lh
+
+    with np.errstate(all="ignore"):
+        lo = np.full(n, t0 + 1e-3 * (t_max - t0))
+        hi = np.full(n, t_max)
+        ok = (final(lo)[0] < targets.u_f_ft_s) & (final(hi)[0] > targets.u_f_ft_s)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            up = final(mid)[0] > targets.u_f_ft_s
+            hi = np.where(up, mid, hi)
+            lo = np.where(up, lo, mid)
+        tf = 0.5 * (lo + hi)
+        u_f, w_f, h_f, lh = final(tf)
+        v_s = math.hypot(targets.u_f_ft_s - state.u0_ft_s, targets.w_f_ft_s - state.w0_ft_s) + 1.0
+        h_s = 0.5 * v_s * (tf - t0) + 1.0
+        miss = ((h_f - targets.h_f_ft) / h_s) ** 2 + ((w_f - targets.w_f_ft_s) / v_s) ** 2
+        miss = np.where(ok & np.isfinite(miss), miss, np.inf)
+    order = np.argsort(miss)
+    out = []
+    for i in order[: 4 * COLD_CANDIDATES]:
+        if not np.isfinite(miss[i]):
+            break
+        z = np.array([lh[i], -1.0, A[i], tf[i]])
+        try:
+            r, _, _ = residual_and_jacobian(z, state, Targets(targets.h_f_ft, targets.V_f_ft_s, targets.gamma_f_rad),
+                                            data, pulses, jacobian=False)
+        except ValueError:
+            continue
+        H_unit = r[3] - 1.0  # H_f of the unnormalised direction
+        if not (np.isfinite(H_unit) and H_unit < 0.0):
+            continue
+        kappa = -1.0 / H_unit  # H is homogeneous of degree 1 in the multipliers
+        out.append(np.array([kappa * lh[i], -kappa, kappa * A[i], tf[i]]))
+        if len(out) >= COLD_CANDIDATES:
+            break
+    return out
+
+
+def _lagrange(x: np.ndarray, y: np.ndarray, x0: float) -> np.ndarray:
+    """The interpolation polynomial through (x_i, y_i) (rows of y) evaluated at x0."""
+    out = np.zeros(y.shape[1:])
+    for i in range(len(x)):
+        li = 1.0
+        for j in range(len(x)):
+            if j != i:
+                li *= (x0 - x[j]) / (x[i] - x[j])
+        out = out + li * y[i]
+    return out
+
+
+def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> Optional[Unknowns]:
+    """Predictor for a warm start: the unknowns extrapolated from earlier solutions.
+
+    Uses the last ``degree + 1`` converged solutions of ``history`` (fewer if
+    fewer are given). t_f is extrapolated in time; the other unknowns, as
+    zeta = (ln rho_0, theta_0, theta_f) at each solution's own t0
+    (:func:`_to_angles`), are extrapolated in ln(time-to-go). Along a closed
+    loop the solutions change smoothly, and the corrections the law makes grow
+    like a power of 1/time-to-go in the last seconds (the pitch program then
+    swings by 10 deg or more per step: theta_f reaches 85 deg one second before
+    cut-off in the full-model loop), which the logarithm absorbs: measured on
+    the last three updates of that loop, the predictor's pitch error is 0.5-1.3
+    deg with ln(time-to-go) against 2.7-4 deg with time. None if ``history`` is
+    empty, a value is not finite or the times are not increasing.
+    """
+    hist = [h for h in history if h.converged][-(degree + 1):]
+    if not hist:
+        return None
+    if len(hist) == 1:
+        return hist[-1].unknowns().at(t0_s)
+    ts = np.array([h.t0_s for h in hist])
+    if np.any(np.diff(ts) <= 0.0) or not t0_s > ts[-1]:
+        return hist[-1].unknowns().at(t0_s)
+    zs = np.array([_to_angles(h.unknowns().vector(), h.t0_s) for h in hist])
+    t_f = float(_lagrange(ts, zs[:, 3:], t0_s)[0])
+    if not (math.isfinite(t_f) and t_f > t0_s):
+        return None
+    s_hist = np.log(zs[:, 3] - ts)
+    s_new = math.log(t_f - t0_s)
+    if np.any(np.diff(s_hist) == 0.0):
+        return hist[-1].unknowns().at(t0_s)
+    zeta = np.append(_lagrange(s_hist, zs[:, :3], s_new), t_f)
+    if not np.all(np.isfinite(zeta)) or abs(zeta[2]) >= 0.5 * math.pi:
+        return None
+    try:
+        z, _ = _from_angles(zeta, t0_s)
+    except (ValueError, ZeroDivisionError, OverflowError):
+        return None
+    return Unknowns(float(z[0]), float(z[1]), float(z[2]), float(z[3]), float(t0_s))
+
+
+def cold_guess(state: BVPState, targets: Targets, data: VehicleData,
+               pulses: Optional[PulseSchedule] = None) -> Optional[Unknowns]:
+    """The best cold-start candidate (see the module docstring), or None if there is none."""
+    c = _grid_candidates(state, targets, data, pulses)
+    if not c:
+        return None
+    z = c[0]
+    return Unknowns(float(z[0]), float(z[1]), float(z[2]), float(z[3]), state.t0_s)
+
+
+def solve(state: BVPState, targets: Targets = Targets(), data: VehicleData = VehicleData(), *,
+          guess: Union[None, Unknowns, BVPResult, Sequence[Union[Unknowns, BVPResult]]] = None,
+          pulses: Optional[PulseSchedule] = None, tol: Tolerances = Tolerances(), max_iter: int = 30,
+          cold_fallback: bool = True) -> BVPResult:
+    """Solve the zeroth-order boundary-value problem from ``state``.
+
+    Parameters
+    ----------
+    state : BVPState
+        Current time and state.
+    targets : Targets, optional
+        Terminal constraints.
+    data : VehicleData, optional
+        Vehicle data (vacuum thrust, mass flow, staging, g_s are used).
+    guess : Unknowns or BVPResult or sequence of them, optional
+        Warm start(s), tried in order (each moved to ``state.t0_s``); None: cold start.
+    pulses : PulseSchedule, optional
+        Constant pulse forces per arc (section 6.1); None: vacuum.
+    tol : Tolerances, optional
+        Convergence tolerances.
+    max_iter : int, optional
+        Newton iterations per attempt.
+    cold_fallback : bool, optional
+        If the warm start fails, try the cold start.
+
+    Returns
+    -------
+    BVPResult
+        Never raises for a non-converging or invalid problem: see ``status``
+        and ``message``.
+    """
+    wall0 = time.perf_counter()
+    counters = {"nfev": 0}
+    problem = state.problem()
+    if problem is not None:
+        return _failed(state, f"invalid state: {problem}", 0, counters, wall0)
+    iterations = 0
+    messages = []
+    attempts: list[tuple[np.ndarray, bool]] = []
+    guesses = [] if guess is None else [guess] if isinstance(guess, (Unknowns, BVPResult)) else list(guess)
+    for g in guesses:
+        g = (g.unknowns() if isinstance(g, BVPResult) else g).at(state.t0_s)
+        if not all(math.isfinite(v) for v in g.vector()):
+            messages.append(f"warm start unusable: {g!r} is not finite")
+        elif g.t_f_s <= state.t0_s:
+            messages.append(f"warm start unusable: t_f = {g.t_f_s!r} s is not after t0 = {state.t0_s!r} s")
+        else:
+            attempts.append((g.vector(), False))
+    best = None
+    tried_cold = False
+    i = 0
+    while True:
+        if i >= len(attempts):
+            if tried_cold or (guesses and not cold_fallback):
+                break
+            tried_cold = True
+            cands = _grid_candidates(state, targets, data, pulses)
+            counters["nfev"] += 1
+            if not cands:
+                messages.append("cold start: no grid candidate reaches the target speed")
+                break
+            attempts.extend((c, True) for c in cands)
+            continue
+        z0, cold = attempts[i]
+        i += 1
+        z, r, J, path, ok, msg, it = _newton(z0, state, targets, data, pulses, tol, max_iter, counters)
+        iterations += it
+        messages.append(("cold" if cold else "warm") + f" start: {msg}")
+        if ok:
+            return _result(state, data, z, r, J, path, "converged", "; ".join(messages), iterations, counters,
+                           wall0, tol, cold)
+        if path is not None and np.all(np.isfinite(r)):
+            if best is None or np.max(np.abs(r) / tol.vector()) < np.max(np.abs(best[1]) / tol.vector()):
+                best = (z, r, J, path, cold)
+    if best is None:
+        return _failed(state, "; ".join(messages) or "no attempt", iterations, counters, wall0)
+    z, r, J, path, cold = best
+    return _result(state, data, z, r, J, path, "failed", "; ".join(messages), iterations, counters, wall0, tol, cold)
+
+
+def _result(state, data, z, r, J, path, status, message, iterations, counters, wall0, tol, cold) -> BVPResult:
+    m_f = path.m_f_slug
+    return BVPResult(lambda_h=float(z[0]), c_u=float(z[1]), c_w=float(z[2]), t_f_s=float(z[3]),
+                     m_f_slug=m_f, weight_f_lb=float(weight_lb(m_f, data)), status=status, message=message,
+                     iterations=iterations, residual=np.asarray(r, dtype=float),
+                     residual_norm=float(np.max(np.abs(r) / tol.vector())), nfev=counters["nfev"],
+                     wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, cold_start=cold, path=path,
+                     jacobian=J, state=state)
+
+
+def _failed(state, message, iterations, counters, wall0) -> BVPResult:
+    nan = math.nan
+    return BVPResult(lambda_h=nan, c_u=nan, c_w=nan, t_f_s=nan, m_f_slug=nan, weight_f_lb=nan,
+                     status="failed", message=message, iterations=iterations, residual=np.full(4, nan),
+                     residual_norm=nan, nfev=counters["nfev"], wall_time_s=time.perf_counter() - wall0,
+                     t0_s=state.t0_s if isinstance(state.t0_s, float) else nan, state=state)

@@ -1,0 +1,789 @@
+"""Closed-form zeroth-order burn arcs (vacuum, flat Earth), Eqs. (4.18)-(4.59), pulses (6.5)-(6.11).
+
+The zeroth-order problem of chapter 4 is solved in the Cartesian frame of
+section 4.2 (``w`` positive **down**, see :mod:`fmus.guidance.frames`):
+
+    X' = u,  h' = -w,  u' = (T cos(theta_p) + A_x) / m,
+    w' = (-T sin(theta_p) + A_z) / m + g_s,  m' = -sigma T      # Eqs. (4.18)-(4.22), (6.5)
+
+with constant pulse forces ``A_x``, ``A_z`` (lbf) per arc (section 6.1; zero
+for the vacuum problem). The multipliers are lambda_X = 0, lambda_h constant,
+lambda_u = C_u constant and lambda_w linear in time (4.26)-(4.28), continuous
+across staging (4.44)-(4.50); the pitch law is (4.25) with atan2 (ERRATA 15):
+(cos theta_p, sin theta_p) = (-lambda_u, lambda_w) / sqrt(lambda_u^2 + lambda_w^2).
+
+Arc function
+------------
+:func:`burn_arc` is the one closed form of every arc (stage 1, stage 2, pulse
+sub-arcs): the states at any mass of an arc of constant thrust ``T``, mass
+flow ``q = sigma T`` and pulse forces, from the state and lambda_w at the arc
+start. It is the report's (4.41)-(4.43) and (6.10) (with ERRATA 10 and 11)
+rewritten with four basic integrals over the arc time s in [0, tau],
+tau = (m_a - m)/q, lambda_w(s) = lambda_w0 + lambda_h s, rho = |(C_u, lambda_w)|:
+
+    G0 = int ds/rho            (asinh terms of 4.42, 4.43, stable divided difference)
+    G1 = int lambda_w/rho ds   (= (rho(tau) - rho(0))/lambda_h, the square roots of 4.43)
+    F1 = int ds/(m rho)        (the asinh((2a + b m)/(m sqrt(Delta))) terms of 4.41)
+    F2 = int lambda_w/(m rho) ds = Cbar F1 - (lambda_h/q) G0   (4.42, Cbar of 4.35)
+
+    u = u_a - T C_u F1 + (A_x/q) ln(m_a/m)                               # Eqs. (4.41), (6.10)
+    w = w_a - T F2 + (A_z/q) ln(m_a/m) + g_s tau                          # Eqs. (4.42), (6.10)
+    h = h_a - w_a tau + (T/q)(G1 - m F2) - (A_z/q^2) L - g_s tau^2/2      # Eqs. (4.43), (6.10)
+    X = X_a + u_a tau - (T C_u/q)(G0 - m F1) + (A_x/q^2) L                # Eq. (4.43), X line
+    L = m ln(m/m_a) + m_a - m
+
+(h and X by parts: int_0^tau F ds = (1/q) int (m(s) - m(tau)) F'(s) ds.) The
+differences of inverse hyperbolic sines are evaluated without cancellation:
+asinh x2 - asinh x1 = asinh(x2 sqrt(1+x1^2) - x1 sqrt(1+x2^2)), and
+F1 = ln[m_a N(tau) / (m N(0))] / (q rho_bar) with N = rho_bar rho + p_bar.p,
+p_bar = (C_u, Cbar), which is the report's asinh form with the common factor
+|lambda_h C_u| / q cancelled analytically (no division by lambda_h anywhere:
+the arc stays accurate for lambda_h -> 0 and for tiny arcs).
+
+:func:`burn_arc_partials` adds the exact partial derivatives of u, w, h with
+respect to (lambda_h, C_u, lambda_w0), by differentiating these closed forms
+(used for the Newton Jacobian of :mod:`fmus.guidance.bvp` and for the
+first-order quadratures of chapter 5).
+
+Paths
+-----
+:func:`make_arcs` splits the flight from the current (t0, m0) to t_f into arcs
+(stage-1 remainder, the mass drop at ``data.t_stage_s``, stage 2 to t_f; and
+any pulse sub-arcs of a :class:`PulseSchedule`). :class:`ZerothOrderPath`
+chains :func:`burn_arc` over them with continuous multipliers
+(4.44)-(4.59), vectorised over arcs, and evaluates states, multipliers, pitch,
+Hamiltonian and partials at arrays of times.
+
+Units: ft, s, slug, lbf, rad. Multipliers in the minimum-time normalisation
+H(t_f) = -1 (ERRATA 4): lambda_h s/ft, lambda_u = C_u and lambda_w s^2/ft.
+No module-level mutable state.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from fmus.guidance.frames import cartesian_to_wind_multipliers, cartesian_to_wind_state
+from fmus.vehicle.model import VehicleData
+
+__all__ = [
+    "ArcState", "ArcPartials", "burn_arc", "burn_arc_partials", "burn_arc_rates",
+    "pitch_angle_rad", "angle_of_attack_rad",
+    "BurnArc", "PulseSchedule", "stage_at", "make_arcs",
+    "PathSample", "ZerothOrderPath",
+]
+
+#: Half-width of the window around the staging time inside which the stage is
+#: decided from the mass rather than from the time, s.
+STAGE_TIME_TOL_S = 1e-6
+
+
+# ----------------------------------------------------------------------
+# Private helpers (vectorised, exact up to rounding)
+
+def _asinh_over(z: np.ndarray) -> np.ndarray:
+    """asinh(z)/z, 1 at z = 0 (series for |z| < 1e-4)."""
+    z = np.asarray(z, dtype=float)
+    small = np.abs(z) < 1e-4
+    zs = np.where(small, 1.0, z)
+    z2 = z * z
+    return np.where(small, 1.0 - z2 / 6.0 + 0.075 * z2 * z2, np.arcsinh(zs) / zs)
+
+
+def _wn(l1: np.ndarray, l2: np.ndarray, cu2: np.ndarray, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Wn = (l2 r1 - l1 r2) / ((l2 - l1) cu^2) without cancellation, r = sqrt(cu^2 + l^2).
+
+    Equals (l1 + l2)/(l2 r1 + l1 r2) when l1 l2 > 0, the direct quotient when the
+    signs differ, and 1/|cu| when l1 = l2 = 0. Wn / (r1 r2) is the divided difference of (l/rho)/cu^2 over [l1, l2]
+    (d(l/rho)/dl = cu^2/rho^3), so int_0^tau ds/rho^3 = tau Wn/(r1 r2), and
+    asinh(l2/|cu|) - asinh(l1/|cu|) = asinh((l2 - l1) Wn).
+    """
+    same = l1 * l2 > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w_same = (l1 + l2) / (l2 * r1 + l1 * r2)
+        w_opp = (l2 * r1 - l1 * r2) / ((l2 - l1) * cu2)
+    both0 = (l1 == 0.0) & (l2 == 0.0)
+    return np.where(same, w_same, np.where(both0, 1.0 / np.sqrt(cu2), w_opp))
+
+
+def _log_n(cu: np.ndarray, cbar: np.ndarray, rhob: np.ndarray, lam: np.ndarray, rho: np.ndarray,
+           partials: bool):
+    """ln N, N = rho_bar rho + p_bar.p, and its partials in (C_u, Cbar, lambda).
+
+    For p_bar.p < 0 (the multiplier vector turned by more than 90 deg from its
+    value at m = 0) N is evaluated as C_u^2 (Cbar - lambda)^2 / (rho_bar rho - p_bar.p)
+    to avoid cancellation.
+    """
+    cu2 = cu * cu
+    dot = cu2 + cbar * lam
+    std = dot >= 0.0
+    n_std = rhob * rho + dot
+    m_alt = rhob * rho - dot
+    dl = cbar - lam
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ln_alt = np.log(cu2) + 2.0 * np.log(np.abs(dl)) - np.log(m_alt)
+        ln = np.where(std, np.log(n_std), ln_alt)
+    if not partials:
+        return ln, None
+    a = cu * rho / rhob + rhob * cu / rho  # d(rho_bar rho)/dC_u
+    b = cbar * rho / rhob  # d(rho_bar rho)/dCbar
+    c = rhob * lam / rho  # d(rho_bar rho)/dlambda
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d_cu = np.where(std, (a + 2.0 * cu) / n_std, 2.0 / cu - (a - 2.0 * cu) / m_alt)
+        d_cb = np.where(std, (b + lam) / n_std, 2.0 / dl - (b - lam) / m_alt)
+        d_l = np.where(std, (c + cbar) / n_std, -2.0 / dl - (c - cbar) / m_alt)
+    return ln, (d_cu, d_cb, d_l)
+
+
+def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
+    """ln(m0/m) and L = m ln(m/m0) + m0 - m, accurate for tiny arcs."""
+    e = (m0 - m) / m0
+    lnr = -np.log1p(-e)
+    small = np.abs(e) < 1e-2
+    # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1))
+    series = np.zeros_like(e)
+    p = e * e
+    for n in range(2, 12):
+        series = series + p / (n * (n - 1))
+        p = p * e
+    direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
+    return lnr, m0 * np.where(small, series, direct)
+
+
+# ----------------------------------------------------------------------
+# The arc function
+
+@dataclass(frozen=True)
+class ArcState:
+    """States on a burn arc (arrays broadcast from the inputs).
+
+    Attributes
+    ----------
+    u_ft_s, w_ft_s : ndarray
+        Horizontal speed and vertical speed (positive down), ft/s.
+    h_ft : ndarray
+        Altitude, ft.
+    x_ft : ndarray
+        Downrange X, ft.
+    """
+
+    u_ft_s: np.ndarray
+    w_ft_s: np.ndarray
+    h_ft: np.ndarray
+    x_ft: np.ndarray
+
+
+@dataclass(frozen=True)
+class ArcPartials:
+    """States on a burn arc and their partials.
+
+    Attributes
+    ----------
+    state : ArcState
+        The states.
+    d_u, d_w, d_h : ndarray, shape (..., 3)
+        Partial derivatives of u (ft/s), w (ft/s), h (ft) with respect to
+        (lambda_h [s/ft], C_u [s^2/ft], lambda_w0 [s^2/ft]) at fixed arc-start
+        state and mass. (The start-state partials are trivial: du/du_a = 1,
+        dw/dw_a = 1, dh/dh_a = 1, dh/dw_a = -tau.)
+    tau_s : ndarray
+        Time from the arc start, s.
+    """
+
+    state: ArcState
+    d_u: np.ndarray
+    d_w: np.ndarray
+    d_h: np.ndarray
+    tau_s: np.ndarray
+
+
+def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0, u0_ft_s, w0_ft_s,
+         h0_ft, x0_ft, g_s_ft_s2, ax_lbf, az_lbf, partials: bool):
+    m = np.asarray(m_slug, dtype=float)
+    m0 = np.asarray(m0_slug, dtype=float)
+    T = np.asarray(thrust_lbf, dtype=float)
+    q = np.asarray(mass_flow_slug_s, dtype=float)
+    lh = np.asarray(lambda_h, dtype=float)
+    cu = np.asarray(c_u, dtype=float)
+    l1 = np.asarray(lambda_w0, dtype=float)
+    ax = np.asarray(ax_lbf, dtype=float)
+    az = np.asarray(az_lbf, dtype=float)
+    g = float(g_s_ft_s2)
+
+    tau = (m0 - m) / q  # s, from m = m_a - q tau (4.22)
+    l2 = l1 + lh * tau  # Eq. (4.28)/(4.30)
+    cu2 = cu * cu
+    r1 = np.sqrt(cu2 + l1 * l1)
+    r2 = np.sqrt(cu2 + l2 * l2)  # Eq. (4.31): lambda_u^2 + lambda_w^2 = c m^2 + b m + a
+    k = lh / q
+    cbar = l1 + k * m0  # Eq. (4.35): lambda_w extrapolated to m = 0
+    rhob = np.sqrt(cu2 + cbar * cbar)  # sqrt(a), Eq. (4.34)
+    wn = _wn(l1, l2, cu2, r1, r2)
+    g0 = tau * wn * _asinh_over(lh * tau * wn)  # int ds/rho
+    g1 = tau * (l1 + l2) / (r1 + r2)  # int lambda_w/rho ds
+    ln1, d1 = _log_n(cu, cbar, rhob, l1, r1, partials)
+    ln2, d2 = _log_n(cu, cbar, rhob, l2, r2, partials)
+    lnr, big_l = _log_ratio_and_l(m0, m)
+    lam = lnr + ln2 - ln1
+    f1 = lam / (q * rhob)  # int ds/(m rho): the asinh S2 terms of (4.41)
+    f2 = cbar * f1 - k * g0  # int lambda_w/(m rho) ds: (4.42)
+
+    u = u0_ft_s - T * cu * f1 + (ax / q) * lnr  # Eqs. (4.41), (6.10) with A_x (ERRATA 10)
+    w = w0_ft_s - T * f2 + (az / q) * lnr + g * tau  # Eqs. (4.42), (6.10)
+    h = h0_ft - w0_ft_s * tau + (T / q) * (g1 - m * f2) - (az / (q * q)) * big_l - 0.5 * g * tau * tau  # (4.43), (6.10)
+    x = x0_ft + u0_ft_s * tau - (T * cu / q) * (g0 - m * f1) + (ax / (q * q)) * big_l  # Eq. (4.43), X
+    state = ArcState(np.asarray(u, dtype=float), np.asarray(w, dtype=float), np.asarray(h, dtype=float),
+                     np.asarray(x, dtype=float))
+    if not partials:
+        return state
+    d1_cu, d1_cb, d1_l = d1
+    d2_cu, d2_cb, d2_l = d2
+    dcb_dlh = m0 / q
+    # Partials of Lambda = ln(m0/m) + ln N2 - ln N1 in (lambda_h, C_u, lambda_w0).
+    dlam_cu = d2_cu - d1_cu
+    dlam_l0 = (d2_cb - d1_cb) + d2_l - d1_l
+    dlam_lh = (d2_cb - d1_cb) * dcb_dlh + d2_l * tau
+    qr = q * rhob
+    df1_cu = -(cu / (rhob * rhob)) * f1 + dlam_cu / qr
+    df1_l0 = -(cbar / (rhob * rhob)) * f1 + dlam_l0 / qr
+    df1_lh = -(cbar / (rhob * rhob)) * dcb_dlh * f1 + dlam_lh / qr
+    p0 = tau * wn / (r1 * r2)  # int ds/rho^3
+    q0 = tau * (l1 + l2) / ((r1 + r2) * r1 * r2)  # int lambda_w/rho^3 ds
+    df2_cu = cbar * df1_cu + k * cu * p0
+    df2_l0 = f1 + cbar * df1_l0 + k * q0
+    df2_lh = dcb_dlh * f1 + cbar * df1_lh - tau / (q * r2)
+    dg1_cu = -cu * q0
+    dg1_l0 = cu2 * p0
+    dg1_lh = tau * tau * cu2 * wn / (r2 * (r1 + r2))  # int s C_u^2/rho^3 ds
+    d_u = np.stack(np.broadcast_arrays(-T * cu * df1_lh, -T * f1 - T * cu * df1_cu, -T * cu * df1_l0), axis=-1)
+    d_w = np.stack(np.broadcast_arrays(-T * df2_lh, -T * df2_cu, -T * df2_l0), axis=-1)
+    d_h = np.stack(np.broadcast_arrays((T / q) * (dg1_lh - m * df2_lh), (T / q) * (dg1_cu - m * df2_cu),
+                                       (T / q) * (dg1_l0 - m * df2_l0)), axis=-1)
+    return ArcPartials(state, d_u, d_w, d_h, np.asarray(tau, dtype=float))
+
+
+def burn_arc(m_slug: ArrayLike, *, m0_slug: ArrayLike, thrust_lbf: ArrayLike, mass_flow_slug_s: ArrayLike,
+             lambda_h: ArrayLike, c_u: ArrayLike, lambda_w0: ArrayLike, u0_ft_s: ArrayLike,
+             w0_ft_s: ArrayLike, h0_ft: ArrayLike, x0_ft: ArrayLike = 0.0, g_s_ft_s2: float,
+             ax_lbf: ArrayLike = 0.0, az_lbf: ArrayLike = 0.0) -> ArcState:
+    """States on one zeroth-order burn arc at mass ``m_slug``. Eqs. (4.29)-(4.43), (6.10)-(6.11).
+
+    The independent variable is the mass: m = m0 - q (t - t_a) on the arc.
+    Every argument broadcasts (numpy), so one call evaluates many masses, or
+    many arcs at once.
+
+    Parameters
+    ----------
+    m_slug : array_like
+        Mass(es) at which to evaluate, slug (m0 - m >= 0 inside the arc; other
+        values extrapolate the closed form).
+    m0_slug : array_like
+        Mass at the arc start, slug.
+    thrust_lbf : array_like
+        Constant thrust T of the arc (the stage's vacuum thrust), lbf.
+    mass_flow_slug_s : array_like
+        Mass flow q = sigma T, slug/s (> 0).
+    lambda_h : array_like
+        Altitude multiplier (constant), s/ft.
+    c_u : array_like
+        Horizontal-speed multiplier lambda_u = C_u (constant, nonzero), s^2/ft.
+    lambda_w0 : array_like
+        Vertical-speed multiplier at the arc start, s^2/ft (lambda_w grows
+        by lambda_h per second, Eq. 4.28).
+    u0_ft_s, w0_ft_s, h0_ft, x0_ft : array_like
+        State at the arc start: u, w (positive down) in ft/s; h, X in ft.
+    g_s_ft_s2 : float
+        Flat-Earth gravity g_s, ft/s^2 (``VehicleData.g_s_ft_s2``).
+    ax_lbf, az_lbf : array_like, optional
+        Constant pulse forces along X and Z (down), lbf (section 6.1; 0: vacuum).
+
+    Returns
+    -------
+    ArcState
+        u, w, h, X at ``m_slug``.
+    """
+    return _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0, u0_ft_s,
+                w0_ft_s, h0_ft, x0_ft, g_s_ft_s2, ax_lbf, az_lbf, partials=False)
+
+
+def burn_arc_partials(m_slug: ArrayLike, *, m0_slug: ArrayLike, thrust_lbf: ArrayLike,
+                      mass_flow_slug_s: ArrayLike, lambda_h: ArrayLike, c_u: ArrayLike,
+                      lambda_w0: ArrayLike, u0_ft_s: ArrayLike, w0_ft_s: ArrayLike, h0_ft: ArrayLike,
+                      x0_ft: ArrayLike = 0.0, g_s_ft_s2: float, ax_lbf: ArrayLike = 0.0,
+                      az_lbf: ArrayLike = 0.0) -> ArcPartials:
+    """:func:`burn_arc` plus the analytic partials of u, w, h in (lambda_h, C_u, lambda_w0).
+
+    The partials are the exact derivatives of the closed forms (the report's
+    (5.24)-(5.26) and (5.36)-(5.38) are the same quantities written with the
+    asinh arguments; ERRATA 16: those are not used). Same parameters as
+    :func:`burn_arc`; returns :class:`ArcPartials`.
+    """
+    return _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0, u0_ft_s,
+                w0_ft_s, h0_ft, x0_ft, g_s_ft_s2, ax_lbf, az_lbf, partials=True)
+
+
+def burn_arc_rates(m_slug: ArrayLike, *, thrust_lbf: ArrayLike, c_u: ArrayLike, lambda_w: ArrayLike,
+                   w_ft_s: ArrayLike, u_ft_s: ArrayLike, g_s_ft_s2: float, ax_lbf: ArrayLike = 0.0,
+                   az_lbf: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Time derivatives (du/dt, dw/dt, dh/dt, dX/dt) under the pitch law (4.25). Eqs. (4.18)-(4.21), (6.5).
+
+    Parameters
+    ----------
+    m_slug : array_like
+        Mass, slug.
+    thrust_lbf : array_like
+        Thrust, lbf.
+    c_u, lambda_w : array_like
+        Multipliers lambda_u and lambda_w at that time, s^2/ft.
+    w_ft_s, u_ft_s : array_like
+        Vertical (down) and horizontal speeds, ft/s.
+    g_s_ft_s2 : float
+        Gravity, ft/s^2.
+    ax_lbf, az_lbf : array_like, optional
+        Pulse forces, lbf.
+
+    Returns
+    -------
+    tuple of ndarray
+        (ft/s^2, ft/s^2, ft/s, ft/s).
+    """
+    m = np.asarray(m_slug, dtype=float)
+    rho = np.hypot(c_u, lambda_w)
+    u_dot = (-thrust_lbf * np.asarray(c_u) / rho + ax_lbf) / m  # Eq. (4.20), cos = -lambda_u/rho
+    w_dot = (-thrust_lbf * np.asarray(lambda_w) / rho + az_lbf) / m + g_s_ft_s2  # Eq. (4.21)
+    return u_dot, w_dot, -np.asarray(w_ft_s, dtype=float), np.asarray(u_ft_s, dtype=float)  # (4.19), (4.18)
+
+
+def pitch_angle_rad(lambda_u: ArrayLike, lambda_w: ArrayLike) -> np.ndarray:
+    """Zeroth-order thrust pitch angle theta_p, rad. Eq. (4.25) with atan2 (ERRATA 15).
+
+    (cos theta_p, sin theta_p) = (-lambda_u, lambda_w) / sqrt(lambda_u^2 + lambda_w^2),
+    the minimiser of the Hamiltonian (4.23) with w positive down.
+    """
+    return np.arctan2(np.asarray(lambda_w, dtype=float), -np.asarray(lambda_u, dtype=float))
+
+
+def angle_of_attack_rad(theta_p_rad: ArrayLike, gamma_rad: ArrayLike) -> np.ndarray:
+    """alpha = theta_p - gamma, wrapped to [-pi, pi), rad (section 6.1.1: theta_p = alpha + gamma)."""
+    a = np.asarray(theta_p_rad, dtype=float) - np.asarray(gamma_rad, dtype=float)
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# ----------------------------------------------------------------------
+# Arcs of a flight
+
+@dataclass(frozen=True)
+class BurnArc:
+    """One arc of constant thrust, mass flow and pulse forces.
+
+    Attributes
+    ----------
+    stage : int
+        1 or 2.
+    t_start_s, t_end_s : float
+        Arc start and end times from lift-off, s.
+    m_start_slug : float
+        Mass at the arc start (after any staging drop), slug.
+    thrust_lbf : float
+        Vacuum thrust of the stage, lbf.
+    mass_flow_slug_s : float
+        Mass flow sigma T, slug/s.
+    ax_lbf, az_lbf : float
+        Pulse forces along X and Z (down), lbf (0: vacuum).
+    """
+
+    stage: int
+    t_start_s: float
+    t_end_s: float
+    m_start_slug: float
+    thrust_lbf: float
+    mass_flow_slug_s: float
+    ax_lbf: float = 0.0
+    az_lbf: float = 0.0
+
+    @property
+    def m_end_slug(self) -> float:
+        """Mass at the arc end, slug."""
+        return self.m_start_slug - self.mass_flow_slug_s * (self.t_end_s - self.t_start_s)
+
+
+@dataclass(frozen=True)
+class PulseSchedule:
+    """Piecewise-constant pulse forces A_x, A_z (lbf) in time, section 6.1 (Eqs. 6.5-6.6).
+
+    ``boundaries_s`` (increasing, n - 1 values) split the time axis into n
+    intervals (-inf, b0), [b0, b1), ..., [b_{n-2}, inf); ``ax_lbf[i]`` and
+    ``az_lbf[i]`` hold on interval i. A_x is along X (downrange), A_z along
+    Z (down): a drag D at flight-path angle gamma gives A_x = -D cos(gamma),
+    A_z = D sin(gamma) (6.6). The averaging itself (6.6, ERRATA 9) belongs to the
+    caller (the first-order guidance).
+    """
+
+    boundaries_s: tuple[float, ...] = ()
+    ax_lbf: tuple[float, ...] = (0.0,)
+    az_lbf: tuple[float, ...] = (0.0,)
+
+    def __post_init__(self) -> None:
+        n = len(self.boundaries_s) + 1
+        if len(self.ax_lbf) != n or len(self.az_lbf) != n:
+            raise ValueError(f"PulseSchedule: {len(self.boundaries_s)} boundaries need {n} values of ax_lbf "
+                             f"and az_lbf, got {len(self.ax_lbf)} and {len(self.az_lbf)}")
+        b = np.asarray(self.boundaries_s, dtype=float)
+        if b.size and (not np.all(np.isfinite(b)) or np.any(np.diff(b) <= 0.0)):
+            raise ValueError(f"PulseSchedule: boundaries_s = {self.boundaries_s!r} must be finite and increasing")
+        for name in ("ax_lbf", "az_lbf"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"PulseSchedule: {name} = {getattr(self, name)!r} must be finite")
+
+    @classmethod
+    def one_per_stage(cls, ax1_lbf: float, az1_lbf: float, ax2_lbf: float, az2_lbf: float,
+                      data: VehicleData) -> "PulseSchedule":
+        """One pulse per stage (the report's best choice, section 6.2), switching at staging."""
+        return cls((float(data.t_stage_s),), (float(ax1_lbf), float(ax2_lbf)), (float(az1_lbf), float(az2_lbf)))
+
+    def forces_lbf(self, t_s: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(A_x, A_z) at times ``t_s``, lbf."""
+        i = np.searchsorted(np.asarray(self.boundaries_s, dtype=float), np.asarray(t_s, dtype=float), side="right")
+        return np.asarray(self.ax_lbf, dtype=float)[i], np.asarray(self.az_lbf, dtype=float)[i]
+
+
+def stage_at(t_s: float, m_slug: float, data: VehicleData) -> int:
+    """The stage at time ``t_s`` with mass ``m_slug`` (1 or 2).
+
+    By time, except within :data:`STAGE_TIME_TOL_S` of ``data.t_stage_s``, where
+    a state may be reported just before or just after the mass drop: there the
+    mass decides (stage 2 if it is below the nominal stage-1 mass at staging
+    minus half the drop).
+    """
+    ts = data.t_stage_s
+    if t_s < ts - STAGE_TIME_TOL_S:
+        return 1
+    if t_s > ts + STAGE_TIME_TOL_S:
+        return 2
+    m_stage1 = data.liftoff_weight_lb / data.g_s_ft_s2 - data.mass_flow_slug_s(1) * ts
+    return 2 if m_slug < m_stage1 - 0.5 * data.staging_drop_mass_slug else 1
+
+
+def make_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData,
+              pulses: Optional[PulseSchedule] = None, stage: Optional[int] = None) -> tuple[BurnArc, ...]:
+    """The burn arcs from (t0, m0) to t_f: stage-1 remainder, staging, stage 2, pulse sub-arcs.
+
+    Parameters
+    ----------
+    t0_s : float
+        Current time from lift-off, s.
+    m0_slug : float
+        Current mass, slug (a stage-2 mass if ``stage`` is 2).
+    t_f_s : float
+        Final time, s (> t0_s).
+    data : VehicleData
+        Thrust, mass flow, staging time and drop (the vacuum thrust is used).
+    pulses : PulseSchedule, optional
+        Pulse forces; their boundaries inside (t0, t_f) split the arcs.
+    stage : int, optional
+        Current stage; default :func:`stage_at`. A stage-1 state at or after
+        ``data.t_stage_s`` stages at once (its mass drops at t0).
+
+    Returns
+    -------
+    tuple of BurnArc
+
+    Raises
+    ------
+    ValueError
+        If t_f <= t0, a mass is not positive, or a value is not finite.
+    """
+    for name, v in (("t0_s", t0_s), ("m0_slug", m0_slug), ("t_f_s", t_f_s)):
+        if not math.isfinite(v):
+            raise ValueError(f"make_arcs: {name} = {v!r} is not finite")
+    if not t_f_s > t0_s:
+        raise ValueError(f"make_arcs: t_f_s = {t_f_s!r} s must be after t0_s = {t0_s!r} s")
+    if not m0_slug > 0.0:
+        raise ValueError(f"make_arcs: m0_slug = {m0_slug!r} slug must be > 0")
+    st = stage_at(t0_s, m0_slug, data) if stage is None else int(stage)
+    if st not in (1, 2):
+        raise ValueError(f"make_arcs: stage = {stage!r}: expected 1 or 2")
+    m = float(m0_slug)
+    if st == 1 and t0_s >= data.t_stage_s:
+        st, m = 2, m - data.staging_drop_mass_slug
+    cuts = {float(t0_s), float(t_f_s)}
+    if st == 1 and t0_s < data.t_stage_s < t_f_s:
+        cuts.add(float(data.t_stage_s))
+    if pulses is not None:
+        cuts.update(float(b) for b in pulses.boundaries_s if t0_s < b < t_f_s)
+    times = sorted(cuts)
+    arcs = []
+    for a, b in zip(times[:-1], times[1:]):
+        if st == 1 and a >= data.t_stage_s:
+            st, m = 2, m - data.staging_drop_mass_slug
+        if not m > 0.0:
+            raise ValueError(f"make_arcs: mass {m!r} slug at t = {a!r} s is not positive")
+        ax, az = (0.0, 0.0) if pulses is None else (float(v) for v in pulses.forces_lbf(0.5 * (a + b)))
+        q = data.mass_flow_slug_s(st)
+        arcs.append(BurnArc(st, a, b, m, data.thrust_vac_lbf(st), q, ax, az))
+        m = m - q * (b - a)
+    if not m > 0.0:
+        raise ValueError(f"make_arcs: final mass {m!r} slug at t_f = {t_f_s!r} s is not positive")
+    return tuple(arcs)
+
+
+# ----------------------------------------------------------------------
+# A chained path
+
+@dataclass(frozen=True)
+class PathSample:
+    """A zeroth-order path evaluated at an array of times (all arrays of the shape of ``t_s``).
+
+    Attributes
+    ----------
+    t_s, m_slug : ndarray
+        Time (s) and mass (slug).
+    u_ft_s, w_ft_s, h_ft, x_ft : ndarray
+        Cartesian states (w positive down), ft/s and ft.
+    V_ft_s, gamma_rad : ndarray
+        Wind-axis states, Eqs. (4.16)-(4.17).
+    lambda_u, lambda_w, lambda_h : ndarray
+        Cartesian multipliers (s^2/ft, s^2/ft, s/ft), minimum-time normalisation.
+    lambda_V, lambda_gamma : ndarray
+        Wind-axis multipliers (s^2/ft, s/rad), Eqs. (4.12)-(4.13).
+    theta_p_rad, alpha_rad : ndarray
+        Pitch (4.25) and angle of attack theta_p - gamma, rad.
+    hamiltonian : ndarray
+        H of (4.23)/(6.7) (dimensionless; -1 at t_f when normalised).
+    """
+
+    t_s: np.ndarray
+    m_slug: np.ndarray
+    u_ft_s: np.ndarray
+    w_ft_s: np.ndarray
+    h_ft: np.ndarray
+    x_ft: np.ndarray
+    V_ft_s: np.ndarray
+    gamma_rad: np.ndarray
+    lambda_u: np.ndarray
+    lambda_w: np.ndarray
+    lambda_h: np.ndarray
+    lambda_V: np.ndarray
+    lambda_gamma: np.ndarray
+    theta_p_rad: np.ndarray
+    alpha_rad: np.ndarray
+    hamiltonian: np.ndarray
+
+
+class ZerothOrderPath:
+    """A zeroth-order extremal: closed-form arcs chained with continuous multipliers. Eqs. (4.44)-(4.59).
+
+    Parameters
+    ----------
+    arcs : sequence of BurnArc
+        Contiguous arcs from t0 to t_f (see :func:`make_arcs`).
+    u0_ft_s, w0_ft_s, h0_ft : float
+        State at t0 = ``arcs[0].t_start_s`` (w positive down).
+    lambda_h : float
+        Altitude multiplier, s/ft.
+    c_u : float
+        lambda_u, s^2/ft (nonzero).
+    c_w : float
+        lambda_w at t0, s^2/ft; lambda_w(t) = c_w + lambda_h (t - t0) (4.45)-(4.46).
+    g_s_ft_s2 : float
+        Gravity, ft/s^2.
+    x0_ft : float, optional
+        Downrange at t0, ft.
+
+    Notes
+    -----
+    Times outside [t0, t_f] are evaluated on the closed form of the first or
+    last arc (an extrapolation of the open-loop law, used when the vehicle
+    flies past the predicted cut-off). The instance is immutable.
+    """
+
+    def __init__(self, arcs: Sequence[BurnArc], u0_ft_s: float, w0_ft_s: float, h0_ft: float,
+                 lambda_h: float, c_u: float, c_w: float, g_s_ft_s2: float, x0_ft: float = 0.0) -> None:
+        if not arcs:
+            raise ValueError("ZerothOrderPath: no arcs")
+        self.arcs = tuple(arcs)
+        self.t0_s = float(arcs[0].t_start_s)
+        self.t_f_s = float(arcs[-1].t_end_s)
+        self.u0_ft_s, self.w0_ft_s, self.h0_ft, self.x0_ft = float(u0_ft_s), float(w0_ft_s), float(h0_ft), float(x0_ft)
+        self.lambda_h, self.c_u, self.c_w = float(lambda_h), float(c_u), float(c_w)
+        self.g_s_ft_s2 = float(g_s_ft_s2)
+        a = self.arcs
+        self._t_start = np.array([x.t_start_s for x in a])
+        self._t_end = np.array([x.t_end_s for x in a])
+        self._m_start = np.array([x.m_start_slug for x in a])
+        self._thrust = np.array([x.thrust_lbf for x in a])
+        self._flow = np.array([x.mass_flow_slug_s for x in a])
+        self._ax = np.array([x.ax_lbf for x in a])
+        self._az = np.array([x.az_lbf for x in a])
+        self._tau = self._t_end - self._t_start
+        self._m_end = self._m_start - self._flow * self._tau
+        self._l0 = self.c_w + self.lambda_h * (self._t_start - self.t0_s)  # Eqs. (4.45), (4.49)-(4.50)
+        self._chain()
+
+    # ------------------------------------------------------------------
+    def _chain(self) -> None:
+        """Arc-start states and their partials in (lambda_h, C_u, C_w), vectorised over arcs."""
+        inc = burn_arc_partials(self._m_end, m0_slug=self._m_start, thrust_lbf=self._thrust,
+                                mass_flow_slug_s=self._flow, lambda_h=self.lambda_h, c_u=self.c_u,
+                                lambda_w0=self._l0, u0_ft_s=0.0, w0_ft_s=0.0, h0_ft=0.0, x0_ft=0.0,
+                                g_s_ft_s2=self.g_s_ft_s2, ax_lbf=self._ax, az_lbf=self._az)
+        n = len(self.arcs)
+        du, dw, dh, dx = inc.state.u_ft_s, inc.state.w_ft_s, inc.state.h_ft, inc.state.x_ft
+        tau = self._tau
+        u_s = self.u0_ft_s + np.concatenate(([0.0], np.cumsum(du)[:-1]))
+        w_s = self.w0_ft_s + np.concatenate(([0.0], np.cumsum(dw)[:-1]))
+        h_s = self.h0_ft + np.concatenate(([0.0], np.cumsum(dh - w_s * tau)[:-1]))
+        x_s = self.x0_ft + np.concatenate(([0.0], np.cumsum(dx + u_s * tau)[:-1]))
+        # Global partials: d/dlambda_h = d/dlambda_h|arc + (t_a - t0) d/dlambda_w0; d/dC_w = d/dlambda_w0.
+        dt = (self._t_start - self.t0_s)[:, None]
+        conv = lambda d: np.stack([d[:, 0] + dt[:, 0] * d[:, 2], d[:, 1], d[:, 2]], axis=-1)  # noqa: E731
+        gu, gw, gh = conv(inc.d_u), conv(inc.d_w), conv(inc.d_h)
+        z = np.zeros((1, 3))
+        pu_s = np.concatenate((z, np.cumsum(gu, axis=0)[:-1]))
+        pw_s = np.concatenate((z, np.cumsum(gw, axis=0)[:-1]))
+        ph_s = np.concatenate((z, np.cumsum(gh - pw_s * tau[:, None], axis=0)[:-1]))
+        self._u_s, self._w_s, self._h_s, self._x_s = u_s, w_s, h_s, x_s
+        self._pu_s, self._pw_s, self._ph_s = pu_s, pw_s, ph_s
+        self.n_arcs = n
+
+    def rescaled(self, kappa: float) -> "ZerothOrderPath":
+        """The same path with the multipliers times ``kappa`` > 0 (the states do not change).
+
+        The pitch law (4.25) is homogeneous of degree 0 in (lambda_h, C_u, C_w)
+        and H of degree 1, so this is exact and costs no arc evaluation.
+        """
+        if not (math.isfinite(kappa) and kappa > 0.0):
+            raise ValueError(f"rescaled: kappa = {kappa!r} must be finite and > 0")
+        new = copy.copy(self)
+        new.lambda_h, new.c_u, new.c_w = kappa * self.lambda_h, kappa * self.c_u, kappa * self.c_w
+        new._l0 = kappa * self._l0
+        new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
+        return new
+
+    def _index(self, t: np.ndarray) -> np.ndarray:
+        i = np.searchsorted(self._t_start, t, side="right") - 1
+        return np.clip(i, 0, len(self.arcs) - 1)
+
+    # ------------------------------------------------------------------
+    @property
+    def m_f_slug(self) -> float:
+        """Mass at t_f, slug."""
+        return float(self._m_end[-1])
+
+    def mass_slug(self, t_s: ArrayLike) -> np.ndarray:
+        """Mass at times ``t_s`` (linear per arc, drop at staging), slug."""
+        t = np.asarray(t_s, dtype=float)
+        i = self._index(t)
+        return self._m_start[i] - self._flow[i] * (t - self._t_start[i])
+
+    def lambda_w(self, t_s: ArrayLike) -> np.ndarray:
+        """lambda_w(t) = C_w + lambda_h (t - t0), s^2/ft. Eqs. (4.28), (4.45)-(4.46)."""
+        return self.c_w + self.lambda_h * (np.asarray(t_s, dtype=float) - self.t0_s)
+
+    def states(self, t_s: ArrayLike) -> ArcState:
+        """u, w, h, X at times ``t_s`` (vectorised)."""
+        t = np.asarray(t_s, dtype=float)
+        i = self._index(t)
+        m = self._m_start[i] - self._flow[i] * (t - self._t_start[i])
+        return burn_arc(m, m0_slug=self._m_start[i], thrust_lbf=self._thrust[i], mass_flow_slug_s=self._flow[i],
+                        lambda_h=self.lambda_h, c_u=self.c_u, lambda_w0=self._l0[i], u0_ft_s=self._u_s[i],
+                        w0_ft_s=self._w_s[i], h0_ft=self._h_s[i], x0_ft=self._x_s[i],
+                        g_s_ft_s2=self.g_s_ft_s2, ax_lbf=self._ax[i], az_lbf=self._az[i])
+
+    def partials(self, t_s: ArrayLike) -> tuple[ArcState, np.ndarray, np.ndarray, np.ndarray]:
+        """States and d(u, w, h)/d(lambda_h, C_u, C_w) at times ``t_s`` (initial state held).
+
+        Returns
+        -------
+        state : ArcState
+        d_u, d_w, d_h : ndarray, shape t_s.shape + (3,)
+            Units ft/s, ft/s, ft per (s/ft, s^2/ft, s^2/ft).
+
+        Notes
+        -----
+        The partials with respect to the initial state are du/du0 = 1,
+        dw/dw0 = 1, dh/dh0 = 1, dh/dw0 = -(t - t0), all others 0.
+        """
+        t = np.asarray(t_s, dtype=float)
+        i = self._index(t)
+        m = self._m_start[i] - self._flow[i] * (t - self._t_start[i])
+        p = burn_arc_partials(m, m0_slug=self._m_start[i], thrust_lbf=self._thrust[i],
+                              mass_flow_slug_s=self._flow[i], lambda_h=self.lambda_h, c_u=self.c_u,
+                              lambda_w0=self._l0[i], u0_ft_s=self._u_s[i], w0_ft_s=self._w_s[i],
+                              h0_ft=self._h_s[i], x0_ft=self._x_s[i], g_s_ft_s2=self.g_s_ft_s2,
+                              ax_lbf=self._ax[i], az_lbf=self._az[i])
+        dt = (self._t_start[i] - self.t0_s)[..., None]
+        conv = lambda d: np.stack([d[..., 0] + dt[..., 0] * d[..., 2], d[..., 1], d[..., 2]], axis=-1)  # noqa: E731
+        tau = (t - self._t_start[i])[..., None]
+        d_u = self._pu_s[i] + conv(p.d_u)
+        d_w = self._pw_s[i] + conv(p.d_w)
+        d_h = self._ph_s[i] - tau * self._pw_s[i] + conv(p.d_h)
+        return p.state, d_u, d_w, d_h
+
+    def rates(self, t_s: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(du/dt, dw/dt, dh/dt, dX/dt) at times ``t_s``: ft/s^2, ft/s^2, ft/s, ft/s."""
+        t = np.asarray(t_s, dtype=float)
+        i = self._index(t)
+        s = self.states(t)
+        return burn_arc_rates(self.mass_slug(t), thrust_lbf=self._thrust[i], c_u=self.c_u,
+                              lambda_w=self.lambda_w(t), w_ft_s=s.w_ft_s, u_ft_s=s.u_ft_s,
+                              g_s_ft_s2=self.g_s_ft_s2, ax_lbf=self._ax[i], az_lbf=self._az[i])
+
+    def hamiltonian(self, t_s: ArrayLike, w_ft_s: Optional[ArrayLike] = None) -> np.ndarray:
+        """H = -lambda_h w - T rho/m + (C_u A_x + lambda_w A_z)/m + lambda_w g_s. Eqs. (4.23), (6.7), (5.29).
+
+        Minimised over theta_p (rho = sqrt(lambda_u^2 + lambda_w^2)). ``w_ft_s``
+        overrides the path's w (e.g. the target w_f).
+        """
+        t = np.asarray(t_s, dtype=float)
+        i = self._index(t)
+        w = self.states(t).w_ft_s if w_ft_s is None else np.asarray(w_ft_s, dtype=float)
+        lw = self.lambda_w(t)
+        m = self.mass_slug(t)
+        rho = np.hypot(self.c_u, lw)
+        return (-self.lambda_h * w - self._thrust[i] * rho / m + (self.c_u * self._ax[i] + lw * self._az[i]) / m
+                + lw * self.g_s_ft_s2)
+
+    def hamiltonian_rate(self, t_s: ArrayLike) -> np.ndarray:
+        """dH/dt along the path (= -q dH/dm: explicit mass dependence), 1/s."""
+        t = np.asarray(t_s, dtype=float)
+        i = self._index(t)
+        m = self.mass_slug(t)
+        lw = self.lambda_w(t)
+        rho = np.hypot(self.c_u, lw)
+        q = self._flow[i]
+        return q * (-self._thrust[i] * rho + self.c_u * self._ax[i] + lw * self._az[i]) / (m * m)
+
+    def thrust_lbf(self, t_s: ArrayLike) -> np.ndarray:
+        """Thrust of the arc holding each time, lbf."""
+        return self._thrust[self._index(np.asarray(t_s, dtype=float))]
+
+    def pulses_lbf(self, t_s: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(A_x, A_z) of the arc holding each time, lbf."""
+        i = self._index(np.asarray(t_s, dtype=float))
+        return self._ax[i], self._az[i]
+
+    def evaluate(self, t_s: ArrayLike) -> PathSample:
+        """Everything at times ``t_s``: states, multipliers (both frames), pitch, alpha, H."""
+        t = np.asarray(t_s, dtype=float)
+        s = self.states(t)
+        V, gamma = cartesian_to_wind_state(s.u_ft_s, s.w_ft_s)
+        lu = np.full_like(t, self.c_u)
+        lw = self.lambda_w(t)
+        lV, lg = cartesian_to_wind_multipliers(lu, lw, V, gamma)
+        theta = pitch_angle_rad(lu, lw)
+        return PathSample(t_s=t, m_slug=self.mass_slug(t), u_ft_s=s.u_ft_s, w_ft_s=s.w_ft_s, h_ft=s.h_ft,
+                          x_ft=s.x_ft, V_ft_s=V, gamma_rad=gamma, lambda_u=lu, lambda_w=lw,
+                          lambda_h=np.full_like(t, self.lambda_h), lambda_V=lV, lambda_gamma=lg,
+                          theta_p_rad=theta, alpha_rad=angle_of_attack_rad(theta, gamma),
+                          hamiltonian=self.hamiltonian(t, s.w_ft_s))
+
+    def final_state(self) -> ArcState:
+        """u, w, h, X at t_f."""
+        return self.states(np.array(self.t_f_s))
