@@ -229,7 +229,12 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     ln1, d1 = _log_n(cu, cbar, rhob, l1, r1, partials)
     ln2, d2 = _log_n(cu, cbar, rhob, l2, r2, partials)
     lnr, big_l = _log_ratio_and_l(m0, m)
-    lam = lnr + ln2 - ln1
+    # ln(N2/N1) without cancellation for short arcs: N2 - N1 = lambda_h tau (rho_bar (l1 + l2)/(r1 + r2) + Cbar).
+    std = (cu2 + cbar * l1 >= 0.0) & (cu2 + cbar * l2 >= 0.0)
+    n1 = rhob * r1 + cu2 + cbar * l1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dln = np.where(std, np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1), ln2 - ln1)
+    lam = lnr + dln
     f1 = lam / (q * rhob)  # int ds/(m rho): the asinh S2 terms of (4.41)
     f2 = cbar * f1 - k * g0  # int lambda_w/(m rho) ds: (4.42)
 
