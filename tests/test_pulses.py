@@ -68,3 +68,48 @@ def test_schedule_lookup_and_validation():
         PulseSchedule("local", (1.0, 0.0), (0.0,), (0.0,))
     with pytest.raises(ValueError, match="2 values"):
         PulseSchedule("body", (0.0, 1.0, 2.0), (0.0,), (0.0,))
+
+
+# ----------------------------------------------------------------------
+# The zeroth-order problem with pulses: closed form vs numerical integration, chapter 5 vs chapter 8
+
+from fmus.guidance import bvp  # noqa: E402
+from fmus.guidance import chapter8 as c8  # noqa: E402
+from fmus.guidance import first_order as fo  # noqa: E402
+from fmus.guidance.pulses import solve_with_body_pulses, solve_with_pulses  # noqa: E402
+
+STATE = bvp.BVPState(35.0, 9406.0, 660.0, math.radians(58.0), 3021107.44 / 32.174)
+TARGETS = (486080.0, 25770.0, 0.0)
+
+
+@pytest.fixture(scope="module")
+def vacuum():
+    r = bvp.solve(STATE, bvp.Targets(), D)
+    assert r.converged, r.message
+    return r
+
+
+@pytest.mark.parametrize("frame", ["local", "body"])
+def test_pulse_bvp_closed_form_against_numerical_integration(vacuum, frame):
+    """Eqs. (6.10)/(6.17): the closed-form solution's constants, integrated numerically with the
+    pulse forces (chapter 8's integrator, body pitch law 6.16), land on the targets with H(t_f) = -1."""
+    solver = solve_with_pulses if frame == "local" else solve_with_body_pulses
+    sol, ps = solver(STATE, bvp.Targets(), D, vacuum)
+    assert sol.converged, sol.message
+    assert ps.frame == frame and ps.n_intervals == 2
+    r8 = c8.first_order_multipliers_ch8(c8.constants_from_bvp(sol), D, pulses=ps, targets=TARGETS)
+    assert np.all(np.abs(r8.terminal_state_error) < np.array([1e-4, 1e-4, 1e-2]))
+    assert r8.H0_tf == pytest.approx(-1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("frame", ["local", "body"])
+def test_pulse_first_order_chapter5_against_chapter8(vacuum, frame):
+    """First-order multipliers with pulses (6.13, 6.19) from the HJB quadratures and from the
+    Euler-Lagrange expansion agree to 6 digits; the final-time change too."""
+    solver = solve_with_pulses if frame == "local" else solve_with_body_pulses
+    sol, ps = solver(STATE, bvp.Targets(), D, vacuum)
+    r5 = fo.first_order_from_bvp(sol, D, pulses=ps)
+    r8 = c8.first_order_multipliers_ch8(c8.constants_from_bvp(sol), D, pulses=ps)
+    assert r5.lambda_V == pytest.approx(r8.lambda_V, rel=1e-6)
+    assert r5.lambda_gamma == pytest.approx(r8.lambda_gamma, rel=1e-6)
+    assert r5.P1_s == pytest.approx(r8.tau_1f_s, rel=1e-7)

@@ -309,12 +309,13 @@ class FirstOrderStrategy:
     uses_pulses = False
 
     def __init__(self, n_nodes: int = DEFAULT_NODES, pulses_per_stage: int = 1, pulse_nodes: int = 48,
-                 reaverage: int = 0, relaxation: float = 1.0) -> None:
+                 reaverage: int = 0, relaxation: float = 1.0, weighting: str = "time") -> None:
         self.n_nodes = int(n_nodes)
         self.pulses_per_stage = int(pulses_per_stage)
         self.pulse_nodes = int(pulse_nodes)
         self.reaverage = int(reaverage)
         self.relaxation = float(relaxation)
+        self.weighting = str(weighting)
         self._alpha: Optional[float] = None
         self._vacuum = None
         self._first: dict[int, FirstOrderResult] = {}
@@ -324,7 +325,8 @@ class FirstOrderStrategy:
 
     def reset(self) -> None:
         """Forget the warm starts."""
-        self.__init__(self.n_nodes, self.pulses_per_stage, self.pulse_nodes, self.reaverage, self.relaxation)
+        self.__init__(self.n_nodes, self.pulses_per_stage, self.pulse_nodes, self.reaverage, self.relaxation,
+                      self.weighting)
 
     # -- the zeroth-order problem and its first-order correction
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
@@ -397,4 +399,21 @@ class FirstPulseStrategy(FirstOrderStrategy):
 
         return solve_with_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
                                  n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter,
-                                 reaverage=self.reaverage, relaxation=self.relaxation)
+                                 reaverage=self.reaverage, relaxation=self.relaxation,
+                                 weighting=self.weighting)
+
+
+class FirstPulseBodyStrategy(FirstOrderStrategy):
+    """Order ``"first_pulse_body"`` (section 6.3): body-axes pulses (A_A, A_N) averaged along the vacuum
+    path, the zeroth-order problem re-solved with the effective force T~ (6.14-6.18, ERRATA 13), the
+    pulses moved into the perturbation with the zeroth-order pitch theta_eff - delta (6.16, 6.20-6.21);
+    first-order multipliers and full-Hamiltonian alpha as for ``"first"``."""
+
+    name = "first_pulse_body"
+    uses_pulses = True
+
+    def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
+        from fmus.guidance.pulses import solve_with_body_pulses
+
+        return solve_with_body_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
+                                      n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter)

@@ -56,7 +56,7 @@ __all__ = ["GuidanceLaw", "GuidanceOutput", "Control", "OrderStrategy", "ZerothO
 STATUS_CODES: Mapping[str, int] = MappingProxyType({"converged": 0, "fallback": 1, "failed": 2, "frozen": 3})
 
 #: Orders that are planned but not implemented yet (chapter 5-6; a colleague's work).
-PLANNED_ORDERS: tuple[str, ...] = ("first_pulse_body",)
+PLANNED_ORDERS: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -146,9 +146,10 @@ class ZerothOrderStrategy:
 
 def _first_order_strategies() -> dict[str, type]:
     """The first-order orders of fmus.guidance.first_order (chapters 5-7)."""
-    from fmus.guidance.first_order import FirstOrderStrategy, FirstPulseStrategy
+    from fmus.guidance.first_order import FirstOrderStrategy, FirstPulseBodyStrategy, FirstPulseStrategy
 
-    return {"first": FirstOrderStrategy, "first_pulse": FirstPulseStrategy}
+    return {"first": FirstOrderStrategy, "first_pulse": FirstPulseStrategy,
+            "first_pulse_body": FirstPulseBodyStrategy}
 
 
 #: Implemented orders: name -> strategy class (constructed without arguments).

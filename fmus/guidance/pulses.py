@@ -23,6 +23,7 @@ initial state (ERRATA.md, "What the report leaves open").
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -127,8 +128,15 @@ def gauss_legendre(a: float, b: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     return a + half * (x + 1.0), half * w
 
 
+#: Averaging weights: the report's time average (6.6), or averages of the accelerations
+#: (force/m, weight 1/m), or the multiplier-weighted acceleration (lambda_u/m for A_x,
+#: lambda_w/m for A_z: the pulse then cancels the first-order return P1 of each interval).
+WEIGHTINGS = ("time", "inverse_mass", "multiplier")
+
+
 def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_s: Sequence[float],
-                   data: VehicleData, frame: str = "local", n_nodes: int = 48) -> PulseSchedule:
+                   data: VehicleData, frame: str = "local", n_nodes: int = 48,
+                   weighting: str = "time") -> PulseSchedule:
     """Average the full model's aerodynamic force along a path over each interval. Eq. (6.6).
 
     Parameters
@@ -145,6 +153,10 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
         ``"local"``: A_x, A_z; ``"body"``: A_A, A_N.
     n_nodes : int
         Gauss-Legendre nodes per interval.
+    weighting : str
+        ``"time"`` (Eq. 6.6, the report's method), ``"inverse_mass"`` or
+        ``"multiplier"`` (options beyond the report; need ``m_slug``, and for
+        ``"multiplier"`` ``lambda_u``, ``lambda_w`` in the path dict; local frame only).
 
     Returns
     -------
@@ -153,14 +165,26 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
     """
     if frame not in FRAMES:
         raise ValueError(f"frame = {frame!r}: expected one of {FRAMES}")
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"weighting = {weighting!r}: expected one of {WEIGHTINGS}")
+    if weighting == "multiplier" and frame != "local":
+        raise ValueError("weighting = 'multiplier' is defined for local-horizon pulses only")
     k1, k2 = ("A_x_lbf", "A_z_lbf") if frame == "local" else ("A_A_lbf", "A_N_lbf")
     a1, a2 = [], []
     for a, b in zip(t_edges_s[:-1], t_edges_s[1:]):
         t, w = gauss_legendre(a, b, n_nodes)
         p = path(t)
         f = aerodynamic_force_components(p["h_ft"], p["V_ft_s"], p["gamma_rad"], p["alpha_rad"], data)
-        a1.append(float(np.sum(w * f[k1]) / (b - a)))  # Eq. (6.6), ERRATA 9
-        a2.append(float(np.sum(w * f[k2]) / (b - a)))
+        if weighting == "time":
+            a1.append(float(np.sum(w * f[k1]) / (b - a)))  # Eq. (6.6), ERRATA 9
+            a2.append(float(np.sum(w * f[k2]) / (b - a)))
+            continue
+        w1 = w / p["m_slug"]
+        w2 = w1
+        if weighting == "multiplier":
+            w1, w2 = w1 * p["lambda_u"], w1 * p["lambda_w"]
+        a1.append(float(np.sum(w1 * f[k1]) / np.sum(w1)))
+        a2.append(float(np.sum(w2 * f[k2]) / np.sum(w2)))
     return PulseSchedule(frame, tuple(float(t) for t in t_edges_s), tuple(a1), tuple(a2))
 
 
@@ -183,13 +207,14 @@ def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]
     states and the zeroth-order alpha along the vacuum zeroth-order path."""
     def path(t: np.ndarray) -> dict[str, np.ndarray]:
         s = vacuum.evaluate(np.asarray(t, dtype=float))
-        return {"h_ft": s.h_ft, "V_ft_s": s.V_ft_s, "gamma_rad": s.gamma_rad, "alpha_rad": s.alpha_rad}
+        return {"h_ft": s.h_ft, "V_ft_s": s.V_ft_s, "gamma_rad": s.gamma_rad, "alpha_rad": s.alpha_rad,
+                "m_slug": s.m_slug, "lambda_u": s.lambda_u, "lambda_w": s.lambda_w}
     return path
 
 
 def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_stage: int = 1,
                       n_nodes: int = 48, guess=None, tol=None, max_iter: int = 30, reaverage: int = 0,
-                      relaxation: float = 1.0):
+                      relaxation: float = 1.0, weighting: str = "time"):
     """Average local-horizon pulses along the vacuum path (6.6) and re-solve the BVP with them (6.10)-(6.11).
 
     Parameters
@@ -214,6 +239,8 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
         forces as ``(1 - relaxation) old + relaxation new``. 0: the report's method.
     relaxation : float
         Weight of the new averages in a re-averaging pass.
+    weighting : str
+        See :func:`average_pulses` (``"time"``: the report's Eq. 6.6).
 
     Returns
     -------
@@ -224,17 +251,163 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
     from fmus.guidance import bvp
 
     edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
-    schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "local", n_nodes)
+    schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "local", n_nodes, weighting)
     kw = {} if tol is None else {"tol": tol}
     sol = bvp.solve(state, targets, data, guess=vacuum if guess is None else guess,
                     pulses=to_bvp_pulses(schedule), max_iter=max_iter, **kw)
     for _ in range(int(reaverage)):
         if not sol.converged:
             break
-        new = average_pulses(vacuum_path_sampler(sol), edges, data, "local", n_nodes)
+        new = average_pulses(vacuum_path_sampler(sol), edges, data, "local", n_nodes, weighting)
         r = float(relaxation)
         schedule = PulseSchedule("local", edges,
                                  tuple((1 - r) * a + r * b for a, b in zip(schedule.A1_lbf, new.A1_lbf)),
                                  tuple((1 - r) * a + r * b for a, b in zip(schedule.A2_lbf, new.A2_lbf)))
         sol = bvp.solve(state, targets, data, guess=sol, pulses=to_bvp_pulses(schedule), max_iter=max_iter, **kw)
+    return sol, schedule
+
+
+# ----------------------------------------------------------------------
+# Body-axes pulses (section 6.3, Eqs. 6.14-6.21, ERRATA 13)
+#
+# With constant (A_A, A_N) in the body frame, thrust plus pulse is a fixed vector in the body,
+# of magnitude T~ = sqrt((T + A_A)^2 + A_N^2) at the angle delta = atan(A_N/(T + A_A)) from the
+# thrust axis. The zeroth-order problem is then the vacuum problem with the force T~ (mass flow
+# still sigma T): the multipliers are unchanged, the effective force direction follows (4.25),
+# the pitch is theta_p = theta_eff - delta (6.16), and the states are G0's arc with thrust T~
+# and flow sigma T (6.17, whose T~/T factors are exactly that). G0's BVP builds its arcs from
+# the stage thrust, so the body-axes BVP is solved here on G0's arcs and path partials.
+
+def body_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData, schedule: PulseSchedule,
+              stage=None):
+    """Burn arcs with the effective force T~ of body-axes pulses (6.14)-(6.17), split at the pulse edges."""
+    from dataclasses import replace as dc_replace
+
+    from fmus.guidance.zeroth_order import PulseSchedule as ArcPulses
+    from fmus.guidance.zeroth_order import make_arcs
+
+    if schedule.frame != "body":
+        raise ValueError(f"body_arcs: frame {schedule.frame!r}, expected 'body'")
+    n = schedule.n_intervals
+    edges = ArcPulses(tuple(float(t) for t in schedule.t_edges_s[1:-1]), (0.0,) * n, (0.0,) * n)
+    arcs = make_arcs(t0_s, m0_slug, t_f_s, data, edges, stage)
+    out = []
+    for a in arcs:
+        A_A, A_N = (float(v) for v in schedule.values(0.5 * (a.t_start_s + a.t_end_s)))
+        T = a.thrust_lbf
+        if not T + A_A > 0.0:
+            raise ValueError(f"body_arcs: T + A_A = {T + A_A!r} lbf <= 0 on [{a.t_start_s}, {a.t_end_s}] s")
+        out.append(dc_replace(a, thrust_lbf=math.hypot(T + A_A, A_N)))  # Eq. (6.17): T~
+    return tuple(out)
+
+
+def _body_residual(z, state, targets, data, schedule, jacobian=True):
+    from fmus.guidance.zeroth_order import ZerothOrderPath
+
+    arcs = body_arcs(state.t0_s, state.m0_slug, float(z[3]), data, schedule, state.stage)
+    path = ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
+                           float(z[2]), data.g_s_ft_s2)
+    tf = np.array(path.t_f_s)
+    s, du, dw, dh = path.partials(tf)
+    w_f = float(s.w_ft_s)
+    H_f = float(path.hamiltonian(tf, w_f))  # Eq. (5.29) with T~
+    r = np.array([float(s.h_ft) - targets.h_f_ft, float(s.u_ft_s) - targets.u_f_ft_s,
+                  w_f - targets.w_f_ft_s, H_f + 1.0])
+    lh, cu = path.lambda_h, path.c_u
+    last = path.arcs[-1]
+    m_f = path.m_f_slug
+    lw = float(path.lambda_w(tf))
+    rho = math.hypot(cu, lw)
+    dH_dlw = -last.thrust_lbf * lw / (rho * m_f) + data.g_s_ft_s2
+    dH_dcu = -last.thrust_lbf * cu / (rho * m_f)
+    udot, wdot, hdot, _ = path.rates(tf)
+    J = np.empty((4, 4))
+    J[0, :3], J[1, :3], J[2, :3] = dh, du, dw
+    J[3, 0] = -w_f - lh * dw[0] + (path.t_f_s - path.t0_s) * dH_dlw  # (5.32)
+    J[3, 1] = -lh * dw[1] + dH_dcu  # (5.33)
+    J[3, 2] = -lh * dw[2] + dH_dlw  # (5.34)
+    J[:3, 3] = [float(hdot), float(udot), float(wdot)]
+    J[3, 3] = float(path.hamiltonian_rate(tf))  # (5.35)
+    return r, J, path
+
+
+def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, guess, *,
+                   max_iter: int = 30, tol=None):
+    """Zeroth-order BVP with body-axes pulses: damped Newton on (lambda_h, C_u, C_w, t_f).
+
+    Same residual, scaling and convergence test as :func:`fmus.guidance.bvp.solve`
+    (G0's :class:`~fmus.guidance.bvp.Tolerances`), on :func:`body_arcs`. Returns a
+    :class:`fmus.guidance.bvp.BVPResult` (so ``sensitivity()`` and the first-order
+    quadratures work on it); failures are a status.
+    """
+    import time as _time
+
+    from fmus.guidance import bvp
+    from fmus.vehicle.model import weight_lb
+
+    wall0 = _time.perf_counter()
+    tolv = (tol or bvp.Tolerances()).vector()
+    g = guess.unknowns() if isinstance(guess, bvp.BVPResult) else guess
+    z = g.at(state.t0_s).vector()
+    nfev, it, msg, ok = 0, 0, "", False
+    try:
+        r, J, path = _body_residual(z, state, targets, data, schedule)
+        nfev += 1
+    except ValueError as exc:
+        return bvp.BVPResult(*(math.nan,) * 6, status="failed", message=f"body-axes BVP: {exc}", iterations=0,
+                             residual=np.full(4, math.nan), residual_norm=math.nan, nfev=nfev,
+                             wall_time_s=_time.perf_counter() - wall0, t0_s=state.t0_s, state=state)
+    while True:
+        if np.all(np.abs(r) < tolv):
+            ok, msg = True, f"body-axes BVP converged in {it} iterations"
+            break
+        if it >= max_iter or not np.all(np.isfinite(r)):
+            msg = f"body-axes BVP: no convergence in {it} iterations (residual {r})"
+            break
+        ttg = max(z[3] - state.t0_s, 1e-6)
+        rho = math.hypot(z[1], z[2])
+        d = np.array([rho / ttg, rho, rho, ttg])
+        v_s = math.hypot(targets.u_f_ft_s - state.u0_ft_s, targets.w_f_ft_s - state.w0_ft_s) + 1.0
+        wts = np.array([1.0 / (0.5 * v_s * ttg + 1.0), 1.0 / v_s, 1.0 / v_s, 1.0])
+        dzeta = np.linalg.solve((wts[:, None] * J) * d[None, :], -wts * r)
+        lam = min(1.0, 1.0 / max(np.max(np.abs(dzeta)), 1e-300))
+        dz = d * dzeta
+        if dz[3] < 0.0:
+            lam = min(lam, 0.5 * ttg / -dz[3])
+        phi0 = float(np.sum((wts * r) ** 2))
+        it += 1
+        for _ in range(30):
+            try:
+                rt, Jt, pt = _body_residual(z + lam * dz, state, targets, data, schedule)
+                nfev += 1
+                if np.all(np.isfinite(rt)) and (float(np.sum((wts * rt) ** 2)) <= (1 - 1e-4 * lam) * phi0
+                                                or np.all(np.abs(rt) < tolv)):
+                    break
+            except ValueError:
+                pass
+            lam *= 0.5
+        else:
+            msg = f"body-axes BVP: line search failed at iteration {it}"
+            break
+        z, r, J, path = z + lam * dz, rt, Jt, pt
+    m_f = path.m_f_slug
+    return bvp.BVPResult(lambda_h=float(z[0]), c_u=float(z[1]), c_w=float(z[2]), t_f_s=float(z[3]),
+                         m_f_slug=m_f, weight_f_lb=float(weight_lb(m_f, data)),
+                         status="converged" if ok else "failed", message=msg, iterations=it,
+                         residual=np.asarray(r, dtype=float),
+                         residual_norm=float(np.max(np.abs(r) / tolv)), nfev=nfev,
+                         wall_time_s=_time.perf_counter() - wall0, t0_s=state.t0_s, path=path, jacobian=J,
+                         state=state)
+
+
+def solve_with_body_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_stage: int = 1,
+                           n_nodes: int = 48, guess=None, tol=None, max_iter: int = 30):
+    """Body-axes pulses averaged along the vacuum path (6.6 in the body frame), BVP re-solved (6.14-6.18).
+
+    Returns (BVPResult, PulseSchedule) like :func:`solve_with_pulses`.
+    """
+    edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
+    schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "body", n_nodes)
+    sol = solve_body_bvp(state, targets, data, schedule, vacuum if guess is None else guess,
+                         max_iter=max_iter, tol=tol)
     return sol, schedule
