@@ -257,7 +257,20 @@ def method_result(run: RunData, compute_time_s: Optional[float] = None) -> tb.Me
         gamma_err_deg=_num(err.get("gamma_deg")), h_err_ft=_num(err.get("h_ft")),
         V_err_ft_s=_num(err.get("V_ft_s")), compute_time_s=float(compute_time_s),
         n_updates=n if run.method != "shooting" else 0, wall_time_s=_num(s.get("wall_time_s")),
-        status=status, run_dir=str(run.run_dir))
+        status=status, run_dir=str(run.run_dir), controller_dostep_s=_num(s.get("guidance_time_s")))
+
+
+def end_game(run: RunData, component: str = GUIDANCE) -> Optional[dict]:
+    """The controller's last command: time it was computed at (s), its alpha (deg), the predicted time-to-go (s).
+
+    None if the run has no such columns. Row k+1 holds the command computed at t_k.
+    """
+    a, tf = run.column("alpha_deg", component), run.column("t_f_pred_s", component)
+    if a is None or tf is None or a.size < 2:
+        return None
+    t = run.time_s
+    return {"t_s": float(t[-2]), "alpha_deg": float(a[-1]), "time_to_go_s": float(tf[-1] - t[-2]),
+            "previous_alpha_deg": float(a[-2]) if a.size > 2 else math.nan}
 
 
 def _held(run: RunData, variable: str, component: Optional[str]) -> Optional[tuple[np.ndarray, np.ndarray]]:
@@ -393,23 +406,16 @@ def prepare_scenarios(build_dir: Path, progress: Progress = print) -> tuple[dict
     return archives, skipped
 
 
-def guidance_orders(fmu: Optional[Path]) -> tuple[str, ...]:
-    """The orders the guidance FMU accepts, from its ``order`` parameter's description (or :data:`ORDERS`)."""
-    if fmu is None:
-        return ORDERS
-    try:
-        from fmpy import read_model_description
+def guidance_orders() -> tuple[str, ...]:
+    """The orders the guidance offers: the keys of :data:`fmus.guidance.law.ORDERS`.
 
-        md = read_model_description(str(fmu), validate=False)
-        for v in md.modelVariables:
-            if v.name == "order" and v.description:
-                found = tuple(o for o in (*ORDERS, "ch8_first", "ch8_pulse", "chapter8", "chapter8_pulse")
-                              if f"'{o}'" in v.description or f'"{o}"' in v.description
-                              or f" {o}," in f" {v.description},")
-                return found or ORDERS
-    except Exception:  # noqa: BLE001 -- fall back to the documented orders
-        pass
-    return ORDERS
+    The Guidance FMU ships this same ``fmus`` package and builds its
+    :class:`~fmus.guidance.law.GuidanceLaw` from its ``order`` parameter, so
+    these are the orders its ``order`` parameter accepts.
+    """
+    from fmus.guidance import law
+
+    return tuple(law.ORDERS)
 
 
 def run_all(specs: Sequence[RunSpec], jobs: int, progress: Progress, t_start: float) -> tuple[dict, dict]:
@@ -490,10 +496,7 @@ def compare(out_dir: Path, *, orders: Sequence[str] = ORDERS, include_shooting: 
     cr.notes.extend(skipped)
     closed_ssp, open_ssp = archives.get(CLOSED_LOOP_SSD.stem), archives.get(OPEN_LOOP_SSD.stem)
     cr.timings["prepare_s"] = time.perf_counter() - t_start
-    from orchestrator import build
-
-    guid = build.existing_fmu(REPO_ROOT / "fmus/guidance/guidance_fmu.py", build_dir)
-    cr.available_orders = guidance_orders(guid)
+    cr.available_orders = guidance_orders()
     specs = []
     runs_dir = out_dir / "runs"
     for order in orders:
@@ -536,6 +539,16 @@ def compare(out_dir: Path, *, orders: Sequence[str] = ORDERS, include_shooting: 
         cr.runs[spec.method] = run
         ct = _num(cr.shooting_solve.get("wall_time_s")) if spec.method == "shooting" else None
         cr.methods[spec.method] = method_result(run, ct)
+    for m, run in cr.runs.items():
+        eg = end_game(run) if m != "shooting" else None
+        if eg is not None:
+            cr.timings.setdefault("end_game", {})[m] = eg
+            if abs(eg["alpha_deg"] - eg["previous_alpha_deg"]) > 20.0:
+                cr.notes.append(f"End game of {tb.LABELS.get(m, m)}: the last guidance update (t = {eg['t_s']:.4f} s, "
+                                f"predicted time-to-go {eg['time_to_go_s']:.4f} s) commanded alpha = "
+                                f"{eg['alpha_deg']:.1f} deg after {eg['previous_alpha_deg']:.1f} deg; the plant flies "
+                                "it until V reaches V_f inside that step (guidance freeze_time_to_go_s = 0 re-solves "
+                                "to the last step).")
     if multipliers:
         t0 = time.perf_counter()
         progress(f"[{time.perf_counter() - t_start:6.1f} s] Table 8.1: open-loop multipliers (chapters 5, 6, 8)")

@@ -27,8 +27,8 @@ QUANTITIES: Mapping[str, str] = MappingProxyType({
     "V_ft_s": "velocity V [ft/s]",
     "gamma_deg": "flight-path angle gamma [deg]",
     "q_lbf_ft2": "dynamic pressure q [lbf/ft^2]",
-    "lambda_V": "velocity multiplier lambda_V",
-    "lambda_gamma": "flight-path multiplier lambda_gamma [1/rad]",
+    "lambda_V": "lambda_V [s^2/ft] (H(t_f) = -1)",
+    "lambda_gamma": "lambda_gamma [s/rad] (H(t_f) = -1)",
     "P_V": "P_V [slug s/ft]",
     "P_gamma": "P_gamma [slug/rad]",
 })
@@ -103,6 +103,7 @@ def plot_panels(path: Path, title: str, panels: Sequence[tuple[str, Sequence[tup
             else:
                 ax.plot(x, y, linestyle=_STYLES[k % len(_STYLES)], linewidth=1.3, label=label)
         if curves:
+            _robust_limits(ax, [np.atleast_1d(np.asarray(c[2], float)) for c in curves])
             ax.legend(fontsize=8, loc="best")
         else:
             ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
@@ -113,6 +114,22 @@ def plot_panels(path: Path, title: str, panels: Sequence[tuple[str, Sequence[tup
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     return path
+
+
+def _robust_limits(ax, ys: Sequence[np.ndarray], clip_ratio: float = 3.0) -> None:
+    """Clip the y axis to the 0.5-99.5th percentile band (+15 %) when a few points (e.g. the end-game
+    command of the last step) stretch the full range more than ``clip_ratio`` times; say so on the axes."""
+    vals = np.concatenate([y[np.isfinite(y)] for y in ys]) if ys else np.zeros(0)
+    if vals.size < 20:
+        return
+    lo, hi = np.percentile(vals, [0.5, 99.5])
+    full_lo, full_hi = float(vals.min()), float(vals.max())
+    band = hi - lo
+    if band <= 0 or (full_hi - full_lo) <= clip_ratio * band:
+        return
+    ax.set_ylim(lo - 0.15 * band, hi + 0.15 * band)
+    ax.text(0.99, 0.01, f"axis clipped; full range [{full_lo:.4g}, {full_hi:.4g}]", transform=ax.transAxes,
+            ha="right", va="bottom", fontsize=7, color="0.35")
 
 
 def _curves(traces: Mapping[str, Trace], quantity: str, labels: Mapping[str, str]):

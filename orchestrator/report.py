@@ -37,9 +37,10 @@ def deviation_notes(data=None) -> list[str]:
         "**Initial state (ERRATA 1).** The report's text swaps h0 and V0; we start at h0 = 9,406 ft, "
         "V0 = 660 ft/s, gamma0 = 58 deg, weight 3,021,107.44 lb, t0 = 35 s.",
         f"**Weight after staging (ERRATA 2).** Our staging drop of {data.staging_drop_weight_lb:,.0f} lb "
-        f"(Table 3.1) from {before:,.1f} lb gives {after:,.1f} lb after staging, against the report's "
-        "1,205,010 lb (its text's 1,250,010 is a digit transposition); the 2.6 lb come from the flow rate "
-        f"{data.weight_flow_lb_s(1):,.2f} lb/s over 118.54 s.",
+        f"(Table 3.1) from {before:,.1f} lb (the chapter 7 weight at 35 s minus {data.t_stage_s - 35.0:.2f} s of "
+        f"the 10-engine flow, {data.weight_flow_lb_s(1):,.2f} lb/s) gives {after:,.1f} lb after staging, against "
+        "the report's 1,205,010 lb (section 3.4 rounds the weight before staging to 1,421,890 lb; its text's "
+        "1,250,010 lb is a digit transposition).",
         f"**Reference area (ERRATA 3).** S is not given in the report; we assume S = {data.s_ref_ft2:g} ft^2 "
         "(two 30-ft bodies side by side). It moves the final time by ~0.3 s between plausible values "
         "(S = 1188 ft^2 gives 369.29 s), so the absolute times and weights are only as good as this guess; "

@@ -129,6 +129,9 @@ class MethodResult:
         "ok" or what went wrong.
     run_dir : str
         Folder of the run (CSV, summary.json).
+    controller_dostep_s : float
+        Time in the controller FMU's doStep over the run (FMI overhead
+        included; the master's ``guidance_time_s``), s.
     """
 
     method: str
@@ -142,6 +145,7 @@ class MethodResult:
     wall_time_s: float = math.nan
     status: str = "ok"
     run_dir: str = ""
+    controller_dostep_s: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -318,12 +322,14 @@ def table_7_2(results: Sequence[MethodResult]) -> Table:
         per_update = r.compute_time_s / r.n_updates if r.n_updates else math.nan
         rows.append((LABELS[m], r.compute_time_s, r.n_updates, 1e3 * per_update,
                      r.compute_time_s / t_shoot if t_shoot > 0 else math.nan,
-                     r.wall_time_s, _nan(p), (p / rep["shooting"]) if p else math.nan))
+                     r.controller_dostep_s, r.wall_time_s, _nan(p), (p / rep["shooting"]) if p else math.nan))
     headers = ("method", "compute time [s]", "updates", "per update [ms]", "ratio to shooting",
-               "co-simulation wall time [s]", "report CPU [s]", "report ratio")
-    formats = ("s", ".3f", "d", ".2f", ".3f", ".2f", ".0f", ".3f")
+               "controller doStep [s]", "co-simulation wall time [s]", "report CPU [s]", "report ratio")
+    formats = ("s", ".3f", "d", ".2f", ".3f", ".3f", ".2f", ".0f", ".3f")
     notes = ("Compute time: guided rows, the guidance's update_time_s summed over the run; shooting, "
-             "the wall time of the shooting solve (cold start from the zeroth-order solution).",
+             "the wall time of the shooting solve (cold start from the zeroth-order solution), in-process. "
+             "Controller doStep: the time in the controller FMU's doStep over the run (FMI overhead included; "
+             "for the open loop this is the playback only, its solve is at initialisation).",
              "Measured in this run on this machine; the report's times are IBM 3090 CPU seconds.")
     return Table("table_7_2", "Table 7.2: comparison of computation time", headers, tuple(rows),
                  formats, notes)
