@@ -124,10 +124,10 @@ def test_cache_is_used_only_on_an_exact_parameter_match(built_fmus, fmu_instance
 
 def test_failure_gives_status_2_an_error_naming_the_case_and_discard(built_fmus, fmu_instance):
     ol = fmu_instance(built_fmus["OpenLoop"], "ol")
-    ol.initialize(P.t0_s, dict(weight0_lb=2.0e6))  # the tank runs dry before any reachable t_f
+    ol.initialize(P.t0_s, dict(V_f_ft_s=1.0e6))  # no zeroth-order solution: no start (fails in ~3 s)
     assert ol.get("status") == 2
     errors = [m for m in ol.messages if m[0] >= 3]  # fmi2Error
-    assert errors and "weight0_lb = 2000000.0" in errors[0][2] and "shooting failed" in errors[0][2]
+    assert errors and "V_f_ft_s = 1000000.0" in errors[0][2] and "shooting failed" in errors[0][2]
     with pytest.raises(FMICallException):
         ol.do_step(P.t0_s, 0.3)
     bad = fmu_instance(built_fmus["OpenLoop"], "bad")

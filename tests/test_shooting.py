@@ -164,6 +164,29 @@ def test_alpha_interpolant_mean_is_its_exact_integral_and_matches_the_minimiser(
         assert float(r.alpha(t)) == pytest.approx(a.alpha_rad, abs=1e-8)
 
 
+def test_s0_shooting_reproduces_the_zeroth_order_closed_form_of_guidance_bvp():
+    """At s = 0 the shooting problem IS the zeroth-order problem: from a linear-tangent start (no closed
+    form involved) it must land on fmus.guidance.bvp's closed-form solution, along the whole path."""
+    from fmus.openloop.shooting import integrate_extremal, own_zeroth_order_start, zeroth_order_solution
+    g, nfev, it, path = own_zeroth_order_start(P)
+    assert g is not None and it > 3, path
+    cf = zeroth_order_solution(P)
+    assert cf.converged, cf.message
+    assert g.t_f_s == pytest.approx(cf.t_f_s, abs=1e-8)
+    ext = integrate_extremal(P, g.lam0, g.t_f_s, Dynamics(P.data, 0.0), dense=True)
+    assert ext.ok
+    for sol in ext.solutions:
+        t = np.linspace(sol.t[0], sol.t[-1], 9)[1:-1]
+        x = sol.sol(t)
+        ref = cf.evaluate(t)
+        np.testing.assert_allclose(x[0], ref.h_ft, rtol=1e-9, atol=1e-5)
+        np.testing.assert_allclose(x[1], ref.V_ft_s, rtol=1e-10)
+        np.testing.assert_allclose(x[2], ref.gamma_rad, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(x[3], ref.lambda_h, rtol=1e-8)
+        np.testing.assert_allclose(x[4], ref.lambda_V, rtol=1e-8)
+        np.testing.assert_allclose(x[5], ref.lambda_gamma, rtol=1e-8, atol=1e-10)
+
+
 @pytest.mark.parametrize("name, change", [
     ("V0-3%,gamma0+2deg", dict(V0_ft_s=660.0 * 0.97, gamma0_rad=math.radians(60.0))),
     ("h0+1500ft,S-20%", dict(h0_ft=9406.0 + 1500.0, data=P.data.replace(s_ref_ft2=1413.7 * 0.8))),
@@ -191,6 +214,10 @@ def test_failures_end_with_a_status_and_a_message():
     r = solve_shooting(P, guess=ShootingGuess((-1.6e-4, -1e-2, -1.1), 500.0),
                        options=ShootingOptions(continuation=False))
     assert r.status == STATUS_FAILED and "zero-mass" in r.message
-    # No start at all: the zeroth-order problem itself out of iterations.
-    r = solve_shooting(P, options=ShootingOptions(max_iter=1))
-    assert r.status == STATUS_FAILED and "zeroth-order" in r.message and math.isnan(r.t_f_s)
+    # Not enough mass to survive the staging drop: refused before any integration.
+    bad = solve_shooting(P.replace(weight0_lb=1.7e6))
+    assert bad.status == STATUS_FAILED and "weight0_lb" in bad.message and "stage 2" in bad.message
+    # No start at all (closed form and own s = 0 solve both fail): status 2, NaN answer, the path of attempts.
+    from fmus.openloop.shooting import own_zeroth_order_start
+    g, _, it, path = own_zeroth_order_start(P, ShootingOptions(max_iter=1))
+    assert g is None and it == 1 and not path[-1]["converged"] and "iterations" in path[-1]["message"]

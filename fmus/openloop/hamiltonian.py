@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -212,7 +213,7 @@ def hamiltonian(y, lam, alpha_rad: float, m_slug: float, n_engines: int, dyn: Dy
 
 def hamiltonian_gradient(y, lam, alpha_rad: float, m_slug: float, n_engines: int,
                          dyn: Dynamics) -> np.ndarray:
-    """dH/dy = (H_h s/ft^2... , H_V, H_gamma) at fixed alpha and m, by complex step.
+    """dH/dy = (H_h, H_V, H_gamma) at fixed alpha and m, by complex step through the model.
 
     The costate equations are lambda_dot = -dH/dy (at the optimal alpha,
     H_alpha = 0, so the alpha dependence on y does not enter).
@@ -407,13 +408,22 @@ def hamiltonian_alpha_derivatives(y, lam, alpha_rad: float, m_slug: float, n_eng
 # ----------------------------------------------------------------------
 # Canonical equations
 
+class RhsBudgetExceeded(RuntimeError):
+    """Raised by :func:`canonical_rhs` when a counter's ``max_nfev`` is exceeded (stops runaway integrations)."""
+
+
 @dataclass
 class RhsCounter:
-    """Counts right-hand-side calls and alpha failures of one integration (no global state)."""
+    """Counts right-hand-side calls and alpha failures of one integration (no global state).
+
+    ``max_nfev`` (optional) makes :func:`canonical_rhs` raise
+    :class:`RhsBudgetExceeded` beyond that many calls.
+    """
 
     nfev: int = 0
     alpha_failures: int = 0
     worst_alpha_iterations: int = 0
+    max_nfev: Optional[int] = None
 
 
 def canonical_rhs(t_s: float, x, seg: Segment, dyn: Dynamics,
@@ -444,6 +454,8 @@ def canonical_rhs(t_s: float, x, seg: Segment, dyn: Dynamics,
     a, Ha, Haa, it, ok, _ = _optimal_alpha_core(y, lam, m, seg.n_engines, dyn, exact_second=False)
     if counter is not None:
         counter.nfev += 1
+        if counter.max_nfev is not None and counter.nfev > counter.max_nfev:
+            raise RhsBudgetExceeded(f"more than {counter.max_nfev} right-hand-side calls")
         if not ok:
             counter.alpha_failures += 1
         counter.worst_alpha_iterations = max(counter.worst_alpha_iterations, it)

@@ -10,10 +10,10 @@ staging time. Newton with a line search; the Jacobian's costate columns are
 forward differences of the shooting function, its t_f column is exact
 (d y(t_f)/d t_f = f(t_f), d H(t_f)/d t_f = H_m dm/dt).
 
-Start: the zeroth-order solution (the colleague's closed form in
-:mod:`fmus.guidance`, when present; its multipliers transformed to wind axes
-by (4.12)-(4.13)), else a linear-tangent guess solved on the zeroth-order
-problem (s = 0). If Newton from the start fails on the full problem, a
+Start: the zeroth-order solution (the closed form of :mod:`fmus.guidance.bvp`;
+its multipliers transformed to wind axes by (4.12)-(4.13)), else (if that
+fails) a linear-tangent guess solved on the zeroth-order problem (s = 0) by
+this code. If Newton from the start fails on the full problem, a
 continuation f_s = f_vac + s (f_full - f_vac), s: 0 -> 1, is run.
 
 Units: ft, s, slug, lb (weights), rad; costates s/ft, s^2/ft, s/rad.
@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
-from typing import Callable, Optional
+from dataclasses import dataclass, field, replace
+from typing import Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -94,6 +94,10 @@ class ShootingProblem:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: expected > 0")
         if not self.h_f_ft > self.h0_ft:
             raise ValueError(f"h_f_ft = {self.h_f_ft!r}: expected above h0_ft = {self.h0_ft!r}")
+        for seg in self.segments():
+            if not seg.m_start_slug > 0:
+                raise ValueError(f"weight0_lb = {self.weight0_lb!r}: leaves no mass at the start of stage "
+                                 f"{seg.stage} (t = {seg.t_start_s:.6g} s, after the staging drop)")
 
 
 @dataclass(frozen=True)
@@ -144,7 +148,7 @@ class ShootingOptions:
     ds_min: float = 1.0 / 64.0
     n_samples_per_stage: int = 801
     max_rhs_per_integration: int = 100_000
-    min_altitude_ft: float = -5000.0
+    min_altitude_ft: float = -50000.0
     state_scales: tuple[float, float, float] = (1e3, 1e2, 1e-2)
     max_rel_step: float = 4.0
 
@@ -414,10 +418,14 @@ class ShootingResult:
 # Guesses
 
 def cartesian_to_wind_costates(V_ft_s: float, gamma_rad: float, lam_u: float, lam_w: float):
-    """(lambda_V, lambda_gamma) from (lambda_u, lambda_w), w positive down. Eqs. (4.12)-(4.13)."""
-    lam_V = lam_u * math.cos(gamma_rad) - lam_w * math.sin(gamma_rad)  # Eq. (4.12)
-    lam_g = -V_ft_s * (lam_u * math.sin(gamma_rad) + lam_w * math.cos(gamma_rad))  # Eq. (4.13)
-    return lam_V, lam_g
+    """(lambda_V, lambda_gamma) from (lambda_u, lambda_w), w positive down. Eqs. (4.12)-(4.13).
+
+    Delegates to :func:`fmus.guidance.frames.cartesian_to_wind_multipliers`.
+    """
+    from fmus.guidance.frames import cartesian_to_wind_multipliers
+
+    lam_V, lam_g = cartesian_to_wind_multipliers(lam_u, lam_w, V_ft_s, gamma_rad)
+    return float(lam_V), float(lam_g)
 
 
 def linear_tangent_guess(problem: ShootingProblem, pitch0_deg: float = 62.0,
@@ -434,25 +442,59 @@ def linear_tangent_guess(problem: ShootingProblem, pitch0_deg: float = 62.0,
     return ShootingGuess((lam_h, lam_V, lam_g), t_f_s, "linear tangent")
 
 
-def zeroth_order_guess(problem: ShootingProblem) -> Optional[ShootingGuess]:
-    """The colleague's zeroth-order closed-form solution as a start, or None if unavailable/failed.
+def zeroth_order_solution(problem: ShootingProblem):
+    """The colleague's closed-form zeroth-order BVP solution (:func:`fmus.guidance.bvp.solve`) of the case.
 
-    Uses :mod:`fmus.guidance.bvp` (Newton on (lambda_h, C_u, C_w, t_f)) when
-    it exists; its multipliers are taken to wind axes by (4.12)-(4.13).
+    Returns
+    -------
+    fmus.guidance.bvp.BVPResult
+        Its status says whether it converged (never raises for a bad case).
+    """
+    from fmus.guidance import bvp
+
+    m0 = float(model.mass_from_weight_slug(problem.weight0_lb, problem.data))
+    state = bvp.BVPState(problem.t0_s, problem.h0_ft, problem.V0_ft_s, problem.gamma0_rad, m0)
+    targets = bvp.Targets(problem.h_f_ft, problem.V_f_ft_s, problem.gamma_f_rad)
+    return bvp.solve(state, targets, problem.data)
+
+
+def zeroth_order_guess(problem: ShootingProblem) -> tuple[Optional[ShootingGuess], str]:
+    """The zeroth-order closed-form solution as a start: (guess or None, message).
+
+    Its multipliers (lambda_h, C_u, C_w = lambda_w(t0)), minimum-time
+    normalised, go to wind axes by (4.12)-(4.13) (w positive down, ERRATA 15).
     """
     try:
-        from fmus.guidance import bvp  # noqa: F401  (colleague's module; may not exist yet)
-    except Exception:  # pragma: no cover - depends on the colleague's progress
-        return None
-    try:
-        return _zeroth_order_guess_from_bvp(problem)
-    except Exception:
-        return None
+        r = zeroth_order_solution(problem)
+    except Exception as exc:  # noqa: BLE001 (a colleague's module: any failure means "no start from it")
+        return None, f"zeroth-order closed form raised {type(exc).__name__}: {exc}"
+    if not r.converged:
+        return None, f"zeroth-order closed form: {r.message}"
+    lam_V, lam_g = cartesian_to_wind_costates(problem.V0_ft_s, problem.gamma0_rad, r.c_u, r.c_w)
+    return ShootingGuess((float(r.lambda_h), lam_V, lam_g), float(r.t_f_s), "zeroth-order closed form"), r.message
 
 
-def _zeroth_order_guess_from_bvp(problem: ShootingProblem) -> Optional[ShootingGuess]:
-    """Adapter to the colleague's BVP API (filled in when it lands)."""
-    return None
+def own_zeroth_order_start(problem: ShootingProblem, options: ShootingOptions = ShootingOptions()):
+    """The zeroth-order problem (s = 0) solved by this shooting code from a linear-tangent guess.
+
+    Independent of the closed form (a fallback when it fails, and its check).
+
+    Returns
+    -------
+    (ShootingGuess or None, nfev, iterations, path)
+    """
+    lt = linear_tangent_guess(problem)
+    dyn0 = Dynamics(problem.data, 0.0)
+    lam0, nf = _normalise(problem, lt.lam0, lt.t_f_s, dyn0, options)
+    scale = np.maximum(np.abs(lam0), 1e-12)
+    out = _newton(problem, lam0, lt.t_f_s, dyn0, options, scale)
+    path = [dict(s=0.0, iterations=out.iterations, converged=out.converged,
+                 residual_norm=float(np.linalg.norm(_scaled(out.res, options))),
+                 message=out.message, start=lt.source)]
+    if not out.converged:
+        return None, nf + out.nfev, out.iterations, path
+    return (ShootingGuess(tuple(float(v) for v in out.lam0), out.t_f_s, "zeroth-order shooting (s = 0)"),
+            nf + out.nfev, out.iterations, path)
 
 
 # ----------------------------------------------------------------------
@@ -594,7 +636,6 @@ def solve_shooting(problem: ShootingProblem = ShootingProblem(), guess: Optional
         return _failed(problem, guess, f"invalid problem: {exc}", 0, 0, t_start)
     total_iter, total_nfev = 0, 0
     path: list[dict] = []
-    warm = guess is not None
     if guess is None:
         guess, nf, it, path0 = _default_start(problem, options)
         total_nfev += nf
@@ -614,7 +655,7 @@ def solve_shooting(problem: ShootingProblem = ShootingProblem(), guess: Optional
                      message=out.message, start=guess.source))
     if not out.converged and options.continuation and s > 0.0:
         # 2. continuation from the zeroth-order problem.
-        out, it, nf, cpath = _continuation(problem, guess, options, s, lam_scale, warm)
+        out, it, nf, cpath = _continuation(problem, guess, options, s, lam_scale)
         total_iter += it
         total_nfev += nf
         path.extend(cpath)
@@ -650,26 +691,21 @@ def _failed(problem, guess, msg, it, nfev, t_start, path=None) -> ShootingResult
 
 
 def _default_start(problem: ShootingProblem, options: ShootingOptions):
-    """The zeroth-order start: (guess or None, nfev, iterations, path)."""
-    g = zeroth_order_guess(problem)
+    """The zeroth-order start: (guess or None, nfev, iterations, path).
+
+    The closed form first; if it fails, this code's own s = 0 solution.
+    """
+    g, msg = zeroth_order_guess(problem)
     if g is not None:
-        return g, 0, 0, []
-    # Own zeroth-order solution: shooting at s = 0 from a linear-tangent guess.
-    lt = linear_tangent_guess(problem)
-    dyn0 = Dynamics(problem.data, 0.0)
-    lam0, nf = _normalise(problem, lt.lam0, lt.t_f_s, dyn0, options)
-    scale = np.maximum(np.abs(lam0), 1e-12)
-    out = _newton(problem, lam0, lt.t_f_s, dyn0, options, scale)
-    path = [dict(s=0.0, iterations=out.iterations, converged=out.converged,
-                 residual_norm=float(np.linalg.norm(_scaled(out.res, options))),
-                 message=out.message, start=lt.source)]
-    if not out.converged:
-        return None, nf + out.nfev, out.iterations, path
-    return (ShootingGuess(tuple(float(v) for v in out.lam0), out.t_f_s, "zeroth-order shooting (s = 0)"),
-            nf + out.nfev, out.iterations, path)
+        return g, 0, 0, [dict(s=0.0, iterations=0, converged=True, residual_norm=0.0, message=msg,
+                              start="zeroth-order closed form")]
+    g, nf, it, path = own_zeroth_order_start(problem, options)
+    path.insert(0, dict(s=0.0, iterations=0, converged=False, residual_norm=math.nan, message=msg,
+                        start="zeroth-order closed form"))
+    return g, nf, it, path
 
 
-def _continuation(problem, guess, options, s_target, lam_scale, warm):
+def _continuation(problem, guess, options, s_target, lam_scale):
     """Natural-parameter continuation s: 0 -> s_target with secant predictor and step halving."""
     it_total, nf_total = 0, 0
     path = []
