@@ -35,7 +35,7 @@ Cold start (no guess)
 The pitch law depends only on the direction of (lambda_h, C_u, C_w): with
 C_u = -1, tan(theta_p) = C_w + lambda_h (t - t0) is a linear-tangent law fixed by
 its pitch angles theta_a at t0 and theta_b at t_f. On a grid of
-(theta_a, theta_b) (every 5 deg, theta_a in [-30, 85], theta_b in [-60, 60]),
+(theta_a, theta_b) (every 5 deg, theta_a in [-30, 85], theta_b in [-80, 85]),
 t_f is bracketed and bisected (vectorised) so that u_f = u_target (u grows
 monotonically with t_f while cos(theta_p) > 0); the candidates are ranked by
 their h and w misses, the multipliers are scaled so that H_f = -1 (homogeneity
@@ -508,7 +508,7 @@ def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
         return []
     arcs = make_arcs(t0, state.m0_slug, t_max, data, pulses, state.stage)
     ta = np.radians(np.arange(-30.0, 85.1, 5.0))
-    tb = np.radians(np.arange(-60.0, 60.1, 5.0))
+    tb = np.radians(np.arange(-80.0, 85.1, 5.0))
     A, B = np.meshgrid(np.tan(ta), np.tan(tb), indexing="ij")
     A, B = A.ravel(), B.ravel()
     n = A.size

@@ -69,9 +69,11 @@ class Guidance(UnitSlave):
         self.freeze_time_to_go_s = 0.0
         self.add_string("order", "parameter",
                         "guidance order: zeroth (chapter 4), first, first_pulse (chapters 5-7, if available)")
-        self.add_real("h_f_ft", "parameter", "ft", "target altitude at cut-off")
-        self.add_real("V_f_ft_s", "parameter", "ft/s", "target speed at cut-off")
-        self.add_real("gamma_f_deg", "parameter", "deg", "target flight-path angle at cut-off")
+        # Tunable: retargeting in flight (chapter 9), e.g. by a scenario event of the master.
+        self.add_real("h_f_ft", "parameter", "ft", "target altitude at cut-off (tunable)", tunable=True)
+        self.add_real("V_f_ft_s", "parameter", "ft/s", "target speed at cut-off (tunable)", tunable=True)
+        self.add_real("gamma_f_deg", "parameter", "deg", "target flight-path angle at cut-off (tunable)",
+                      tunable=True)
         self.add_real("freeze_time_to_go_s", "parameter", "s",
                       "end game: when the predicted time-to-go is below this, hold the last solution and fly "
                       "its open-loop law (0: re-solve to the last step)")
@@ -166,6 +168,30 @@ class Guidance(UnitSlave):
         return (vals["h_ft"], vals["V_ft_s"], math.radians(vals["gamma_deg"]),
                 vals["weight_lb"] / self._data.g_s_ft_s2)
 
+    def _retarget(self, t_s: float) -> None:
+        """Pass changed (tunable) targets to the law before an update (retargeting, chapter 9).
+
+        The next solve is warm-started from the last solution (for the old targets); if it
+        fails, the law's fallback holds that last good solution (status 1) and the
+        following steps keep re-solving for the new targets. Raises ValueError naming a
+        non-finite target or V_f_ft_s <= 0 (the step is then refused, targets unchanged).
+        """
+        from fmus.guidance.bvp import Targets
+
+        vals = {}
+        for name, unit in (("h_f_ft", "ft"), ("V_f_ft_s", "ft/s"), ("gamma_f_deg", "deg")):
+            v = float(getattr(self, name))
+            if not math.isfinite(v):
+                raise ValueError(f"parameter {name} = {v!r} [{unit}]: expected a finite number")
+            vals[name] = v
+        if not vals["V_f_ft_s"] > 0.0:
+            raise ValueError(f"parameter V_f_ft_s = {vals['V_f_ft_s']!r} [ft/s]: expected > 0")
+        new = Targets(vals["h_f_ft"], vals["V_f_ft_s"], math.radians(vals["gamma_f_deg"]))
+        if new != self._law.targets:
+            self._law.targets = new
+            self.log(f"t = {t_s!r} s: new targets h_f_ft = {vals['h_f_ft']!r}, V_f_ft_s = {vals['V_f_ft_s']!r}, "
+                     f"gamma_f_deg = {vals['gamma_f_deg']!r}", Fmi2Status.ok)
+
     def _update(self, t_s: float) -> None:
         """One guidance update at ``t_s`` from the current inputs; sets every output.
 
@@ -225,6 +251,7 @@ class Guidance(UnitSlave):
             if not (math.isfinite(t) and abs(t - self._time_s) <= TIME_TOL_S):
                 raise ValueError(f"currentCommunicationPoint = {current_time!r} s but the guidance is at "
                                  f"t = {self._time_s!r} s (no rollback)")
+            self._retarget(self._time_s)
             self._update(self._time_s)
         except ValueError as exc:
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) refused: {exc}")
