@@ -142,3 +142,34 @@ def test_table_8_1_new_first_row_at_staging_from_the_shooting_path():
     assert P_SCALE * r.lambda_V == pytest.approx(-0.8547, rel=1e-3)
     assert P_SCALE * r.lambda_gamma == pytest.approx(-908.35, rel=5e-3)
     assert vac.t_f_s + r.tau_1f_s == pytest.approx(368.2, abs=0.05)
+
+
+def test_open_loop_profile_meets_the_first_order_terminal_conditions_eq_8_27(zeroth):
+    """The profile y1(tau), lambda1(tau): at t0 it gives the returned multipliers, at t_f
+    y1(t_f) + y0'(t_f) tau_1f = 0 (Eq. 8.27: the perturbed path still ends on the targets)."""
+    r = c8.first_order_multipliers_ch8(zeroth, D, profile_times_s=np.array([zeroth.t0_s, 200.0, zeroth.t_f_s]))
+    p = r.profile
+    assert p["lambda_V"][0] == pytest.approx(r.lambda_V, rel=1e-12)
+    assert p["lambda_gamma"][0] == pytest.approx(r.lambda_gamma, rel=1e-12)
+    np.testing.assert_allclose(p["z1"][:3, 0], 0.0, atol=1e-12)
+    z0f = p["z0"][:, -1]
+    thrust = D.thrust_vac_lbf(2)
+    from fmus.vehicle.model import mass_slug
+    m = float(mass_slug(zeroth.t_f_s, zeroth.t0_s, zeroth.m0_slug, D))
+    rho = math.hypot(z0f[3], z0f[4])
+    y0dot = np.array([D.g_s_ft_s2 - thrust * z0f[3] / (rho * m), -thrust * z0f[4] / (rho * m), -z0f[0]])  # (4.19)-(4.21)
+    np.testing.assert_allclose(p["z1"][:3, -1] + y0dot * r.tau_1f_s, 0.0, atol=1e-6 * np.abs(p["z1"][:3, -1]).max())
+
+
+def test_section_8_6_perturbation_has_A_z_in_w_and_A_x_in_u():
+    """Section 8.6's g reads A_x/m in the w equation and A_z/m in the u equation; the model says the
+    opposite (as Eq. 6.5): with only the atmosphere switched on, g = (A_z/m, A_x/m, 0) for y = (w, u, h),
+    A_x, A_z of (8.37)-(8.38). (A new typo, like ERRATA 10.)"""
+    from fmus.guidance.perturbation import aerodynamic_force_components
+    aero_only = D.vacuum_flat_earth().replace(atmosphere=True)
+    w, u, h, m, theta = -3000.0, 4000.0, 60000.0, 60000.0, 0.7
+    g = c8.cartesian_rates(np.array([w, u, h]), theta, m, 10, aero_only) - c8.cartesian_rates(
+        np.array([w, u, h]), theta, m, 10, D.vacuum_flat_earth())
+    V, gam = math.hypot(u, w), math.atan2(-w, u)
+    f = aerodynamic_force_components(h, V, gam, theta - gam, D)
+    np.testing.assert_allclose(g, [float(f["A_z_lbf"]) / m, float(f["A_x_lbf"]) / m, 0.0], rtol=1e-12, atol=1e-12)

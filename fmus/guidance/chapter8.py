@@ -121,6 +121,13 @@ class Chapter8Result:
     terminal_state_error : ndarray, shape (3,)
         (w, u, h) of the integrated zeroth-order path at t_f minus the targets,
         when targets were given (else nan).
+    profile : dict or None
+        With ``profile_times_s``: the open-loop first-order solution along the path
+        (Figs. 8.2-8.3): ``t_s``; ``z0``, ``z1`` (6 x N: w, u, h, lambda_w, lambda_u,
+        lambda_h, zeroth order and first-order term at fixed time); wind-axes
+        ``lambda_V0``, ``lambda_gamma0`` (zeroth order) and ``lambda_V``,
+        ``lambda_gamma`` (of z0 + z1, i.e. to first order); ``h_ft``, ``V_ft_s``,
+        ``gamma_rad`` of y0 + y1.
     """
 
     lambda1_cartesian: np.ndarray
@@ -136,6 +143,7 @@ class Chapter8Result:
     wall_time_s: float
     H0_tf: float
     terminal_state_error: np.ndarray
+    profile: Optional[dict] = None
 
     @property
     def lambda_V(self) -> float:
@@ -333,22 +341,31 @@ def _breaks(c: ZerothConstants, data: VehicleData, pulses: Optional[PulseSchedul
     return sorted(pts)
 
 
-def _integrate(prob: _Problem, s0: np.ndarray, breaks: list[float], rtol: float, atol) -> np.ndarray:
+def _integrate(prob: _Problem, s0: np.ndarray, breaks: list[float], rtol: float, atol,
+               t_eval: Optional[np.ndarray] = None):
+    """Integrate the 30-vector over the pieces; with ``t_eval`` also return its values there."""
     s = s0.copy()
+    out = None if t_eval is None else np.full((30, len(t_eval)), np.nan)
     for a, b in zip(breaks[:-1], breaks[1:]):
-        sol = solve_ivp(prob.rhs, (a, b), s, method="DOP853", rtol=rtol, atol=atol)
+        sol = solve_ivp(prob.rhs, (a, b), s, method="DOP853", rtol=rtol, atol=atol,
+                        dense_output=t_eval is not None)
         if not sol.success:
             raise RuntimeError(f"chapter 8 integration failed on [{a}, {b}] s: {sol.message}")
+        if t_eval is not None:
+            inside = (t_eval >= a) & (t_eval <= b)
+            if np.any(inside):
+                out[:, inside] = sol.sol(t_eval[inside])
         # Staging (fixed time) and pulse edges: states and multipliers continuous (4.44);
         # the mass jump is in model.mass_slug.
         s = sol.y[:, -1]
-    return s
+    return s if t_eval is None else (s, out)
 
 
 def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
                                 pulses: Optional[PulseSchedule] = None,
                                 targets: Optional[tuple[float, float, float]] = None,
-                                rtol: float = 1e-11) -> Chapter8Result:
+                                rtol: float = 1e-11,
+                                profile_times_s: Optional[np.ndarray] = None) -> Chapter8Result:
     """First-order multipliers at t0 by the expanded Euler-Lagrange equations. Eqs. (8.19)-(8.30).
 
     Parameters
@@ -364,6 +381,9 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
         Only to report the terminal error of the integrated zeroth-order path.
     rtol : float
         Relative tolerance of the integration.
+    profile_times_s : array_like, optional
+        Times (s, clipped to [t0, t_f]) at which to return the open-loop first-order
+        solution y1(tau), lambda1(tau) (``Chapter8Result.profile``).
 
     Returns
     -------
@@ -383,7 +403,11 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
     s_loose = _integrate(prob, s0, breaks, 1e-6, 1e-12 * np.maximum(np.abs(s0), 1e-12) + 1e-30)
     scale = np.maximum(np.abs(s_loose), np.abs(s0))
     scale = np.where(scale > 0, scale, 1.0)
-    sf = _integrate(prob, s0, breaks, rtol, rtol * 1e-2 * scale)
+    te = None if profile_times_s is None else np.clip(np.asarray(profile_times_s, dtype=float), c.t0_s, c.t_f_s)
+    if te is None:
+        sf = _integrate(prob, s0, breaks, rtol, rtol * 1e-2 * scale)
+    else:
+        sf, dense = _integrate(prob, s0, breaks, rtol, rtol * 1e-2 * scale, t_eval=te)
     zf = sf[:6]
     Phi = sf[6:24].reshape(6, 3)
     zp = sf[24:30]
@@ -412,12 +436,24 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
     else:
         err = np.full(3, np.nan)
     ok = np.all(np.isfinite(q)) and resid < 1e-8
+    profile = None
+    if te is not None:
+        z0 = dense[:6]
+        Phs = dense[6:24].reshape(6, 3, -1)
+        z1 = np.einsum("ijk,j->ik", Phs, lam1) + dense[24:30]
+        zc = z0 + z1  # first-order path and multipliers
+        V0p, g0p = wind_from_cartesian(z0[0], z0[1])
+        Vc, gc = wind_from_cartesian(zc[0], zc[1])
+        lV0p, lg0p = multipliers_to_wind(z0[3], z0[4], V0p, g0p)
+        lVc, lgc = multipliers_to_wind(zc[3], zc[4], Vc, gc)
+        profile = {"t_s": te, "z0": z0, "z1": z1, "lambda_V0": lV0p, "lambda_gamma0": lg0p,
+                   "lambda_V": lVc, "lambda_gamma": lgc, "h_ft": zc[2], "V_ft_s": Vc, "gamma_rad": gc}
     return Chapter8Result(lambda1_cartesian=lam1, lambda_V1=float(lamV1), lambda_gamma1=float(lamg1),
                           lambda_V0=float(lamV0), lambda_gamma0=float(lamg0), tau_1f_s=float(q[3]),
                           status="ok" if ok else "failed",
                           message=f"4x4 solve residual {resid:.2e}; H0(t_f) = {H0f:.12f}",
                           residual=resid, nfev=prob.nfev, wall_time_s=time.perf_counter() - t_wall,
-                          H0_tf=H0f, terminal_state_error=err)
+                          H0_tf=H0f, terminal_state_error=err, profile=profile)
 
 
 # ----------------------------------------------------------------------

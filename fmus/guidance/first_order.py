@@ -41,6 +41,11 @@ differentiating (ERRATA.md, "What the report leaves open").
 
 Units: multipliers in the minimum-time normalisation (H(t_f) = -1):
 lambda_V in s/(ft/s) (s^2/ft), lambda_gamma in s/rad; P1 in s.
+
+The guidance orders ``first``, ``first_pulse`` and ``first_pulse_body`` of
+:class:`fmus.guidance.law.GuidanceLaw` are the strategy classes at the end of
+this module (:class:`FirstOrderStrategy`, :class:`FirstPulseStrategy`,
+:class:`FirstPulseBodyStrategy`).
 """
 from __future__ import annotations
 
@@ -89,7 +94,7 @@ class FirstOrderResult:
         ``"ok"`` or ``"failed"``.
     message : str
     nfev : int
-        Integrand evaluations (node-array calls of the vehicle model count once each).
+        Vectorised integrand evaluations (1 real + 5 complex-step over all nodes, 1 at t_f).
     wall_time_s : float
     """
 
@@ -254,7 +259,7 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
                             status="ok" if ok else "failed",
                             message=f"{len(path.arcs)} arcs x {n_nodes} nodes",
-                            nfev=6, wall_time_s=time.perf_counter() - t_wall)
+                            nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 
 def first_order_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional[PulseSchedule] = None,

@@ -23,12 +23,13 @@ ERRATA 4): lambda_h s/ft, lambda_V s^2/ft, lambda_gamma s/rad.
 
 Orders
 ------
-``order`` selects an :class:`OrderStrategy` from :data:`ORDERS` (only
-``"zeroth"`` now). A strategy owns how the boundary-value problem is solved
-(e.g. with pulse forces averaged along the vacuum path for ``"first_pulse"``)
-and how the control is formed from the solution (e.g. with first-order
-corrected multipliers minimising the full Hamiltonian). The first-order orders
-(:data:`PLANNED_ORDERS`) plug in there: add a strategy class to :data:`ORDERS`
+``order`` selects an :class:`OrderStrategy` from :data:`ORDERS`: ``"zeroth"``
+(here) and the first-order orders ``"first"``, ``"first_pulse"``,
+``"first_pulse_body"`` (:mod:`fmus.guidance.first_order`). A strategy owns how
+the boundary-value problem is solved (e.g. with pulse forces averaged along the
+vacuum path for ``"first_pulse"``) and how the control is formed from the
+solution (e.g. with first-order corrected multipliers minimising the full
+Hamiltonian). New orders plug in there: add a strategy class to :data:`ORDERS`
 or pass ``strategy=`` to the constructor. Unknown orders raise ``ValueError``.
 
 No module-level mutable state: the last solution lives on the instance.
