@@ -99,15 +99,60 @@ def fly(order: str = "zeroth", data: VehicleData = VehicleData(), targets: Targe
     return fl
 
 
+def table_8_1(data: VehicleData = VehicleData(), targets: Targets = Targets()) -> list[tuple]:
+    """Table 8.1 analogue: open-loop P_V, P_gamma (ERRATA 4: 125.79 slug/s x minimum-time costates).
+
+    At t0 = 35 s from the chapter-7 state, and at 153.54 s from the state reached there on the
+    shooting optimum (mass after the drop). Rows: HJB (chapter 5, one GuidanceLaw update of order
+    first / first_pulse / first_pulse_body), new (chapter 8 on the same zeroth-order solution and
+    pulses), shooting (the optimum's costates at that time).
+    """
+    from fmus.guidance.chapter8 import constants_from_bvp, first_order_multipliers_ch8
+    from fmus.openloop.shooting import ShootingProblem, solve_shooting
+
+    k = data.mass_flow_slug_s(2)
+    sh = solve_shooting(ShootingProblem(data=data))
+    m0 = model.mass_from_weight_slug(3021107.44, data)
+    ts = data.t_stage_s
+    hs, Vs, gs = (float(x) for x in np.asarray(sh.states_at(np.array([ts])))[0])
+    points = [(35.0, 9406.0, 660.0, math.radians(58.0), m0),
+              (ts, hs, Vs, gs, float(model.mass_slug(ts, 35.0, m0, data)))]
+    rows = []
+    for t0, h0, V0, g0, mm in points:
+        for order in ("first", "first_pulse", "first_pulse_body"):
+            law = GuidanceLaw(order, targets=targets, data=data)
+            out = law.update(t0, h0, V0, g0, mm)
+            r8 = first_order_multipliers_ch8(constants_from_bvp(out.solution), data, pulses=law.strategy.last_pulses)
+            rows.append((t0, "HJB " + order, k * law.strategy.last_first_order.lambda_V,
+                         k * law.strategy.last_first_order.lambda_gamma))
+            rows.append((t0, "new " + order, k * r8.lambda_V, k * r8.lambda_gamma))
+        lam = np.asarray(sh.costates_at(np.array([t0])))[0]
+        rows.append((t0, "shooting", k * lam[1], k * lam[2]))
+    return rows
+
+
+REPORT_8_1 = {(35.0, "new first"): (-2.2535, -843.12), (35.0, "HJB first"): (-2.2535, -843.12),
+              (35.0, "new first_pulse"): (-1.3925, -153.50), (35.0, "HJB first_pulse"): (-1.3954, -153.82),
+              (35.0, "shooting"): (-1.2752, -139.48), (153.54, "new first"): (-0.8547, -908.35),
+              (153.54, "HJB first"): (-0.8547, -908.36), (153.54, "shooting"): (-0.8151, -860.63)}
+
+
 REPORT = {"zeroth": (371.50, 322861.0), "first": (369.91, 329293.0), "first_pulse": (369.59, 330576.0),
           "shooting": (369.57, 330678.0)}
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--orders", nargs="+", default=["zeroth", "first", "first_pulse"])
+    ap.add_argument("--orders", nargs="*", default=["zeroth", "first", "first_pulse", "first_pulse_body"])
     ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--table81", action="store_true", help="also print the Table 8.1 analogue")
     a = ap.parse_args(argv)
+    if a.table81:
+        print(f"{'t0 s':>7s} {'method':22s} {'P_V':>9s} {'P_gamma':>10s}   report")
+        for t0, name, pv, pg in table_8_1():
+            rep = REPORT_8_1.get((t0, name))
+            rs = f"{rep[0]:9.4f} {rep[1]:10.2f}" if rep else "        -          -"
+            print(f"{t0:7.2f} {name:22s} {pv:9.4f} {pg:10.2f}   {rs}")
     print(f"{'order':12s} {'t_f s':>9s} {'weight lb':>10s} {'dh ft':>9s} {'dV ft/s':>9s} {'dgam deg':>10s} "
           f"{'med ms':>7s} {'p90 ms':>7s} {'wall s':>7s} {'RTF':>6s}  report (t_f, weight)")
     for order in a.orders:
