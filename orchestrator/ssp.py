@@ -434,9 +434,15 @@ def fmu_units(model_description) -> dict[str, Unit]:
 _VALUE_TYPES = ("Real", "Integer", "Boolean", "String")
 
 
-def _parameter_set(root: etree._Element, display: str) -> tuple[list[ParameterValue], dict[str, Unit]]:
-    """The parameters of an ``ssv:ParameterSet`` element (already schema-valid)."""
-    units = _read_units(root.find("ssv:Units", NS))
+def _parameter_set(root: etree._Element, display: str,
+                   enclosing_units: Optional[Mapping[str, Unit]] = None) -> tuple[list[ParameterValue], dict[str, Unit]]:
+    """The parameters of an ``ssv:ParameterSet`` element (already schema-valid).
+
+    ``enclosing_units``: the units of the file that encloses an inline set (the
+    SSD), which its values may reference too.
+    """
+    units = dict(enclosing_units or {})
+    units.update(_read_units(root.find("ssv:Units", NS)))
     out: list[ParameterValue] = []
     for p in root.findall("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")
@@ -460,7 +466,8 @@ def _parameter_set(root: etree._Element, display: str) -> tuple[list[ParameterVa
         unit = el.get("unit") if local == "Real" else None
         if unit is not None and unit not in units:
             raise SSPError(display, _describe(p, "name"),
-                           f"unit {unit!r} is not declared in the parameter set's Units")
+                           f"unit {unit!r} is not declared in the parameter set's Units"
+                           + (" nor in the SSD's" if enclosing_units is not None else ""))
         out.append(ParameterValue(name, local, value, unit, display, p.sourceline or 0,
                                   units.get(unit) if unit is not None else None))
     return out, units
@@ -587,7 +594,7 @@ def _bindings(el: etree._Element, base: Path, display: str, base_display: str,
                 raise SSPError(display, _describe(ps, "name"),
                                f"inline parameter set not valid against SystemStructureParameterValues.xsd: "
                                f"{err.message}")
-            values, _ = _parameter_set(ps, display)
+            values, _ = _parameter_set(ps, display, ssd_units)
             files.append("inline")
         else:
             raise SSPError(display, desc, "a parameter binding needs a source or inline ParameterValues")

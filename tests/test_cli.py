@@ -107,3 +107,36 @@ def test_build_packs_ssp_archives(tmp_path, built_fmus):
         assert "SystemStructure.ssd" in names and any(n.startswith("resources/") and n.endswith(".fmu")
                                                       for n in names)
         assert all(n.endswith(".ssv") or n.startswith("resources/") or n == "SystemStructure.ssd" for n in names)
+
+
+#: Table 7.1, zeroth-order row: final time s, final weight lb, gamma error deg, h error ft (ERRATA 8: 35 ft).
+TABLE_7_1_ZEROTH = (371.50, 322861.0, -0.24, 35.0)
+
+
+def test_table_7_1_zeroth_order_row_closed_loop_cli(tmp_path, built_fmus):
+    """The default closed loop (ssp/closed_loop.ssd, zeroth order) through the CLI reaches the target.
+
+    Tolerances: the report's zeroth-order row moves by +-0.3 s with the end-game
+    choice (ERRATA.md, "what the report leaves open"); the final weight by the
+    stage-2 flow over that time (4,047.28 lb/s, ERRATA 7); 0.05 deg and 10 ft on
+    the terminal errors. The velocity error is zero by construction (cut-off on V).
+    """
+    fmu_dir = Path(built_fmus["Guidance"]).parent
+    assert Path(built_fmus["Vehicle"]).parent == fmu_dir
+    p = cli("run", REPO / "ssp" / "closed_loop.ssd", "--fmu-dir", fmu_dir, "--out", tmp_path / "zeroth",
+            cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "zeroth" / "summary.json").read_text())
+    t_ref, w_ref, dgam_ref, dh_ref = TABLE_7_1_ZEROTH
+    assert s["status"] == "ok" and s["terminal_state_source"] == "plant cut-off-state outputs"
+    assert s["final_time_s"] == pytest.approx(t_ref, abs=0.3)
+    assert s["final_weight_lb"] == pytest.approx(w_ref, abs=0.3 * 4047.28)
+    assert s["terminal_error"]["gamma_deg"] == pytest.approx(dgam_ref, abs=0.05)
+    assert s["terminal_error"]["h_ft"] == pytest.approx(dh_ref, abs=10.0)
+    assert s["terminal_error"]["V_ft_s"] == pytest.approx(0.0, abs=1e-6)
+    assert s["scenario"]["parameters_applied"]["guidance"]["order"] == "zeroth"
+    assert set(s["controller_status_counts"]) == {"0"}  # converged at every step
+    assert s["steps"]["stage1"] == 400 and s["steps"]["stage2"] + s["steps"]["extra"] >= 399
+    print(f"\nzeroth order via CLI: {s['final_time_s']:.3f} s, {s['final_weight_lb']:.0f} lb, "
+          f"dgamma {s['terminal_error']['gamma_deg']:.4f} deg, dh {s['terminal_error']['h_ft']:.2f} ft, "
+          f"wall {s['wall_time_s']:.2f} s (Table 7.1: {TABLE_7_1_ZEROTH})")

@@ -251,3 +251,25 @@ def test_stage2_rule_with_constant_prediction_sums_to_it(t, ahead, n):
     assert t == pytest.approx(tf, rel=1e-12)
     np.testing.assert_allclose(steps, ahead / n, rtol=1e-9)
     assert master.stage1_times(200.0, 153.54, 400) == []  # t0 after staging: no stage 1
+
+
+def test_jacobi_closed_loop_zeroth_reaches_target_less_precisely(built_fmus, tmp_path):
+    """Plain 0.5 s Jacobi master (one-step delay) on the real closed loop: still on target.
+
+    Against Table 7.1's zeroth-order row (371.50 s, -0.24 deg, 35 ft) with wider
+    tolerances than the Gauss-Seidel master's (0.5 s, 0.1 deg, 30 ft).
+    """
+    from tests.conftest_master import REPO
+
+    structure, mds = ssp.read_scenario(REPO / "ssp" / "closed_loop.ssd", tmp_path / "work",
+                                       [Path(built_fmus["Guidance"]).parent])
+    r = other_masters.run_jacobi(structure, mds, tmp_path / "out", plot=False)
+    assert r.status == "ok", r.message
+    assert r.final_time_s == pytest.approx(371.50, abs=0.5)
+    assert r.terminal_error["gamma_deg"] == pytest.approx(-0.24, abs=0.1)
+    assert r.terminal_error["h_ft"] == pytest.approx(35.0, abs=30.0)
+    assert r.terminal_error["V_ft_s"] == pytest.approx(0.0, abs=1e-6)
+    header, data = recorder.read_csv(tmp_path / "out" / "trajectory.csv")
+    np.testing.assert_allclose(np.diff(data[:, 0]), 0.5, rtol=0, atol=1e-9)
+    print(f"\nJacobi 0.5 s zeroth: {r.final_time_s:.3f} s, {r.final_weight_lb:.0f} lb, "
+          f"dgamma {r.terminal_error['gamma_deg']:.4f} deg, dh {r.terminal_error['h_ft']:.2f} ft")

@@ -66,8 +66,10 @@ def test_closed_loop_ssd_components_connections_experiment():
     assert s.start_time_s == 35.0  # chapter 7: t0 = 35 s
     assert (s.master.steps_stage1, s.master.steps_stage2) == (400, 400)  # chapter 7: 400 steps per stage
     assert s.master.plant == "vehicle" and s.master.controller == "guidance"
-    order = {p.name: p.value for p in s.component("guidance").parameters}["order"]
-    assert order == "zeroth"
+    g = {p.name: p for p in s.component("guidance").parameters}
+    assert g["order"].value == "zeroth"
+    # An inline set may use the SSD's units (SSP 1.0: the units of the enclosing file).
+    assert (g["freeze_time_to_go_s"].value, g["freeze_time_to_go_s"].unit) == (0.1, "s")
 
 
 def test_open_loop_ssd_swaps_only_the_command():
