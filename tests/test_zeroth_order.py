@@ -352,3 +352,14 @@ def test_rescaled_path_same_states_scaled_multipliers():
     np.testing.assert_allclose(q.hamiltonian(t), 2.5 * p.hamiltonian(t), rtol=1e-12)  # degree 1
     for a, b in zip(q.partials(t)[1:], p.partials(t)[1:]):
         np.testing.assert_allclose(a, b / 2.5, rtol=1e-10)
+
+
+def test_terminal_state_and_partials_equal_the_evaluation_at_t_f():
+    p = _path(pulses=PULSES)
+    st, du, dw, dh = p.terminal()
+    s2, du2, dw2, dh2 = p.partials(np.array(p.t_f_s))
+    for a, b in ((st.u_ft_s, s2.u_ft_s), (st.w_ft_s, s2.w_ft_s), (st.h_ft, s2.h_ft), (st.x_ft, s2.x_ft)):
+        assert math.isclose(float(a), float(b), rel_tol=1e-13, abs_tol=1e-9)
+    for a, b in ((du, du2), (dw, dw2), (dh, dh2)):
+        np.testing.assert_allclose(a, b, rtol=1e-11)
+    np.testing.assert_allclose(p.terminal_rates(), [float(x) for x in p.rates(np.array(p.t_f_s))], rtol=1e-12)

@@ -317,10 +317,7 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
     path = _path(zz, state, data, pulses)
     tf = np.array(path.t_f_s)
     lh, cu = path.lambda_h, path.c_u
-    if jacobian:
-        s, du, dw, dh = path.partials(tf)
-    else:
-        s = path.states(tf)
+    s, du, dw, dh = path.terminal()
     u_f, w_f, h_f = float(s.u_ft_s), float(s.w_ft_s), float(s.h_ft)
     H_f = float(path.hamiltonian(tf, w_f))  # Eq. (5.29)
     r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
@@ -333,7 +330,7 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
     ttg = path.t_f_s - path.t0_s
     dH_dlw = -last.thrust_lbf * lw_f / (rho_f * m_f) + last.az_lbf / m_f + data.g_s_ft_s2
     dH_dcu = -last.thrust_lbf * cu / (rho_f * m_f) + last.ax_lbf / m_f
-    du_dt, dw_dt, dh_dt, _ = path.rates(tf)
+    du_dt, dw_dt, dh_dt, _ = path.terminal_rates()
     J = np.empty((4, 4))
     J[0, :3] = dh
     J[1, :3] = du

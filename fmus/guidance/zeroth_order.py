@@ -99,16 +99,17 @@ def _wn(l1: np.ndarray, l2: np.ndarray, cu2: np.ndarray, r1: np.ndarray, r2: np.
     """Wn = (l2 r1 - l1 r2) / ((l2 - l1) cu^2) without cancellation, r = sqrt(cu^2 + l^2).
 
     Equals (l1 + l2)/(l2 r1 + l1 r2) when l1 l2 > 0, the direct quotient when the
-    signs differ, and 1/|cu| when l1 = l2 = 0. Wn / (r1 r2) is the divided difference of (l/rho)/cu^2 over [l1, l2]
-    (d(l/rho)/dl = cu^2/rho^3), so int_0^tau ds/rho^3 = tau Wn/(r1 r2), and
-    asinh(l2/|cu|) - asinh(l1/|cu|) = asinh((l2 - l1) Wn).
+    signs differ, and 1/|cu| when l1 = l2 = 0. Wn / (r1 r2) is the divided
+    difference of (l/rho)/cu^2 over [l1, l2] (d(l/rho)/dl = cu^2/rho^3), so
+    int_0^tau ds/rho^3 = tau Wn/(r1 r2), and asinh(l2/|cu|) - asinh(l1/|cu|) = asinh((l2 - l1) Wn).
     """
     same = l1 * l2 > 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w_same = (l1 + l2) / (l2 * r1 + l1 * r2)
-        w_opp = (l2 * r1 - l1 * r2) / ((l2 - l1) * cu2)
+    w = (l1 + l2) / np.where(same, l2 * r1 + l1 * r2, 1.0)
+    if np.all(same):
+        return w
     both0 = (l1 == 0.0) & (l2 == 0.0)
-    return np.where(same, w_same, np.where(both0, 1.0 / np.sqrt(cu2), w_opp))
+    den = np.where(same | both0, 1.0, (l2 - l1) * cu2)
+    return np.where(same, w, np.where(both0, 1.0 / np.sqrt(cu2), (l2 * r1 - l1 * r2) / den))
 
 
 def _log_n(cu: np.ndarray, cbar: np.ndarray, rhob: np.ndarray, lam: np.ndarray, rho: np.ndarray,
@@ -122,21 +123,27 @@ def _log_n(cu: np.ndarray, cbar: np.ndarray, rhob: np.ndarray, lam: np.ndarray, 
     cu2 = cu * cu
     dot = cu2 + cbar * lam
     std = dot >= 0.0
-    n_std = rhob * rho + dot
-    m_alt = rhob * rho - dot
-    dl = cbar - lam
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ln_alt = np.log(cu2) + 2.0 * np.log(np.abs(dl)) - np.log(m_alt)
-        ln = np.where(std, np.log(n_std), ln_alt)
+    all_std = bool(np.all(std))
+    n_std = rhob * rho + np.where(std, dot, 0.0) if not all_std else rhob * rho + dot
+    ln = np.log(n_std)
+    if not all_std:
+        m_alt = rhob * rho - dot
+        dl = cbar - lam
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ln = np.where(std, ln, np.log(cu2) + 2.0 * np.log(np.abs(dl)) - np.log(m_alt))
     if not partials:
         return ln, None
     a = cu * rho / rhob + rhob * cu / rho  # d(rho_bar rho)/dC_u
     b = cbar * rho / rhob  # d(rho_bar rho)/dCbar
     c = rhob * lam / rho  # d(rho_bar rho)/dlambda
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d_cu = np.where(std, (a + 2.0 * cu) / n_std, 2.0 / cu - (a - 2.0 * cu) / m_alt)
-        d_cb = np.where(std, (b + lam) / n_std, 2.0 / dl - (b - lam) / m_alt)
-        d_l = np.where(std, (c + cbar) / n_std, -2.0 / dl - (c - cbar) / m_alt)
+    d_cu = (a + 2.0 * cu) / n_std
+    d_cb = (b + lam) / n_std
+    d_l = (c + cbar) / n_std
+    if not all_std:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d_cu = np.where(std, d_cu, 2.0 / cu - (a - 2.0 * cu) / m_alt)
+            d_cb = np.where(std, d_cb, 2.0 / dl - (b - lam) / m_alt)
+            d_l = np.where(std, d_l, -2.0 / dl - (c - cbar) / m_alt)
     return ln, (d_cu, d_cb, d_l)
 
 
@@ -145,13 +152,15 @@ def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
     e = (m0 - m) / m0
     lnr = -np.log1p(-e)
     small = np.abs(e) < 1e-2
+    direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
+    if not np.any(small):
+        return lnr, m0 * direct
     # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1))
     series = np.zeros_like(e)
     p = e * e
     for n in range(2, 12):
         series = series + p / (n * (n - 1))
         p = p * e
-    direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
     return lnr, m0 * np.where(small, series, direct)
 
 
@@ -231,9 +240,10 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     lnr, big_l = _log_ratio_and_l(m0, m)
     # ln(N2/N1) without cancellation for short arcs: N2 - N1 = lambda_h tau (rho_bar (l1 + l2)/(r1 + r2) + Cbar).
     std = (cu2 + cbar * l1 >= 0.0) & (cu2 + cbar * l2 >= 0.0)
-    n1 = rhob * r1 + cu2 + cbar * l1
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dln = np.where(std, np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1), ln2 - ln1)
+    n1 = np.where(std, rhob * r1 + cu2 + cbar * l1, 1.0)
+    dln = np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1)
+    if not np.all(std):
+        dln = np.where(std, dln, ln2 - ln1)
     lam = lnr + dln
     f1 = lam / (q * rhob)  # int ds/(m rho): the asinh S2 terms of (4.41)
     f2 = cbar * f1 - k * g0  # int lambda_w/(m rho) ds: (4.42)
@@ -655,7 +665,25 @@ class ZerothOrderPath:
         ph_s = np.concatenate((z, np.cumsum(gh - pw_s * tau[:, None], axis=0)[:-1]))
         self._u_s, self._w_s, self._h_s, self._x_s = u_s, w_s, h_s, x_s
         self._pu_s, self._pw_s, self._ph_s = pu_s, pw_s, ph_s
+        # The state at t_f and its partials, from the same evaluation (the BVP needs nothing else).
+        self._terminal = (ArcState(np.asarray(u_s[-1] + du[-1]), np.asarray(w_s[-1] + dw[-1]),
+                                   np.asarray(h_s[-1] + dh[-1] - w_s[-1] * tau[-1]),
+                                   np.asarray(x_s[-1] + dx[-1] + u_s[-1] * tau[-1])),
+                          pu_s[-1] + gu[-1], pw_s[-1] + gw[-1], ph_s[-1] + gh[-1] - tau[-1] * pw_s[-1])
         self.n_arcs = n
+
+    def terminal(self) -> tuple[ArcState, np.ndarray, np.ndarray, np.ndarray]:
+        """State at t_f and d(u, w, h)/d(lambda_h, C_u, C_w) there (as :meth:`partials` at t_f, no new evaluation)."""
+        return self._terminal
+
+    def terminal_rates(self) -> tuple[float, float, float, float]:
+        """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s."""
+        s = self._terminal[0]
+        last = self.arcs[-1]
+        r = burn_arc_rates(self.m_f_slug, thrust_lbf=last.thrust_lbf, c_u=self.c_u,
+                           lambda_w=self.c_w + self.lambda_h * (self.t_f_s - self.t0_s), w_ft_s=s.w_ft_s,
+                           u_ft_s=s.u_ft_s, g_s_ft_s2=self.g_s_ft_s2, ax_lbf=last.ax_lbf, az_lbf=last.az_lbf)
+        return tuple(float(x) for x in r)
 
     def rescaled(self, kappa: float) -> "ZerothOrderPath":
         """The same path with the multipliers times ``kappa`` > 0 (the states do not change).
@@ -669,6 +697,8 @@ class ZerothOrderPath:
         new.lambda_h, new.c_u, new.c_w = kappa * self.lambda_h, kappa * self.c_u, kappa * self.c_w
         new._l0 = kappa * self._l0
         new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
+        st, pu, pw, ph = self._terminal
+        new._terminal = (st, pu / kappa, pw / kappa, ph / kappa)
         return new
 
     def _index(self, t: np.ndarray) -> np.ndarray:
