@@ -19,9 +19,9 @@ from fmus.openloop.shooting import STATUS_OK, ShootingProblem
 from fmus.vehicle import model
 
 P = ShootingProblem()
-#: RK4 steps per stage kept at 120 whatever the number of control intervals.
+#: 120 RK4 steps per stage for the main comparison.
 OPT20 = DirectOptions(intervals_per_stage=20, substeps=6, ftol=1e-12)
-OPT10 = DirectOptions(intervals_per_stage=10, substeps=12, ftol=1e-12)
+OPT10 = DirectOptions(intervals_per_stage=10, substeps=6, ftol=1e-12)  # 60 RK4 steps per stage (RK4 error ~5e-7 s)
 
 
 @pytest.fixture(scope="session")
