@@ -221,3 +221,17 @@ def test_failures_end_with_a_status_and_a_message():
     from fmus.openloop.shooting import own_zeroth_order_start
     g, _, it, path = own_zeroth_order_start(P, ShootingOptions(max_iter=1))
     assert g is None and it == 1 and not path[-1]["converged"] and "iterations" in path[-1]["message"]
+
+
+def test_report_defect_table_7_1_optimum_burns_past_the_core_propellant_of_table_3_1(default_solution):
+    """Not in ERRATA.md: the three core engines burn core propellant from lift-off (section 3.4: the booster's
+    1,449,980 lb feed only its 7 engines), 4,047.28 lb/s, so Table 3.1's 1,479,180 lb of core propellant
+    last 365.47 s; the optimum cuts off at 369.57 s (Table 7.1), 16,600 lb later, below the core's
+    inert + payload + margin + fairing weight. Decision: as the report, no propellant limit (mass is a
+    known function of time); the final weights of Table 7.1 require it."""
+    core_burnout_s = 1479180.0 / P.data.weight_flow_lb_s(2)
+    dry_and_payload_lb = 176130.0 + 120000.0 + 12000.0 + 39120.0
+    assert core_burnout_s == pytest.approx(365.475, abs=1e-3)
+    assert 330678.0 < dry_and_payload_lb and 369.57 > core_burnout_s            # the report itself
+    assert default_solution.t_f_s > core_burnout_s                                # and our optimum
+    assert dry_and_payload_lb - default_solution.weight_f_lb == pytest.approx(16605.0, abs=10.0)
