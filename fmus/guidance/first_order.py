@@ -64,7 +64,8 @@ from fmus.vehicle.model import VehicleData
 
 _CS = 1e-30
 
-#: Default Gauss-Legendre nodes per arc (see the convergence test: P1x to ~1e-9 relative).
+#: Default Gauss-Legendre nodes per arc (measured at t0 = 35 s: P1x within 3e-14 of 96 nodes;
+#: 8 nodes 6e-5, 12 nodes 1e-7, 16 nodes 8e-10).
 DEFAULT_NODES = 24
 
 
