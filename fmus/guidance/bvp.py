@@ -24,11 +24,15 @@ exact derivatives of the closed forms; t_f column from the rates at t_f and
 dH/dt = -q dH/dm). The iteration runs in scaled, nearly linear variables
 zeta = (ln rho_0, theta_0, theta_f, t_f): the norm of (C_u, C_w), the pitch at
 t0 and the pitch at t_f of the linear-tangent law tan(theta_p) = lambda_w/(-C_u)
-(a smooth change of variables; its Jacobian is analytic too), with residuals
-weighted by a speed and a distance scale, a step cap (angles and ln rho_0 by at
-most 0.5 per iteration, the time-to-go shrinks at most by half) and Armijo
-backtracking on the weighted residual. Convergence: every residual under its
-tolerance (:class:`Tolerances`). Failures are a status, never an exception.
+(a smooth change of variables; its Jacobian is analytic too). After every
+evaluation the multiplier scale is projected exactly onto H_f = -1 (the states
+do not depend on it: the pitch law is homogeneous of degree 0, H of degree 1),
+so Newton effectively solves for (theta_0, theta_f, t_f). Residuals are weighted
+by a speed and a distance scale; step cap (pitch angles by at most 0.5 rad per
+iteration, the time-to-go shrinks at most by half, t_f stays before 98 % of the
+stage-2 mass is burnt) and Armijo backtracking on the weighted residual.
+Convergence: every residual under its tolerance (:class:`Tolerances`).
+Failures are a status, never an exception.
 
 Cold start (no guess)
 ---------------------
@@ -44,7 +48,10 @@ ones in turn (up to :data:`COLD_CANDIDATES`). No hand-tuned numbers of the
 launch problem enter.
 
 Warm start: the previous solution's constants, with C_w moved to the new t0
-along lambda_w(t) = C_w + lambda_h (t - t0) (:meth:`Unknowns.at`).
+along lambda_w(t) = C_w + lambda_h (t - t0) (:meth:`Unknowns.at`); several
+guesses may be given (tried in order), e.g. the predictor :func:`extrapolate`
+(earlier solutions extrapolated in ln(time-to-go)) and then the last solution.
+If every warm start fails, the cold start is tried (``cold_fallback``).
 """
 from __future__ import annotations
 
@@ -56,7 +63,6 @@ from typing import Optional, Sequence, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fmus.guidance.frames import wind_to_cartesian_state
 from fmus.guidance.zeroth_order import (PathSample, PulseSchedule, ZerothOrderPath, burn_arc,
                                         make_arcs, stage_at)
 from fmus.vehicle.model import VehicleData, weight_lb
@@ -555,8 +561,7 @@ def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
             break
         z = np.array([lh[i], -1.0, A[i], tf[i]])
         try:
-            r, _, _ = residual_and_jacobian(z, state, Targets(targets.h_f_ft, targets.V_f_ft_s, targets.gamma_f_rad),
-                                            data, pulses, jacobian=False)
+            r, _, _ = residual_and_jacobian(z, state, targets, data, pulses, jacobian=False)
         except ValueError:
             continue
         H_unit = r[3] - 1.0  # H_f of the unnormalised direction
