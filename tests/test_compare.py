@@ -154,8 +154,6 @@ ORDERS = ("zeroth", "first", "first_pulse")
 
 @pytest.fixture(scope="session")
 def real_compare(built_fmus, tmp_path_factory):
-    if not (cmp.REPO_ROOT / "fmus" / "guidance" / "guidance_fmu.py").is_file():
-        pytest.skip("the Guidance FMU script (fmus/guidance/guidance_fmu.py) has not landed yet")
     for name in ("Vehicle", "Guidance", "OpenLoop"):
         built_fmus[name]  # fails the test with the build error if an FMU is missing
     build_dir = built_fmus["Vehicle"].parent
