@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.campaign import (CampaignConfig, add_arguments, execute_run, main, run_campaign,
+from orchestrator.campaign import (CampaignConfig, add_arguments, execute_run, main, master_run, run_campaign,
                                    synthetic_run)
 from orchestrator.dispersions import load_dispersions
 from orchestrator.store import RunStore
@@ -218,3 +218,34 @@ def test_parse_controllers_labels_and_scenarios():
     for bad in ("", "a,a", "a=", "1x", "a b"):
         with pytest.raises(ValueError):
             parse_controllers(bad)
+
+
+def test_zeroth_order_closed_loop_campaign_on_the_fmus(tmp_path, client, built_fmus):
+    """8 dispersed closed-loop runs (Vehicle + Guidance, zeroth order, 30 steps per stage).
+
+    References: Table 7.1's zeroth-order row (gamma error -0.24 deg, h error +35 ft at 400
+    steps: the order's own bias dominates the small dispersions; at 30 steps h is worse),
+    the velocity cut-off (|dV| ~ 0), and the rocket equation's sign: a higher I_sp burns
+    less propellant for the same impulse, so final weight and I_sp correlate (dW_f/dI_sp
+    ~ W_burned / I_sp ~ 5,800 lb/s, larger than the other dispersions' effects).
+    """
+    import numpy as np
+
+    fmu_dir = Path(built_fmus["Vehicle"]).parent
+    cfg = CampaignConfig(scenario=str(REPO / "ssp" / "closed_loop.ssd"), runs=8, seed=3, controllers=("zeroth",),
+                         dispersions=load_dispersions(DEFAULT), out_dir=tmp_path / "out", steps_per_stage=30,
+                         extra={"fmu_dirs": [str(fmu_dir)]})
+    result = run_campaign(cfg, master_run, client=client, progress=None)
+    assert result.status == "complete" and result.failed == 0, result.summary["per_controller"]
+    rows = list(RunStore(cfg.out_dir / "campaign.sqlite").rows("zeroth"))
+    assert len(rows) == 8 and all(r.status == "ok" for r in rows)
+    te = np.array([[r.outputs["terminal_error"][k] for k in ("h_ft", "V_ft_s", "gamma_deg")] for r in rows])
+    assert np.all(np.abs(te[:, 1]) <= 0.1)
+    assert np.all(np.abs(te[:, 2] - (-0.24)) <= 0.1), te[:, 2]
+    assert np.all((te[:, 0] > 0.0) & (te[:, 0] < 300.0)), te[:, 0]
+    isp = np.array([r.inputs["isp_s"] for r in rows])
+    wf = np.array([r.outputs["final_weight_lb"] for r in rows])
+    assert np.corrcoef(isp, wf)[0, 1] > 0.5
+    s = result.summary["per_controller"]["zeroth"]
+    assert s["ok"] == 8 and s["final_weight_lb"]["n"] == 8
+    assert all(p.is_file() for p in result.plot_paths)
