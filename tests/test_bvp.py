@@ -13,6 +13,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hst
 from scipy.integrate import solve_ivp
 
 from fmus.guidance import bvp
@@ -259,3 +261,18 @@ def test_pulses_change_the_solution_and_converge(default_solution):
     assert abs(r.residual[0]) < 1e-6 and abs(r.residual[3]) < 1e-10
     assert r.t_f_s > default_solution.t_f_s  # drag-like pulses cost time
     assert [a.ax_lbf for a in r.path.arcs] == list(PULSES.ax_lbf)
+
+
+@settings(max_examples=15, deadline=None)
+@given(t=hst.floats(35.0, 370.0), h=hst.floats(-1000.0, 6.0e5), V=hst.floats(50.0, 27000.0),
+       g=hst.floats(-30.0, 90.0), m=hst.floats(5000.0, 95000.0))
+def test_any_state_gives_a_status_never_an_exception_or_a_warning(t, h, V, g, m):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        r = bvp.solve(bvp.BVPState(t, h, V, math.radians(g), m), TARGETS, DATA)
+    assert r.status in ("converged", "failed") and r.message
+    if r.converged:
+        assert np.all(np.abs(r.residual) < bvp.Tolerances().vector())
+        assert r.t_f_s > t and r.m_f_slug > 0.0

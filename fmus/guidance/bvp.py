@@ -673,6 +673,13 @@ def solve(state: BVPState, targets: Targets = Targets(), data: VehicleData = Veh
     problem = state.problem()
     if problem is not None:
         return _failed(state, f"invalid state: {problem}", 0, counters, wall0)
+    # Trial points far from a solution may overflow; non-finite values are detected and handled
+    # (rejected steps, failed status), so numpy's warnings would only be noise.
+    with np.errstate(all="ignore"):
+        return _solve(state, targets, data, guess, pulses, tol, max_iter, cold_fallback, counters, wall0)
+
+
+def _solve(state, targets, data, guess, pulses, tol, max_iter, cold_fallback, counters, wall0) -> BVPResult:
     iterations = 0
     messages = []
     attempts: list[tuple[np.ndarray, bool]] = []
