@@ -23,6 +23,7 @@ import time
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -450,3 +451,45 @@ def test_property_bad_vehicle_parameters_fail_cleanly_naming_the_parameter(comma
             assert "initialization failed" in result.message and "expected" in result.message, result.message
     else:
         assert math.isfinite(result.final_time_s) and math.isfinite(result.final_weight_lb)
+
+
+_GUIDANCE_PARAMS = {"h_f_ft": _BAD_FLOATS | st.floats(-1e6, 1e7), "V_f_ft_s": _BAD_FLOATS | st.floats(-1e5, 1e5),
+                    "gamma_f_deg": _BAD_FLOATS | st.floats(-720, 720),
+                    "freeze_time_to_go_s": _BAD_FLOATS | st.floats(-10, 1e4),
+                    "order": st.sampled_from(["", "zeroth", "second", "FIRST", "first_pulse\x00", "z" * 300]),
+                    "isp_s": _BAD_FLOATS}
+
+
+@pytest.fixture(scope="module")
+def closed_loop_scenario(built_fmus, tmp_path_factory):
+    from orchestrator import ssp as ssp_mod
+
+    fmus = {"Vehicle": built_fmus["Vehicle"], "Guidance": built_fmus["Guidance"]}
+    folder = tmp_path_factory.mktemp("bad_guidance")
+    text = (SSP_DIR / "closed_loop.ssd").read_text()
+    text = text.replace('stepsStage1="400" stepsStage2="400"', 'stepsStage1="4" stepsStage2="4"')
+    ssd = make_scenario(folder / "case", fmus, text, name="closed_loop.ssd")
+    return ssp_mod.read_scenario(ssd, folder / "work")
+
+
+@pytest.mark.filterwarnings("ignore:Generating overly large repr")
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(values=st.fixed_dictionaries({}, optional=_GUIDANCE_PARAMS).filter(bool))
+def test_property_bad_guidance_parameters_fail_cleanly(closed_loop_scenario, tmp_path, values):
+    """Bad targets, orders or vehicle data for the guidance: a failed run with a reason, or a
+    run that ends (ok) -- never an exception out of the master, never NaN alpha recorded."""
+    from orchestrator import master, recorder
+
+    structure, mds = closed_loop_scenario
+    out = Path(tempfile.mkdtemp(dir=tmp_path))
+    t0 = time.perf_counter()
+    result = master.run_gauss_seidel(structure, mds, out, overrides={"guidance": values}, plot=False)
+    assert time.perf_counter() - t0 < 60.0
+    assert result.status in ("ok", "failed")
+    if result.status == "failed":
+        assert result.message and result.failure is not None
+    header, data = recorder.read_csv(out / "trajectory.csv")
+    col = next(i for i, h in enumerate(header) if h.startswith("guidance.alpha_deg "))
+    assert np.all(np.isfinite(data[:, col]))
