@@ -249,3 +249,13 @@ def test_zeroth_order_closed_loop_campaign_on_the_fmus(tmp_path, client, built_f
     s = result.summary["per_controller"]["zeroth"]
     assert s["ok"] == 8 and s["final_weight_lb"]["n"] == 8
     assert all(p.is_file() for p in result.plot_paths)
+
+
+def test_cli_scheduler_option_uses_the_existing_cluster(tmp_path, client):
+    """--scheduler ADDRESS: the runs execute on that cluster's workers (not a new LocalCluster)."""
+    rc = main(_args(["s.ssd", "--runs", "4", "--runner", "synthetic", "--scheduler", client.scheduler.address,
+                     "--out", str(tmp_path)]))
+    assert rc == 0
+    workers = set(client.scheduler_info()["workers"])
+    rows = list(RunStore(tmp_path / "campaign.sqlite").rows())
+    assert len(rows) == 4 and {r.worker for r in rows} <= workers
