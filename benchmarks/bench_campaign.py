@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     p.add_argument("--scenario", default=str(REPO / "ssp" / "closed_loop.ssd"))
     p.add_argument("--runs", type=int, default=50)
     p.add_argument("--seed", type=int, default=2026)
-    p.add_argument("--controllers", default="zeroth")
+    p.add_argument("--controllers", default="zeroth,first_pulse,openloop")
     p.add_argument("--steps-per-stage", type=int, default=None)
     p.add_argument("--dispersions", type=Path, default=REPO / "ssp" / "dispersions" / "default.json")
     p.add_argument("--out", type=Path, default=REPO / "results" / "bench_campaign")
@@ -74,9 +74,16 @@ def main(argv=None) -> int:
     from distributed import Client, LocalCluster
 
     controllers = tuple(c for c in args.controllers.split(",") if c)
+    extra = {}
+    if args.runner == "master":
+        from orchestrator import build
+        fmu_dir = (args.out / "fmus").resolve()
+        built = build.build_all(fmu_dir)  # rebuilt only when the sources are newer
+        print("FMUs: " + ", ".join(str(f) for f in built), flush=True)
+        extra["fmu_dirs"] = [str(fmu_dir)]
     config = CampaignConfig(scenario=args.scenario, runs=args.runs, seed=args.seed, controllers=controllers,
                             dispersions=load_dispersions(args.dispersions), out_dir=args.out,
-                            steps_per_stage=args.steps_per_stage)
+                            steps_per_stage=args.steps_per_stage, extra=extra)
     store_path = args.out / "campaign.sqlite"
     if args.fresh:
         for suffix in ("", "-wal", "-shm"):
@@ -110,6 +117,9 @@ def main(argv=None) -> int:
               f"{second.stored} stored, {second.duplicates} duplicates ignored, {second.wall_time_s:.1f} s",
               flush=True)
         total_wall = time.perf_counter() - t0
+        import psutil
+        rss = client.run(lambda: psutil.Process().memory_info().rss / 2**20)
+        print("worker RSS after the campaign, MiB: " + ", ".join(f"{v:.0f}" for v in rss.values()), flush=True)
     finally:
         client.close()
         cluster.close()

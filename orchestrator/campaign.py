@@ -653,6 +653,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="scenario of the 'openloop' controller (default: open_loop.ssp/.ssd beside "
                              "the scenario)")
     parser.add_argument("--steps-per-stage", type=int, default=None, help="master steps per stage")
+    parser.add_argument("--fmu-dir", type=Path, action="append", default=None,
+                        help="where the FMUs of an .ssd are (repeatable; default ./build, then <repo>/build)")
     parser.add_argument("--keep-run-files", action="store_true",
                         help="keep each run's CSV and summary under OUT/runs/")
     parser.add_argument("--runner", default="master", choices=("master", "synthetic"),
@@ -674,6 +676,8 @@ def main(args: argparse.Namespace) -> int:
             extra["scenario_for"] = scenario_for
         if args.openloop_scenario:
             extra["openloop_scenario"] = str(args.openloop_scenario)
+        if args.fmu_dir:
+            extra["fmu_dirs"] = [str(Path(d).resolve()) for d in args.fmu_dir]
         dispersions = load_dispersions(args.dispersions)
         runner = resolve_runner(args.runner)
         config = CampaignConfig(scenario=str(args.scenario), runs=args.runs, seed=args.seed,
