@@ -128,6 +128,10 @@ class Chapter8Result:
         ``lambda_V0``, ``lambda_gamma0`` (zeroth order) and ``lambda_V``,
         ``lambda_gamma`` (of z0 + z1, i.e. to first order); ``h_ft``, ``V_ft_s``,
         ``gamma_rad`` of y0 + y1.
+    magnitude_scale : ndarray, shape (30,) or None
+        The magnitudes of the integrated 30-vector (path, Phi's lambda columns,
+        particular solution) that set the absolute tolerances ``rtol * 1e-2 * scale``;
+        can be passed back as ``magnitude_scale`` to skip the loose first pass.
     """
 
     lambda1_cartesian: np.ndarray
@@ -144,6 +148,7 @@ class Chapter8Result:
     H0_tf: float
     terminal_state_error: np.ndarray
     profile: Optional[dict] = None
+    magnitude_scale: Optional[np.ndarray] = None
 
     @property
     def lambda_V(self) -> float:
@@ -365,7 +370,8 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
                                 pulses: Optional[PulseSchedule] = None,
                                 targets: Optional[tuple[float, float, float]] = None,
                                 rtol: float = 1e-11,
-                                profile_times_s: Optional[np.ndarray] = None) -> Chapter8Result:
+                                profile_times_s: Optional[np.ndarray] = None,
+                                magnitude_scale: Optional[np.ndarray] = None) -> Chapter8Result:
     """First-order multipliers at t0 by the expanded Euler-Lagrange equations. Eqs. (8.19)-(8.30).
 
     Parameters
@@ -384,6 +390,11 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
     profile_times_s : array_like, optional
         Times (s, clipped to [t0, t_f]) at which to return the open-loop first-order
         solution y1(tau), lambda1(tau) (``Chapter8Result.profile``).
+    magnitude_scale : array_like, shape (30,), optional
+        Magnitudes of the 30-vector for the absolute tolerances, e.g. the
+        ``magnitude_scale`` of a result from a nearby state (a closed loop's last
+        update); skips the loose first pass (about 40% of the cost). Default: the
+        loose pass.
 
     Returns
     -------
@@ -400,8 +411,14 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
     s0[6:24] = Phi0.ravel()
     breaks = _breaks(c, data, pulses)
     # Pass 1 (loose) for the magnitudes, pass 2 with absolute tolerances scaled to them.
-    s_loose = _integrate(prob, s0, breaks, 1e-6, 1e-12 * np.maximum(np.abs(s0), 1e-12) + 1e-30)
-    scale = np.maximum(np.abs(s_loose), np.abs(s0))
+    if magnitude_scale is None:
+        s_loose = _integrate(prob, s0, breaks, 1e-6, 1e-12 * np.maximum(np.abs(s0), 1e-12) + 1e-30)
+        scale = np.maximum(np.abs(s_loose), np.abs(s0))
+    else:
+        given = np.asarray(magnitude_scale, dtype=float)
+        if given.shape != (30,) or not np.all(np.isfinite(given)):
+            raise ValueError(f"magnitude_scale: expected 30 finite numbers, got shape {given.shape}")
+        scale = np.maximum(np.abs(given), np.abs(s0))
     scale = np.where(scale > 0, scale, 1.0)
     te = None if profile_times_s is None else np.clip(np.asarray(profile_times_s, dtype=float), c.t0_s, c.t_f_s)
     if te is None:
@@ -453,7 +470,7 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
                           status="ok" if ok else "failed",
                           message=f"4x4 solve residual {resid:.2e}; H0(t_f) = {H0f:.12f}",
                           residual=resid, nfev=prob.nfev, wall_time_s=time.perf_counter() - t_wall,
-                          H0_tf=H0f, terminal_state_error=err, profile=profile)
+                          H0_tf=H0f, terminal_state_error=err, profile=profile, magnitude_scale=scale)
 
 
 # ----------------------------------------------------------------------

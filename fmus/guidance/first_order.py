@@ -350,7 +350,7 @@ class FirstOrderStrategy:
         if not sol.converged:
             return sol
         try:
-            res = first_order_from_bvp(sol, data, pulses=pulses, n_nodes=self.n_nodes)
+            res = self._first_order(sol, data, pulses)
         except ValueError as exc:  # e.g. u <= 0 on the path: report as a failed solve
             from dataclasses import replace as dc_replace
             return dc_replace(sol, status="failed", message=f"first-order correction: {exc}")
@@ -360,6 +360,13 @@ class FirstOrderStrategy:
         self._first = {id(sol): res}
         self.last_first_order, self.last_pulses = res, pulses
         return sol
+
+    def _first_order(self, sol, data: VehicleData, pulses: Optional[PulseSchedule]) -> FirstOrderResult:
+        """The first-order correction of a converged zeroth-order solution (chapter 5 quadratures).
+
+        The hook of subclasses that obtain it otherwise (:mod:`fmus.guidance.chapter8_law`: chapter 8).
+        """
+        return first_order_from_bvp(sol, data, pulses=pulses, n_nodes=self.n_nodes)
 
     # -- the command
     def control(self, solution, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float, m_slug: float,
