@@ -16,6 +16,7 @@ from typing import Any, Callable, Optional
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
+from pythonfmu.enums import Fmi2Status
 
 #: Unit name -> (SI base-unit exponents, factor, offset) for UnitDefinitions.
 UNITS: dict[str, tuple[dict[str, int], float]] = {
@@ -52,7 +53,13 @@ _CAUSALITY = {
 
 
 class UnitSlave(Fmi2Slave):
-    """A pythonfmu slave whose variables all carry a unit and a description."""
+    """A pythonfmu slave whose variables all carry a unit and a description.
+
+    Our slaves are sampled-data components: their outputs change only in
+    ``do_step`` (and at initialization), never when an input is set, so every
+    output is declared with ``dependencies=""`` (no direct feedthrough) and a
+    master or tool sees no algebraic loop in a plant-controller ring.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -96,9 +103,23 @@ class UnitSlave(Fmi2Slave):
             kw["setter"] = setter
         self.register_variable(cls(name, **kw))
 
+    def _fail(self, message: str) -> bool:
+        """Log ``message`` at error level and return False (fmi2Discard from ``do_step``).
+
+        pythonfmu 0.7.0 maps a False ``do_step`` to fmi2Discard and any Python
+        exception to fmi2Fatal; fmi2Error is not reachable from Python.
+        """
+        self.log(message, Fmi2Status.error)
+        return False
+
     # ------------------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
+        """The model description with units, UnitDefinitions and ``dependencies=""`` on every output."""
         root = super().to_xml(model_options)
+        outputs = root.find("ModelStructure/Outputs")
+        if outputs is not None:
+            for unknown in outputs.findall("Unknown"):
+                unknown.set("dependencies", "")
         used: list[str] = []
         for sv in root.iter("ScalarVariable"):
             unit = self._units.get(sv.get("name"))

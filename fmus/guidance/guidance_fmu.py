@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 import time
 from typing import Optional
-from xml.etree.ElementTree import Element
 
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -214,10 +213,6 @@ class Guidance(UnitSlave):
         if out.status in (1, 2):
             self.log(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}", Fmi2Status.warning)
 
-    def _fail(self, message: str) -> bool:
-        self.log(message, Fmi2Status.error)
-        return False
-
     # ------------------------------------------------------------------
     # FMI
     def setup_experiment(self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]) -> None:
@@ -262,12 +257,3 @@ class Guidance(UnitSlave):
         self._time_s = self._time_s + dt
         return True
 
-    # ------------------------------------------------------------------
-    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
-        """The model description with ``dependencies=""`` on every output (no direct feedthrough)."""
-        root = super().to_xml(model_options)
-        outputs = root.find("ModelStructure/Outputs")
-        if outputs is not None:
-            for unknown in outputs.findall("Unknown"):
-                unknown.set("dependencies", "")
-        return root

@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 from typing import Optional
-from xml.etree.ElementTree import Element
 
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -127,7 +126,7 @@ class OpenLoop(UnitSlave):
         self.t_f_pred_s = float(r.t_f_s)
         self.weight_f_pred_lb = float(r.weight_f_lb)
 
-    def _fail(self, message: str) -> None:
+    def _mark_failed(self, message: str) -> None:
         self._error = message
         self.status = STATUS_FAILED
         self.log(message, Fmi2Status.error)
@@ -140,7 +139,7 @@ class OpenLoop(UnitSlave):
         try:
             problem = self._problem()
         except ValueError as exc:
-            self._fail(f"initialization failed: {exc}")
+            self._mark_failed(f"initialization failed: {exc}")
             return
         try:
             from fmus.openloop.io import load_or_solve
@@ -148,11 +147,11 @@ class OpenLoop(UnitSlave):
             cache = str(self.cache_dir).strip()
             result, cached = load_or_solve(problem, Path(cache) if cache else None)
         except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
-            self._fail(f"shooting solve raised {type(exc).__name__}: {exc} (case: {self._case_text()})")
+            self._mark_failed(f"shooting solve raised {type(exc).__name__}: {exc} (case: {self._case_text()})")
             return
         self.iterations = int(result.iterations)
         if not result.success:
-            self._fail(f"shooting failed for the case {self._case_text()}: {result.message} "
+            self._mark_failed(f"shooting failed for the case {self._case_text()}: {result.message} "
                        f"(iterations {result.iterations}, residuals {result.residuals})")
             return
         self._result = result
@@ -179,12 +178,3 @@ class OpenLoop(UnitSlave):
             self.log(f"doStep(t = {t!r} s, dt = {dt!r} s) failed: {type(exc).__name__}: {exc}", Fmi2Status.error)
             return False
         return True
-
-    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
-        """The model description with ``dependencies=""`` on every output (no inputs, no feedthrough)."""
-        root = super().to_xml(model_options)
-        outputs = root.find("ModelStructure/Outputs")
-        if outputs is not None:
-            for unknown in outputs.findall("Unknown"):
-                unknown.set("dependencies", "")
-        return root

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from typing import Optional
-from xml.etree.ElementTree import Element
 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
@@ -210,10 +209,6 @@ class Vehicle(UnitSlave):
         self.gamma_at_cutoff_deg = math.degrees(c.gamma_rad) if c is not None else 0.0
         self.weight_at_cutoff_lb = float(model.weight_lb(c.m_slug, d)) if c is not None else 0.0
 
-    def _fail(self, message: str) -> bool:
-        self.log(message, Fmi2Status.error)
-        return False
-
     # ------------------------------------------------------------------
     # FMI
     def setup_experiment(self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]) -> None:
@@ -267,12 +262,3 @@ class Vehicle(UnitSlave):
             self.log(f"t = {r.state.t_s!r} s: {r.message}", Fmi2Status.ok)
         return True
 
-    # ------------------------------------------------------------------
-    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
-        """The model description with ``dependencies=""`` on every output (no direct feedthrough)."""
-        root = super().to_xml(model_options)
-        outputs = root.find("ModelStructure/Outputs")
-        if outputs is not None:
-            for unknown in outputs.findall("Unknown"):
-                unknown.set("dependencies", "")
-        return root
