@@ -85,6 +85,11 @@ def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> BuiltFMUs:
 # ----------------------------------------------------------------------
 # Driving an FMU with fmpy
 
+#: instance name -> log messages, shared by every FmuInstance of the test session
+#: (test-side state only; the FMUs themselves keep none).
+_LOG_SINK: dict[str, list[tuple[int, str, str]]] = {}
+
+
 class FmuInstance:
     """One co-simulation instance of an FMU, driven through fmpy's ``FMU2Slave`` by name.
 
@@ -120,11 +125,17 @@ class FmuInstance:
         self._own_dir = unzipdir is None
         self.unzipdir = Path(extract(str(self.path), unzipdir=str(unzipdir) if unzipdir else None))
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self.messages: list[tuple[int, str, str]] = []
+        self.instance_name = instance_name
+        # pythonfmu 0.7.0 delivers every instance's messages to the logger of the
+        # instance created last: route them by the instance name they carry (as
+        # orchestrator.master does), through a sink shared by all FmuInstances.
+        sink = _LOG_SINK
+        sink[instance_name] = []
 
         def logger(component, instance, status, category, message):  # noqa: ARG001 (fmpy's signature)
-            self.messages.append((int(status), (category or b"").decode("utf-8", "replace"),
-                                  (message or b"").decode("utf-8", "replace")))
+            who = (instance or b"").decode("utf-8", "replace")
+            sink.setdefault(who, []).append((int(status), (category or b"").decode("utf-8", "replace"),
+                                             (message or b"").decode("utf-8", "replace")))
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -138,6 +149,11 @@ class FmuInstance:
                              instanceName=instance_name)
         self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
         self._freed = False
+
+    @property
+    def messages(self) -> list[tuple[int, str, str]]:
+        """Log messages (fmi2Status, category, text) sent by this instance."""
+        return _LOG_SINK.setdefault(self.instance_name, [])
 
     # -- values by name ------------------------------------------------
     def _vr(self, name: str) -> int:

@@ -260,3 +260,13 @@ def test_free_and_instantiate_again(built_fmus, fmu_instance):
         results.append([inst.get(n) for n in STATE_OUTPUTS])
         inst.free()
     assert results[0] == results[1]
+
+
+def test_log_messages_reach_the_instance_that_sent_them(vehicle):
+    # pythonfmu 0.7.0 hands every message to the logger of the instance created
+    # last; the test driver (like the master) routes them by instance name.
+    first = vehicle("first")
+    second = vehicle("second")
+    first.set(alpha_deg=math.nan)
+    _refused(first, 35.0, 0.5, ["alpha_deg", "nan"])
+    assert not any(status == ERROR for status, _, _ in second.messages), second.messages
