@@ -47,7 +47,11 @@ from orchestrator import tables as tb
 #: Repository root.
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Closed-loop guidance orders of the guidance FMU (its ``order`` parameter).
-ORDERS: tuple[str, ...] = ("zeroth", "first", "first_pulse", "first_pulse_body")
+ORDERS: tuple[str, ...] = ("zeroth", "first", "first_pulse", "first_pulse_body", "first_ch8", "first_pulse_ch8")
+#: Orders of Table 8.2 only (chapter 8 multipliers, fmus/guidance/chapter8_law.py): not in Table 7.1 and
+#: Figs. 7.4-7.11 (they coincide with first / first_pulse), in Table 8.2 and Figs. 8.4-8.6. Each update
+#: costs ~10-60 times one of chapter 5, so they are started first.
+CHAPTER_8_ORDERS: tuple[str, ...] = ("first_pulse_ch8", "first_ch8")
 #: Scenario files (SSD, packed into .ssp archives with the built FMUs).
 CLOSED_LOOP_SSD = REPO_ROOT / "ssp" / "closed_loop.ssd"
 OPEN_LOOP_SSD = REPO_ROOT / "ssp" / "open_loop.ssd"
@@ -528,7 +532,8 @@ def compare(out_dir: Path, *, orders: Sequence[str] = ORDERS, include_shooting: 
                  f"{_num(ss.get('wall_time_s')):.2f} s")
     progress(f"compare: {len(specs)} runs ({', '.join(s.method for s in specs)}) on {min(jobs, len(specs))} "
              "worker process(es)")
-    summaries, walls = run_all(specs, jobs, progress, t_start)
+    slow_first = sorted(specs, key=lambda sp: sp.method not in CHAPTER_8_ORDERS)  # stable: order kept otherwise
+    summaries, walls = run_all(slow_first, jobs, progress, t_start)
     cr.timings["runs_wall_s"] = dict(walls)
     for spec in specs:
         try:
@@ -575,9 +580,10 @@ def _write_summary(cr: CompareResult) -> Path:
 def build_tables(cr: CompareResult) -> dict[str, tb.Table]:
     """Tables 7.1, 7.2, 8.1, 8.2 from what the comparison holds."""
     methods = list(cr.methods.values())
-    out = {"table_7_1": tb.table_7_1(methods), "table_7_2": tb.table_7_2(methods)}
+    seven = [r for r in methods if r.method not in CHAPTER_8_ORDERS]
+    out = {"table_7_1": tb.table_7_1(seven), "table_7_2": tb.table_7_2(seven)}
     out["table_8_1"] = tb.table_8_1(cr.multipliers)
-    eight = [r for r in methods if r.method in ("first", "first_pulse", "shooting")]
+    eight = [r for r in methods if r.method in ("first", "first_pulse", "shooting") + CHAPTER_8_ORDERS]
     out["table_8_2"] = tb.table_8_2(eight, cr.available_orders)
     return out
 
@@ -597,9 +603,12 @@ def write_outputs(cr: CompareResult, *, figures: bool = True, progress: Progress
         t0 = time.perf_counter()
         traces = {m: run_traces(r) for m, r in cr.runs.items()}
         labels = dict(tb.LABELS)
-        cr.figures = fg.closed_loop_figures(traces, cr.out_dir, labels, fg.CHAPTER_7_FIGURES)
-        eight = {m: traces[m] for m in ("first", "first_pulse", "shooting") if m in traces}
-        labels8 = dict(labels, first="HJB first (closed loop)", first_pulse="HJB pulse (closed loop)")
+        seven = {m: t for m, t in traces.items() if m not in CHAPTER_8_ORDERS}
+        cr.figures = fg.closed_loop_figures(seven, cr.out_dir, labels, fg.CHAPTER_7_FIGURES)
+        eight = {m: traces[m] for m in ("first_ch8", "first_pulse_ch8", "first", "first_pulse", "shooting")
+                 if m in traces}
+        labels8 = dict(labels, first="HJB first (closed loop)", first_pulse="HJB pulse (closed loop)",
+                       first_ch8="new first (closed loop)", first_pulse_ch8="new pulse (closed loop)")
         cr.figures += fg.closed_loop_figures(eight, cr.out_dir, labels8, fg.CHAPTER_8_CLOSED_LOOP_FIGURES)
         for number, title, t0_key in (("8.2", "Open-loop multipliers at staging conditions", "stage"),
                                       ("8.3", "Open-loop multipliers at first-stage initial conditions", "35")):

@@ -36,6 +36,8 @@ LABELS: Mapping[str, str] = MappingProxyType({
     "ch8_pulse": "new pulse (ch. 8)",
     "hjb_first": "HJB first (ch. 5)",
     "hjb_pulse": "HJB pulse (ch. 5-6)",
+    "first_ch8": "first order, ch. 8 multipliers",
+    "first_pulse_ch8": "first pulse, ch. 8 multipliers",
     "zeroth_vacuum": "zeroth order, vacuum path",
     "zeroth_pulse": "zeroth order, pulse path",
 })
@@ -98,8 +100,12 @@ REPORT_TABLE_8_1: tuple[ReportMultiplierRow, ...] = (
     ReportMultiplierRow("shooting", -1.2752, -139.48, -0.8151, -860.63),
 )
 
-#: Closed-loop guidance orders -> Table 8.2 keys (chapter 5 HJB rows).
-ORDER_TO_TABLE_8_2: Mapping[str, str] = MappingProxyType({"first": "hjb_first", "first_pulse": "hjb_pulse"})
+#: Closed-loop guidance orders -> Table 8.2 keys: chapter 5 HJB rows (orders ``first``, ``first_pulse``)
+#: and chapter 8 "new" rows (orders ``first_ch8``, ``first_pulse_ch8``, fmus/guidance/chapter8_law.py).
+ORDER_TO_TABLE_8_2: Mapping[str, str] = MappingProxyType({"first": "hjb_first", "first_pulse": "hjb_pulse",
+                                                          "first_ch8": "ch8_first", "first_pulse_ch8": "ch8_pulse"})
+#: Table 8.2 "new" rows -> the "HJB" row they must equal (section 8.7: "the results are the same").
+TABLE_8_2_PAIRS: tuple[tuple[str, str], ...] = (("ch8_first", "hjb_first"), ("ch8_pulse", "hjb_pulse"))
 
 
 # ----------------------------------------------------------------------
@@ -372,43 +378,80 @@ def table_8_1(results: Sequence[MultiplierResult], t_stage_s: float = 153.54) ->
 
 
 def table_8_2(results: Sequence[MethodResult], available_orders: Sequence[str] = ()) -> Table:
-    """Table 8.2: closed-loop rows of both first-order methods (chapter 8 and chapter 5 HJB).
+    """Table 8.2: closed-loop rows of both first-order methods (chapter 8 "new" and chapter 5 "HJB").
 
     Parameters
     ----------
     results : sequence of MethodResult
         Keys as in :data:`REPORT_TABLE_8_2` (``hjb_first`` etc.); a result
-        keyed by guidance order (``first``, ``first_pulse``) is mapped with
-        :data:`ORDER_TO_TABLE_8_2`.
+        keyed by guidance order (``first``, ``first_pulse``, ``first_ch8``,
+        ``first_pulse_ch8``) is mapped with :data:`ORDER_TO_TABLE_8_2`.
     available_orders : sequence of str
-        The guidance FMU's orders, to say in a note which rows could not be run.
+        The guidance FMU's orders, to say in a note why a row was not run.
+
+    Returns
+    -------
+    Table
+        Ours beside the report's (final time s, weight lb, gamma error deg, h error ft, gap to
+        shooting lb), the guidance's compute time of the run (s, and ms per update; the report
+        gives none, only that chapter 8 "took a longer amount of computation time"), and
+        notes with the new-minus-HJB differences, ours and the report's.
     """
     ours = {}
     for r in results:
         ours[ORDER_TO_TABLE_8_2.get(r.method, r.method)] = r
-    rep_shoot = REPORT_TABLE_8_2[-1]
+    rep = {p.method: p for p in REPORT_TABLE_8_2}
+    rep_shoot = rep["shooting"]
     shoot = ours.get("shooting")
     rows = []
     for p in REPORT_TABLE_8_2:
         r = ours.get(p.method)
         gap = gap_to_reference(r.weight_f_lb, shoot.weight_f_lb) if (r and shoot) else (math.nan, math.nan)
+        guided = r is not None and p.method != "shooting"
+        per_update = 1e3 * r.compute_time_s / r.n_updates if (guided and r.n_updates) else math.nan
         rows.append((LABELS[p.method],
                      r.t_f_s if r else math.nan, p.t_f_s,
                      r.weight_f_lb if r else math.nan, p.weight_f_lb,
                      r.gamma_err_deg if r else math.nan, _nan(p.gamma_err_deg),
                      r.h_err_ft if r else math.nan, _nan(p.h_err_ft),
                      gap[0], gap_to_reference(p.weight_f_lb, rep_shoot.weight_f_lb)[0],
+                     r.compute_time_s if guided else math.nan, per_update,
                      r.status if r else "not run"))
     headers = ("method", "t_f [s]", "t_f report [s]", "weight_f [lb]", "weight_f report [lb]",
                "gamma err [deg]", "gamma err report [deg]", "h err [ft]", "h err report [ft]",
-               "gap to shooting [lb]", "report gap [lb]", "status")
-    formats = ("s", ".2f", ".2f", ",.0f", ",.0f", ".4f", ".4g", ".3f", ".4g", "+,.0f", "+,.0f", "s")
+               "gap to shooting [lb]", "report gap [lb]", "compute time [s]", "per update [ms]", "status")
+    formats = ("s", ".2f", ".2f", ",.0f", ",.0f", ".4f", ".4g", ".3f", ".4g", "+,.0f", "+,.0f", ".2f", ".2f", "s")
     notes = []
-    missing = [p.method for p in REPORT_TABLE_8_2 if p.method not in ours]
-    if missing:
-        notes.append("Not run: " + ", ".join(LABELS[m] for m in missing) + ". The guidance FMU offers the orders "
+    for new, hjb in TABLE_8_2_PAIRS:
+        a, b = ours.get(new), ours.get(hjb)
+        pa, pb = rep[new], rep[hjb]
+        txt = (f"{LABELS[new]} minus {LABELS[hjb]}: report {pa.t_f_s - pb.t_f_s:+.2f} s, "
+               f"{pa.weight_f_lb - pb.weight_f_lb:+,.0f} lb")
+        if a is not None and b is not None:
+            txt = (f"{LABELS[new]} minus {LABELS[hjb]}: ours {a.t_f_s - b.t_f_s:+.3g} s, "
+                   f"{a.weight_f_lb - b.weight_f_lb:+.3g} lb, gamma err {a.gamma_err_deg - b.gamma_err_deg:+.3g} deg, "
+                   f"h err {a.h_err_ft - b.h_err_ft:+.3g} ft"
+                   + (f", compute time x{a.compute_time_s / b.compute_time_s:.3g}"
+                      if b.compute_time_s > 0 and math.isfinite(a.compute_time_s) else "")
+                   + "; " + txt.split(": ", 1)[1])
+        notes.append(txt + ".")
+    notes.append("The new (chapter 8) rows fly the same closed loop as the HJB (chapter 5) rows, with the first-order "
+                 "multipliers from the expanded Euler-Lagrange equations and a numerically integrated "
+                 "state-transition matrix (Eqs. 8.19-8.30) instead of the quadratures (2.39, 5.2-5.38, 6.13).")
+    order_of = {v: k for k, v in ORDER_TO_TABLE_8_2.items()}
+    missing = [p.method for p in REPORT_TABLE_8_2 if p.method not in ours and p.method in order_of]
+    offered = [m for m in missing if order_of[m] in available_orders]
+    not_offered = [m for m in missing if m not in offered]
+    if offered:
+        notes.append("Not run in this comparison: " + ", ".join(f"{LABELS[m]} (order {order_of[m]!r})" for m in offered)
+                     + "; offered by the guidance FMU (compare --orders), so these rows show the report's values "
+                       "only.")
+    if not_offered:
+        notes.append("Not run: " + ", ".join(f"{LABELS[m]} (order {order_of[m]!r})" for m in not_offered)
+                     + ". The guidance FMU offers the orders "
                      + (", ".join(repr(o) for o in available_orders) if available_orders else "(unknown)")
-                     + "; a chapter 8 (Euler-Lagrange) closed-loop order is not among them, so its rows show "
-                       "the report's values only.")
+                     + "; these are not among them, so their rows show the report's values only.")
+    if "shooting" not in ours:
+        notes.append("Not run: shooting (the open loop); its row shows the report's values only.")
     return Table("table_8_2", "Table 8.2: comparison of closed-loop results", headers, tuple(rows),
                  formats, tuple(notes))

@@ -149,7 +149,9 @@ def test_scenario_case_is_the_ssp_parameter_files():
 #: Fewer steps than the report's 400 per stage keep the session cheap; the README's
 #: command runs the full one.
 STEPS = 60
-ORDERS = ("zeroth", "first", "first_pulse")
+ORDERS = ("zeroth", "first", "first_pulse", "first_ch8", "first_pulse_ch8")
+#: Orders of Table 7.1 (the chapter 8 orders are Table 8.2's).
+ORDERS_7 = tuple(o for o in ORDERS if o not in cmp.CHAPTER_8_ORDERS)
 
 
 @pytest.fixture(scope="session")
@@ -167,11 +169,16 @@ def real_compare(built_fmus, tmp_path_factory):
 def test_every_row_of_table_7_1_is_its_runs_summary(real_compare):
     cr, _ = real_compare
     rows = _rows(cr.out_dir / "table_7_1.csv")
+    rows8 = _rows(cr.out_dir / "table_8_2.csv")
     assert set(cr.methods) == set(ORDERS) | {"shooting"}
     for m in cr.methods:
         s = json.loads((cr.out_dir / "runs" / m / "summary.json").read_text())
         assert s["status"] == "ok", s["message"]
-        row = rows[tb.LABELS[m]]
+        if m in cmp.CHAPTER_8_ORDERS:  # Table 8.2's new rows, not in Table 7.1
+            assert tb.LABELS[m] not in rows
+            row = rows8[tb.LABELS[tb.ORDER_TO_TABLE_8_2[m]]]
+        else:
+            row = rows[tb.LABELS[m]]
         assert float(row["t_f [s]"]) == s["final_time_s"]
         assert float(row["weight_f [lb]"]) == s["final_weight_lb"]
         assert float(row["gamma err [deg]"]) == s["terminal_error"]["gamma_deg"]
@@ -202,7 +209,9 @@ def test_every_figure_is_written_and_not_empty(real_compare):
     for f in cr.figures:
         assert f.path.is_file() and f.path.read_bytes()[:4] == b"\x89PNG" and f.path.stat().st_size > 5000
     closed = {f.number: f for f in cr.figures}
-    assert len(closed["7.4"].curves) == len(ORDERS) + 1  # every method overlaid
+    assert len(closed["7.4"].curves) == len(ORDERS_7) + 1  # every method of chapter 7 overlaid
+    assert set(closed["8.4"].curves) == {"new first (closed loop)", "new pulse (closed loop)",
+                                         "HJB first (closed loop)", "HJB pulse (closed loop)", tb.LABELS["shooting"]}
 
 
 @pytest.mark.slow
@@ -228,3 +237,21 @@ def test_table_8_1_shooting_row_report_errata_4(real_compare):
     assert s35.P_gamma == pytest.approx(-139.48, rel=2e-3)
     assert sst.P_V == pytest.approx(-0.8151, rel=2e-3)
     assert sst.P_gamma == pytest.approx(-860.63, rel=2e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("new, hjb", [("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")])
+def test_table_8_2_new_rows_through_the_fmus_equal_the_hjb_rows(real_compare, new, hjb):
+    """Table 8.2 (report: new - HJB = +2 lb, 0.00 s): the chapter 8 orders run through the Guidance FMU
+    give the closed loop of the chapter 5 orders (multipliers agree to 8-9 digits: within 1e-3 lb and
+    1e-3 lb / 4,047 lb/s in time; here with 60 steps per stage), and their rows are their summaries."""
+    cr, _ = real_compare
+    rows = _rows(cr.out_dir / "table_8_2.csv")
+    a, b = cr.methods[new], cr.methods[hjb]
+    assert a.weight_f_lb == pytest.approx(b.weight_f_lb, abs=1e-3)
+    assert a.t_f_s == pytest.approx(b.t_f_s, abs=1e-3 / 4047.28)
+    row = rows[tb.LABELS[tb.ORDER_TO_TABLE_8_2[new]]]
+    s = json.loads((cr.out_dir / "runs" / new / "summary.json").read_text())
+    assert float(row["weight_f [lb]"]) == s["final_weight_lb"] and float(row["t_f [s]"]) == s["final_time_s"]
+    assert float(row["compute time [s]"]) == a.compute_time_s > b.compute_time_s  # section 8.7: ch. 8 took longer
+    assert row["status"] == "ok"

@@ -119,3 +119,35 @@ def test_csv_keeps_full_precision():
     assert float(row["t_f [s]"]) == 369.578324704170
     assert float(row["gamma err [deg]"]) == 1.234567890123e-7
     assert math.isnan(float("nan"))
+
+
+def test_table_8_2_new_rows_are_the_chapter_8_orders_beside_the_report():
+    # Table 8.2 of CR-4568: new first 369.91 s / 329,295 lb / 0.0026 deg / .219 ft; new pulse 369.59 /
+    # 330,578 / .0014 / -.144; HJB first 329,293 lb, HJB pulse 330,576 lb (new - HJB = +2 lb in both).
+    res = [RESULTS[1], RESULTS[2], RESULTS[3],
+           _result("first_ch8", 369.9, 329000.25, 0.031, -0.012, 0.0, 60.0, 801),
+           _result("first_pulse_ch8", 369.6, 330500.5, 2e-4, 2e-3, 0.0, 80.0, 801)]
+    t = tb.table_8_2(res, available_orders=("zeroth", "first", "first_pulse", "first_ch8", "first_pulse_ch8"))
+    rows = {r["method"]: r for r in _csv_rows(t)}
+    new = rows["new first (ch. 8)"]
+    assert float(new["weight_f [lb]"]) == 329000.25 and float(new["h err [ft]"]) == -0.012
+    assert float(new["weight_f report [lb]"]) == 329295.0 and float(new["h err report [ft]"]) == 0.219
+    assert float(rows["new pulse (ch. 8)"]["gamma err report [deg]"]) == 0.0014
+    assert float(rows["new pulse (ch. 8)"]["t_f [s]"]) == 369.6
+    assert float(new["gap to shooting [lb]"]) == pytest.approx(329000.25 - 330645.0)
+    assert float(new["report gap [lb]"]) == 329295.0 - 330678.0
+    assert float(new["per update [ms]"]) == pytest.approx(1e3 * 60.0 / 801)
+    assert float(rows["HJB first (ch. 5)"]["compute time [s]"]) == 2.0
+    assert rows["shooting"]["compute time [s]"] == ""  # the solve time is Table 7.2's
+    assert all(r["status"] == "ok" for r in rows.values())
+    first = next(n for n in t.notes if n.startswith("new first (ch. 8) minus HJB first"))
+    assert "+0.25 lb" in first and "x30" in first and "report +0.00 s, +2 lb" in first
+    assert not any(n.startswith("Not run") for n in t.notes)
+
+
+def test_table_8_2_says_which_chapter_8_order_is_missing_and_why():
+    t = tb.table_8_2([RESULTS[1], RESULTS[3]], available_orders=("zeroth", "first", "first_pulse", "first_ch8"))
+    offered = next(n for n in t.notes if n.startswith("Not run in this comparison"))
+    assert "'first_ch8'" in offered and "'first_pulse'" in offered and "'first_pulse_ch8'" not in offered
+    absent = next(n for n in t.notes if n.startswith("Not run: "))
+    assert "'first_pulse_ch8'" in absent
