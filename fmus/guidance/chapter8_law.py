@@ -15,8 +15,12 @@ matrix used in the quadratures are the same"); tests/test_first_order.py shows
 9-10 digits at 35 s and at staging, tests/test_chapter8_law.py the closed loops.
 Only the cost differs (section 8.7: "the calculus of variations approach took a
 longer amount of computation time"): each update integrates the 30-vector of
-the zeroth-order path, three columns of Phi and the particular solution twice
-(a loose pass for the magnitudes, then at ``rtol``).
+the zeroth-order path, three columns of Phi and the particular solution at
+``rtol``, its absolute tolerances from the magnitudes of the last update's solve
+(a loose extra pass when the horizon has changed by more than 10%). Measured
+(CPU per update, 400 steps per stage from 35 s): first_ch8 101 ms in stage 1 and
+16 ms in stage 2 against 2.4 and 2.1 ms for first; first_pulse_ch8 135 and 25 ms
+against 4.6 and 3.6 ms; the correction alone, ~100 ms against 1.5 ms.
 
 The strategies subclass :class:`~fmus.guidance.first_order.FirstOrderStrategy`
 and :class:`~fmus.guidance.first_order.FirstPulseStrategy` and override only
@@ -49,7 +53,7 @@ __all__ = ["FirstOrderCh8Strategy", "FirstPulseCh8Strategy", "first_order_result
 #: from 35 s, chapter 5 on the same solution at every update): rtol 1e-8 gives lambda_V within 3e-9
 #: and lambda_gamma within 1.2e-8 (relative) in stage 1, closed-loop final weights within 3e-6 lb of
 #: the chapter 5 loops, for 2/3 of the cost of chapter 8's default 1e-11 (1196 against 1856
-#: right-hand sides per stage-1 update with the loose pass).
+#: right-hand sides per stage-1 update with the loose pass; ~650 with reused magnitudes).
 DEFAULT_RTOL = 1e-8
 
 #: The magnitudes of the last chapter 8 solve set the absolute tolerances of the next one (skipping
