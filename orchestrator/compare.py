@@ -552,8 +552,8 @@ def compare(out_dir: Path, *, orders: Sequence[str] = ORDERS, include_shooting: 
                 cr.notes.append(f"End game of {tb.LABELS.get(m, m)}: the last guidance update (t = {eg['t_s']:.4f} s, "
                                 f"predicted time-to-go {eg['time_to_go_s']:.4f} s) commanded alpha = "
                                 f"{eg['alpha_deg']:.1f} deg after {eg['previous_alpha_deg']:.1f} deg; the plant flies "
-                                "it until V reaches V_f inside that step (guidance freeze_time_to_go_s = 0 re-solves "
-                                "to the last step).")
+                                "it until V reaches V_f inside that step (the guidance's end-game hold, parameter "
+                                "freeze_time_to_go_s, did not cover that update).")
     if multipliers:
         t0 = time.perf_counter()
         progress(f"[{time.perf_counter() - t_start:6.1f} s] Table 8.1: open-loop multipliers (chapters 5, 6, 8)")

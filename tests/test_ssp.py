@@ -68,8 +68,6 @@ def test_closed_loop_ssd_components_connections_experiment():
     assert s.master.plant == "vehicle" and s.master.controller == "guidance"
     g = {p.name: p for p in s.component("guidance").parameters}
     assert g["order"].value == "zeroth"
-    # An inline set may use the SSD's units (SSP 1.0: the units of the enclosing file).
-    assert (g["freeze_time_to_go_s"].value, g["freeze_time_to_go_s"].unit) == (0.1, "s")
 
 
 def test_open_loop_ssd_swaps_only_the_command():

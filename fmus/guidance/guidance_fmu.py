@@ -35,6 +35,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.fmi import UnitSlave, register_vehicle_parameters, vehicle_data_from
+from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
 
 #: |currentCommunicationPoint - own time| accepted by doStep, s.
 TIME_TOL_S = 1e-6
@@ -65,7 +66,7 @@ class Guidance(UnitSlave):
         self.h_f_ft = 486080.0
         self.V_f_ft_s = 25770.0
         self.gamma_f_deg = 0.0
-        self.freeze_time_to_go_s = 0.0
+        self.freeze_time_to_go_s = DEFAULT_FREEZE_TIME_TO_GO_S
         self.add_string("order", "parameter",
                         "guidance order: zeroth (chapter 4); first, first_pulse, first_pulse_body (chapters 5-7); "
                         "first_ch8, first_pulse_ch8 (chapter 8 multipliers, Table 8.2)")
@@ -76,7 +77,8 @@ class Guidance(UnitSlave):
                       tunable=True)
         self.add_real("freeze_time_to_go_s", "parameter", "s",
                       "end game: when the predicted time-to-go is below this, hold the last solution and fly "
-                      "its open-loop law (0: re-solve to the last step)")
+                      f"its open-loop law (default {DEFAULT_FREEZE_TIME_TO_GO_S} s: only a step starting closer "
+                      "than that to cut-off; 0: re-solve at every step)")
         register_vehicle_parameters(self)
         # Outputs.
         self.alpha_deg = 0.0

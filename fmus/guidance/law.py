@@ -15,8 +15,13 @@ Status codes (:data:`STATUS_CODES`):
   multipliers and predictions NaN;
 * 3 ``frozen``: end game (``freeze_time_to_go_s``): the predicted time-to-go
   is below the freeze time, so the last solution is held and its open-loop law
-  flown (ERRATA.md "What the report leaves open"). Default 0 s: re-solve to the
-  last step (DESIGN.md: a freeze of even 1 s costs 0.008 deg of gamma_f).
+  flown (ERRATA.md "What the report leaves open"). Default
+  :data:`DEFAULT_FREEZE_TIME_TO_GO_S` = 0.1 s: every step of the report's
+  400-step schedule (about 0.54 s each in stage 2) re-solves, as DESIGN.md asks
+  (a freeze of even 1 s costs 0.008 deg of gamma_f); only a step that starts
+  less than 0.1 s before cut-off holds the last solution. There the BVP is
+  nearly singular: a re-solve with a few milliseconds to go commands a
+  meaningless 80 deg of alpha (first order: +0.016 deg of gamma_f, -145 lb).
 
 alpha is never NaN. The multipliers are the minimum-time ones (H(t_f) = -1,
 ERRATA 4): lambda_h s/ft, lambda_V s^2/ft, lambda_gamma s/rad.
@@ -51,7 +56,10 @@ from fmus.guidance.zeroth_order import angle_of_attack_rad, pitch_angle_rad
 from fmus.vehicle.model import VehicleData
 
 __all__ = ["GuidanceLaw", "GuidanceOutput", "Control", "OrderStrategy", "ZerothOrderStrategy", "ORDERS",
-           "PLANNED_ORDERS", "STATUS_CODES"]
+           "PLANNED_ORDERS", "STATUS_CODES", "DEFAULT_FREEZE_TIME_TO_GO_S"]
+
+#: End-game default (s): hold the last solution when the predicted time-to-go is below this.
+DEFAULT_FREEZE_TIME_TO_GO_S = 0.1
 
 #: Status name -> integer code (the Guidance FMU's ``status`` output).
 STATUS_CODES: Mapping[str, int] = MappingProxyType({"converged": 0, "fallback": 1, "failed": 2, "frozen": 3})
@@ -215,7 +223,8 @@ class GuidanceLaw:
         Vehicle data.
     freeze_time_to_go_s : float, optional
         When the predicted time-to-go is below this (s), hold the last solution
-        and fly its open-loop law (default 0: re-solve to the last step).
+        and fly its open-loop law (default :data:`DEFAULT_FREEZE_TIME_TO_GO_S`;
+        0 re-solves at every update however close to cut-off).
     tol : Tolerances, optional
         Newton tolerances.
     max_iter : int, optional
@@ -231,7 +240,7 @@ class GuidanceLaw:
     """
 
     def __init__(self, order: str = "zeroth", targets: Targets = Targets(), data: VehicleData = VehicleData(),
-                 freeze_time_to_go_s: float = 0.0, tol: Tolerances = Tolerances(), max_iter: int = 30,
+                 freeze_time_to_go_s: float = DEFAULT_FREEZE_TIME_TO_GO_S, tol: Tolerances = Tolerances(), max_iter: int = 30,
                  strategy: Optional[OrderStrategy] = None) -> None:
         if strategy is None:
             if order not in ORDERS:
