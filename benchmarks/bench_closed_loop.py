@@ -48,7 +48,6 @@ def run_once(scenario: Path, overrides: dict, jacobi: bool) -> dict:
         wall = time.perf_counter() - t0
     steps = sum(r.steps.values())
     sim = (r.final_time_s - (structure.start_time_s or 0.0)) if r.status == "ok" else float("nan")
-    stepping = r.guidance_time_s + r.plant_time_s
     return {"status": r.status, "message": r.message, "t_f": r.final_time_s, "w_f": r.final_weight_lb,
             "err": r.terminal_error, "steps": steps, "wall": wall, "read": t_read, "run_wall": r.wall_time_s,
             "ctrl": r.guidance_time_s, "plant": r.plant_time_s, "rtf": sim / wall,

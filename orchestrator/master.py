@@ -46,12 +46,12 @@ import shutil
 import tempfile
 import time
 from ctypes import byref
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional
 
 from orchestrator import recorder as rec
-from orchestrator.ssp import (MasterSettings, SSPError, SystemStructure, effective_parameters,
+from orchestrator.ssp import (MasterSettings, SystemStructure, effective_parameters,
                               safe_extract)
 
 #: Stage 2 step sizes below this are treated as "the prediction is not ahead", s.

@@ -53,9 +53,9 @@ import os
 import stat
 import zipfile
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath
-from typing import Any, Iterable, Mapping, NamedTuple, Optional, Sequence
+from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 from lxml import etree
 
@@ -526,7 +526,7 @@ def _master_settings(root: etree._Element, display: str) -> MasterSettings:
         if not isinstance(child.tag, str):  # comments, processing instructions
             continue
         if child.tag != f"{{{MASTER_NS}}}Event":
-            raise SSPError(display, _describe(child), f"unknown element in MasterSettings (known: Event)")
+            raise SSPError(display, _describe(child), "unknown element in MasterSettings (known: Event)")
         desc = _describe(child, "time", "component", "variable")
         extra = set(child.attrib) - {"time", "component", "variable", "value"}
         missing = {"time", "component", "variable", "value"} - set(child.attrib)

@@ -9,7 +9,7 @@ predicted t_f, engine cut-off on V = V_f inside the step (DESIGN.md).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pytest

@@ -11,7 +11,6 @@ to the new target from the start (the same terminal state within tolerance).
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from pathlib import Path

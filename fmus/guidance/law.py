@@ -47,7 +47,6 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping, Optional, Protocol
 
-import numpy as np
 
 from fmus.guidance import bvp
 from fmus.guidance.bvp import BVPResult, BVPState, Targets, Tolerances
