@@ -13,6 +13,7 @@ import platform
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
 from orchestrator import tables as tb
 
 
@@ -59,8 +60,11 @@ def deviation_notes(data=None) -> list[str]:
         "solution is integrated with DOP853 (the report: an 8th-order Runge-Kutta); its row in Table 7.1 is that "
         "optimum played back through the same RK4 plant (the step mean of the optimal alpha held per step), so "
         "its terminal errors show the playback's discretisation, not the optimum's.",
-        "**Guidance near cut-off.** The guidance re-solves at every step up to the last one (ERRATA.md, what the "
-        "report leaves open).",
+        "**Guidance near cut-off** (ERRATA.md, what the report leaves open). The guidance re-solves at every "
+        "step of the 400-step schedule; only an update with less than "
+        f"{DEFAULT_FREEZE_TIME_TO_GO_S:g} s predicted to go (an extra step when the plant has not yet reached "
+        "V_f at the planned last step) holds the last solution, where the boundary-value problem is nearly "
+        "singular (guidance parameter `freeze_time_to_go_s`).",
         "**Compute times (Table 7.2)** are measured on this machine in this run (wall time; two runs share the "
         "two cores when `--jobs 2`), against IBM 3090 CPU seconds in the report: compare the ratios, not the "
         "seconds.",
