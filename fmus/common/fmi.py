@@ -12,14 +12,15 @@ No module-level mutable state: everything lives on the slave instance.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Optional
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, Optional
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
 from pythonfmu.enums import Fmi2Status
 
-#: Unit name -> (SI base-unit exponents, factor, offset) for UnitDefinitions.
-UNITS: dict[str, tuple[dict[str, int], float]] = {
+#: Unit name -> (SI base-unit exponents, factor to SI) for UnitDefinitions (read-only).
+UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
     "1": ({}, 1.0),
     "s": ({"s": 1}, 1.0),
     "ft": ({"m": 1}, 0.3048),
@@ -37,19 +38,19 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "rad": ({"rad": 1}, 1.0),
     "1/deg": ({"rad": -1}, 180.0 / math.pi),
     "1/deg2": ({"rad": -2}, (180.0 / math.pi) ** 2),
-    # Costate units depend on the cost normalisation; declared dimensionless-per-state.
+    # Minimum-time costates (H(t_f) = -1): seconds per unit of the state.
     "s2/ft": ({"s": 2, "m": -1}, 1.0 / 0.3048),
     "s/ft": ({"s": 1, "m": -1}, 1.0 / 0.3048),
     "s/deg": ({"s": 1, "rad": -1}, 180.0 / math.pi),
     "s/rad": ({"s": 1, "rad": -1}, 1.0),
-}
+})
 
-_CAUSALITY = {
+_CAUSALITY: Mapping[str, Fmi2Causality] = MappingProxyType({
     "parameter": Fmi2Causality.parameter,
     "input": Fmi2Causality.input,
     "output": Fmi2Causality.output,
     "local": Fmi2Causality.local,
-}
+})
 
 
 class UnitSlave(Fmi2Slave):
