@@ -614,7 +614,8 @@ def write_outputs(cr: CompareResult, *, figures: bool = True, progress: Progress
                                       ("8.3", "Open-loop multipliers at first-stage initial conditions", "35")):
             prof = cr.profiles.get(number, {})
             points = {m.method: {"P_V": m.P_V, "P_gamma": m.P_gamma} for m in cr.multipliers
-                      if m.method.startswith(("hjb", "ch8")) and (abs(m.t0_s - 35.0) < 1e-9) == (t0_key == "35")}
+                      if (m.method.startswith("hjb") or (m.method.startswith("ch8") and m.method not in prof))
+                      and (abs(m.t0_s - 35.0) < 1e-9) == (t0_key == "35")}
             t0v = next((m.t0_s for m in cr.multipliers if (abs(m.t0_s - 35.0) < 1e-9) == (t0_key == "35")), None)
             cr.figures.append(fg.multiplier_profile_figure(number, title, prof, cr.out_dir, labels, points, t0v))
         cr.timings["figures_s"] = time.perf_counter() - t0
@@ -769,11 +770,16 @@ def open_loop_multipliers(case: Case, shooting_result=None, n_profile: int = 200
                 continue
             sol = out.solution
             c = ZerothConstants(t0, h0, V0, g0, m0, sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s)
+            tt = np.linspace(t0, sol.t_f_s, n_profile)
             r8 = first_order_multipliers_ch8(c, data, pulses=law.strategy.last_pulses,
-                                             targets=(case.h_f_ft, case.V_f_ft_s, case.gamma_f_rad))
+                                             targets=(case.h_f_ft, case.V_f_ft_s, case.gamma_f_rad),
+                                             profile_times_s=tt)
             results.append(tb.MultiplierResult(ch8, t0, k * r8.lambda_V, k * r8.lambda_gamma,
                                                "ok" if r8.status == "ok" else f"{r8.status}: {r8.message}"))
-            tt = np.linspace(t0, sol.t_f_s, n_profile)
+            if r8.status == "ok" and r8.profile is not None:  # the open-loop first-order solution (8.30)
+                pr = r8.profile
+                profiles[fig][ch8] = _trace_of(pr["t_s"], k * np.asarray(pr["lambda_V"]),
+                                               k * np.asarray(pr["lambda_gamma"]))
             ps = sol.evaluate(tt)
             label = "zeroth_vacuum" if order == "first" else "zeroth_pulse"
             profiles[fig][label] = _trace_of(tt, k * ps.lambda_V, k * ps.lambda_gamma)
@@ -801,10 +807,10 @@ def open_loop_multipliers(case: Case, shooting_result=None, n_profile: int = 200
                 profiles[fig]["shooting"] = _trace_of(tt, k * lamt[:, 1], k * lamt[:, 2])
         else:
             results.append(tb.MultiplierResult("shooting", t0, math.nan, math.nan, "no converged shooting solution"))
-    notes.append("Figs. 8.2-8.3: the chapter 8 open-loop first-order profiles lambda_1(t) are not exposed by "
-                 "fmus.guidance.chapter8 (it returns the values at t0); the figures show the shooting costates, "
-                 "the zeroth-order multipliers along the vacuum and the pulse paths, and the first-order values "
-                 "at t0 as markers.")
+    notes.append("Figs. 8.2-8.3: open-loop profiles: the shooting costates, the zeroth-order multipliers along "
+                 "the vacuum and the pulse paths, and the chapter 8 first-order solution lambda_0 + lambda_1 "
+                 "along them (Eq. 8.30, as the report's figures); the chapter 5 values exist at t0 only "
+                 "(markers).")
     return results, profiles, notes
 
 

@@ -173,3 +173,27 @@ def test_section_8_6_perturbation_has_A_z_in_w_and_A_x_in_u():
     V, gam = math.hypot(u, w), math.atan2(-w, u)
     f = aerodynamic_force_components(h, V, gam, theta - gam, D)
     np.testing.assert_allclose(g, [float(f["A_z_lbf"]) / m, float(f["A_x_lbf"]) / m, 0.0], rtol=1e-12, atol=1e-12)
+
+
+def test_open_loop_profile_in_wind_axes_is_first_order_consistent(zeroth):
+    """Figs. 8.2-8.3 plot lambda_V, lambda_gamma of the open-loop first-order solution. They must be the
+    first-order expansion (zeroth order + derivative of (4.12)-(4.17) along z1, here by complex step):
+    against forward differences of the nonlinear transformation of z0 + s z1, and free of the sign flips
+    that transforming z0 + z1 itself gives where u0 + u1 crosses zero (gamma through +-90 deg)."""
+    tt = np.linspace(zeroth.t0_s, zeroth.t_f_s, 400)
+    r = c8.first_order_multipliers_ch8(zeroth, D, profile_times_s=tt)
+    p = r.profile
+    z0, z1 = p["z0"], p["z1"]
+
+    def wind(z):
+        V, g = c8.wind_from_cartesian(z[0], z[1])
+        return c8.multipliers_to_wind(z[3], z[4], V, g)
+
+    s = 1e-5
+    lV0, lg0 = wind(z0)
+    lVs, lgs = wind(z0 + s * z1)
+    np.testing.assert_allclose(p["lambda_V"], lV0 + (lVs - lV0) / s, rtol=1e-3, atol=1e-6 * np.abs(lV0).max())
+    np.testing.assert_allclose(p["lambda_gamma"], lg0 + (lgs - lg0) / s, rtol=1e-3, atol=1e-6 * np.abs(lg0).max())
+    # Smooth: no jump between neighbouring samples larger than a tenth of the profile's range.
+    for q in (p["lambda_V"], p["lambda_gamma"]):
+        assert np.abs(np.diff(q)).max() < 0.1 * np.ptp(q)

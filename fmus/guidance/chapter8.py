@@ -126,8 +126,9 @@ class Chapter8Result:
         (Figs. 8.2-8.3): ``t_s``; ``z0``, ``z1`` (6 x N: w, u, h, lambda_w, lambda_u,
         lambda_h, zeroth order and first-order term at fixed time); wind-axes
         ``lambda_V0``, ``lambda_gamma0`` (zeroth order) and ``lambda_V``,
-        ``lambda_gamma`` (of z0 + z1, i.e. to first order); ``h_ft``, ``V_ft_s``,
-        ``gamma_rad`` of y0 + y1.
+        ``lambda_gamma`` (zeroth order plus the first-order term, the wind-axes
+        transformation linearised along z1); ``h_ft`` of y0 + y1 and ``V_ft_s``,
+        ``gamma_rad`` to first order likewise.
     magnitude_scale : ndarray, shape (30,) or None
         The magnitudes of the integrated 30-vector (path, Phi's lambda columns,
         particular solution) that set the absolute tolerances ``rtol * 1e-2 * scale``;
@@ -458,11 +459,21 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
         z0 = dense[:6]
         Phs = dense[6:24].reshape(6, 3, -1)
         z1 = np.einsum("ijk,j->ik", Phs, lam1) + dense[24:30]
-        zc = z0 + z1  # first-order path and multipliers
-        V0p, g0p = wind_from_cartesian(z0[0], z0[1])
-        Vc, gc = wind_from_cartesian(zc[0], zc[1])
-        lV0p, lg0p = multipliers_to_wind(z0[3], z0[4], V0p, g0p)
-        lVc, lgc = multipliers_to_wind(zc[3], zc[4], Vc, gc)
+        # First-order path and multipliers in wind axes, expanded to first order
+        # like the Cartesian ones (y0 + y1, lambda0 + lambda1): the wind-axes values
+        # of z0 plus the derivative of the transformation (4.12)-(4.17) along z1
+        # (complex step: exact to round-off, as 5.9-5.12). Transforming z0 + z1
+        # itself is not first-order consistent: early in the flight y1 is thousands
+        # of ft/s, u0 + u1 crosses zero and gamma jumps through +-90 deg, flipping
+        # the sign of lambda_V.
+        step = 1e-30
+        zs = z0 + 1j * step * z1
+        Vs, gs = wind_from_cartesian(zs[0], zs[1])
+        lVs, lgs = multipliers_to_wind(zs[3], zs[4], Vs, gs)
+        V0p, g0p, lV0p, lg0p = Vs.real, gs.real, lVs.real, lgs.real
+        Vc, gc = V0p + Vs.imag / step, g0p + gs.imag / step
+        lVc, lgc = lV0p + lVs.imag / step, lg0p + lgs.imag / step
+        zc = z0 + z1
         profile = {"t_s": te, "z0": z0, "z1": z1, "lambda_V0": lV0p, "lambda_gamma0": lg0p,
                    "lambda_V": lVc, "lambda_gamma": lgc, "h_ft": zc[2], "V_ft_s": Vc, "gamma_rad": gc}
     return Chapter8Result(lambda1_cartesian=lam1, lambda_V1=float(lamV1), lambda_gamma1=float(lamg1),
