@@ -1,0 +1,272 @@
+"""Experiments beyond the report's first-order pulse guidance (not the report's method).
+
+Second-order term of the HJB expansion (chapter 2). With R_i of Eq. (2.11),
+the first-order optimality condition H0_uu u1 + P0x g_u + P1x f_u = 0 (the
+epsilon^1 part of Eq. 2.28) and P0x f_u = 0 (2.29),
+
+    R2 = -P0x (f2 + g1) - P1x (f1 + g0) = u1^2/2 H0_uu - P1x g0,
+
+so by (2.26)
+
+    eps^2 P2(x, t) = int_t^tf [ P1x(y0(tau), tau) g0 - 1/2 H0_uu u1^2 ] dtau,
+    u1 = -(P1x f_u + P0x g_u) / H0_uu                     (control u = alpha, theta - gamma),
+
+along the zeroth-order path y0 (with the pulse forces of :mod:`fmus.guidance.pulses`),
+P1x(y0(tau), tau) being the first-order HJB correction from the path point
+(:func:`fmus.guidance.first_order.first_order_correction`, whose zeroth-order
+solution from a point of the path is the tail of the same path). (The report's
+text of Eqs. 2.30-2.36 is lost in the extraction; the R2 above is derived from
+2.11-2.21.) eps^2 P2x = d(eps^2 P2)/d(V0, gamma0) is taken by central differences
+of re-solved pulse BVPs (pulses held fixed, as for P1x).
+
+Strategies: :class:`SecondOrderPulseStrategy` (first_pulse with multipliers
+P0x + eps P1x + w eps^2 P2x, the weight w set by a truncation rule, options for the
+exploration of benchmarks/explore_gap.py) and :class:`FirstPulsePlusStrategy`
+(order ``first_pulse_plus``: the best measured setting, stage 1 only, w from the
+relative size of the second-order term). The series diverges before about 58 s
+(eps^2 P2x is 1-16 times P0x + eps P1x there), which the weight handles by flying
+first_pulse there. Not registered in :data:`fmus.guidance.law.ORDERS` (the Guidance
+FMU's ``order`` description must then name it too).
+
+Units: multipliers in the minimum-time normalisation (H(t_f) = -1): lambda_V s^2/ft,
+lambda_gamma s/rad, P2 in s.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import Optional
+
+import numpy as np
+
+from fmus.guidance import bvp
+from fmus.guidance.bvp import BVPResult, BVPState, Targets
+from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, first_order_correction,
+                                       initial_state_partials)
+from fmus.guidance.perturbation import engines_at, first_order_integrand, perturbation_wind
+from fmus.guidance.pulses import PulseSchedule, gauss_legendre, to_bvp_pulses
+from fmus.vehicle.model import VehicleData
+
+_CS = 1e-30
+
+__all__ = ["SecondOrderResult", "second_order_P2", "second_order_P2x", "SecondOrderPulseStrategy",
+           "FirstPulsePlusStrategy"]
+
+
+@dataclass(frozen=True)
+class SecondOrderResult:
+    """eps^2 P2 (s) and its pieces, see :func:`second_order_P2`.
+
+    Attributes
+    ----------
+    P2_s : float
+        eps^2 P2, s.
+    coupling_s, control_s : float
+        The parts int P1x g0 and -int 1/2 H0_uu u1^2, s.
+    n_nodes : int
+        Quadrature nodes in all.
+    status, message : str
+    nfev : int
+        First-order corrections evaluated (one per node).
+    wall_time_s : float
+    """
+
+    P2_s: float
+    coupling_s: float
+    control_s: float
+    n_nodes: int
+    status: str
+    message: str
+    nfev: int
+    wall_time_s: float
+
+
+def _node_P1x(sol: BVPResult, t_s: float, targets: Targets, data: VehicleData,
+              schedule: Optional[PulseSchedule], n_nodes: int) -> np.ndarray:
+    """eps P1x at the point of sol's zeroth-order path at time t_s (the tail of the same solution)."""
+    s = sol.evaluate(np.array([t_s]))
+    h, V, g, m = (float(np.asarray(a).ravel()[0]) for a in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug))
+    stage = 1 if t_s < data.t_stage_s else 2
+    st = BVPState(float(t_s), h, V, g, m, stage)
+    z = sol.unknowns().at(float(t_s))
+    arc_p = to_bvp_pulses(schedule) if schedule is not None else None
+    _, J, path = bvp.residual_and_jacobian(z, st, targets, data, pulses=arc_p)
+    drdx = np.array([[1.0, 0.0, -(z.t_f_s - t_s)], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -z.lambda_h]])
+    dp_dx = (-np.linalg.solve(J, drdx))[:, 1:3] @ initial_state_partials(V, g)  # Eq. (5.31), (5.28)
+    return first_order_correction(path, data, V, g, dp_dx, pulses=schedule, n_nodes=n_nodes).P1x
+
+
+def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
+                    n_nodes: int = 8, inner_nodes: int = 12) -> SecondOrderResult:
+    """eps^2 P2 = int [P1x g0 - 1/2 H0_uu u1^2] dtau along sol's zeroth-order path (R2 from Eq. 2.11).
+
+    Parameters
+    ----------
+    sol : BVPResult
+        Converged zeroth-order solution (vacuum or with ``schedule``'s pulses).
+    targets, data
+        The problem.
+    schedule : PulseSchedule or None
+        Local-horizon pulses the zeroth-order problem carries (held fixed).
+    n_nodes : int
+        Gauss-Legendre nodes per arc of the outer quadrature.
+    inner_nodes : int
+        Nodes per arc of each node's first-order quadrature (P1x at the node).
+    """
+    wall = time.perf_counter()
+    path = sol.path
+    ts, ws = [], []
+    for arc in path.arcs:
+        t, w = gauss_legendre(arc.t_start_s, arc.t_end_s, n_nodes)
+        ts.append(t)
+        ws.append(w)
+    t = np.concatenate(ts)
+    wq = np.concatenate(ws)
+    s = sol.evaluate(t)
+    h, V, g, m, a = (np.asarray(x, dtype=float) for x in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, s.alpha_rad))
+    lV, lg = np.asarray(s.lambda_V, dtype=float), np.asarray(s.lambda_gamma, dtype=float)
+    n = engines_at(t, data)
+    kw = schedule.kwargs(t) if schedule is not None else {}
+    P1x = np.array([_node_P1x(sol, float(tk), targets, data, schedule, inner_nodes) for tk in t])  # (N, 2)
+    gV, gg = perturbation_wind(h, V, g, m, a, n, data, **kw)  # eps g0, Eq. (6.12)
+    T = n * data.thrust_vac_per_engine_lbf
+    f_a = np.stack([-T * np.sin(a) / m, T * np.cos(a) / (m * V)], axis=1)  # d f0/d alpha (vacuum)
+    H0aa = -(lV * T * np.cos(a) / m + lg * T * np.sin(a) / (m * V))  # P0x f0_alpha_alpha
+    P0g_a = np.imag(first_order_integrand(lV, lg, h, V, g, m, a + 1j * _CS, n, data, **kw)) / _CS
+    u1 = -(np.sum(P1x * f_a, axis=1) + P0g_a) / H0aa  # eps^1 part of Eq. (2.28)
+    coupling = float(np.sum(wq * (P1x[:, 0] * gV + P1x[:, 1] * gg)))  # -int of -P1x g0 in R2, Eq. (2.26)
+    control = float(-np.sum(wq * 0.5 * H0aa * u1 ** 2))  # -int of u1^2/2 H0_uu in R2, Eqs. (2.11), (2.26)
+    P2 = coupling + control
+    ok = math.isfinite(P2) and bool(np.all(H0aa > 0.0))
+    return SecondOrderResult(P2, coupling, control, int(t.size), "ok" if ok else "failed",
+                             f"{len(path.arcs)} arcs x {n_nodes} nodes; min H0_aa = {float(np.min(H0aa)):.3e}",
+                             int(t.size), time.perf_counter() - wall)
+
+
+def second_order_P2x(state: BVPState, targets: Targets, data: VehicleData, sol: BVPResult,
+                     schedule: Optional[PulseSchedule], *, dV_ft_s: float = 0.5, dgamma_rad: float = 2e-4,
+                     n_nodes: int = 8, inner_nodes: int = 12, tol=None, max_iter: int = 30
+                     ) -> tuple[np.ndarray, float, str]:
+    """eps^2 P2x = d(eps^2 P2)/d(V0, gamma0) by central differences of re-solved BVPs (pulses fixed).
+
+    Returns (P2x in s^2/ft and s/rad, P2 at the state in s, message); P2x NaN if a re-solve failed.
+    """
+    arc_p = to_bvp_pulses(schedule) if schedule is not None else None
+    kw = {} if tol is None else {"tol": tol}
+    out = np.empty(2)
+    for j, (field, d) in enumerate((("V0_ft_s", dV_ft_s), ("gamma0_rad", dgamma_rad))):
+        vals = []
+        for sgn in (1.0, -1.0):
+            st = replace(state, **{field: getattr(state, field) + sgn * d})
+            r = bvp.solve(st, targets, data, guess=sol, pulses=arc_p, max_iter=max_iter, cold_fallback=False, **kw)
+            if not r.converged:
+                return np.full(2, math.nan), math.nan, f"P2x: perturbed BVP failed ({field}): {r.message}"
+            vals.append(second_order_P2(r, targets, data, schedule, n_nodes, inner_nodes).P2_s)
+        out[j] = (vals[0] - vals[1]) / (2.0 * d)
+    return out, math.nan, "ok"
+
+
+class SecondOrderPulseStrategy(FirstPulseStrategy):
+    """first_pulse with the second-order multiplier term: P0x + eps P1x + eps^2 P2x (experimental).
+
+    Parameters
+    ----------
+    p2_nodes, p2_inner_nodes : int
+        Nodes per arc of the P2 quadrature and of each node's P1x.
+    p2_scale : float
+        Factor on eps^2 P2x (1: the second-order expansion).
+    truncation : str
+        ``"none"``: always add eps^2 P2x; ``"decreasing"``: add it only when the series
+        decreases, |eps^2 P2x_i| < |eps P1x_i| for both components (optimal truncation of
+        an asymptotic series); otherwise the first-order multipliers are flown.
+    t_on_s : float
+        Add eps^2 P2x only from this time on, s.
+    r_lo, r_hi : float
+        ``truncation="relative"``: the weight of eps^2 P2x is 1 when its relative size
+        r = max_i |eps^2 P2x_i| / |P0x_i + eps P1x_i| is <= r_lo, 0 when r >= r_hi,
+        linear in between (the expansion is trusted where its second term is small).
+    p2_stages : tuple of int
+        Stages in which eps^2 P2x is added (default both).
+    ttg_off_s : float
+        No eps^2 P2x when the predicted time-to-go is below this, s (end game).
+
+    After each solve: ``last_P2x`` (eps^2 P2x, NaN if not computed), ``last_P2_weight`` (the
+    weight it was added with), ``last_P2_used`` and ``last_P2_message`` (why it was not added,
+    e.g. a perturbed BVP that failed: the first-order multipliers are then flown).
+    """
+
+    name = "first_pulse_p2"
+
+    def __init__(self, p2_nodes: int = 8, p2_inner_nodes: int = 12, p2_scale: float = 1.0,
+                 truncation: str = "relative", t_on_s: float = -math.inf, r_lo: float = 0.25, r_hi: float = 0.5,
+                 ttg_off_s: float = 0.0, p2_stages: tuple = (1, 2), **kw) -> None:
+        if truncation not in ("none", "decreasing", "relative"):
+            raise ValueError(f"truncation = {truncation!r}: expected 'none', 'decreasing' or 'relative'")
+        if not 0.0 <= r_lo < r_hi:
+            raise ValueError(f"r_lo = {r_lo!r}, r_hi = {r_hi!r}: expected 0 <= r_lo < r_hi")
+        self.r_lo, self.r_hi, self.ttg_off_s = float(r_lo), float(r_hi), float(ttg_off_s)
+        self.p2_stages = tuple(int(k) for k in p2_stages)
+        self.p2_nodes, self.p2_inner_nodes, self.p2_scale = int(p2_nodes), int(p2_inner_nodes), float(p2_scale)
+        self.truncation, self.t_on_s = truncation, float(t_on_s)
+        self._kw = kw
+        super().__init__(**kw)
+        self.last_P2x = np.full(2, math.nan)
+        self.last_P2_used = False
+        self.last_P2_weight = 0.0
+        self.last_P2_message = "not computed"
+
+    def reset(self) -> None:
+        self.__init__(self.p2_nodes, self.p2_inner_nodes, self.p2_scale, self.truncation, self.t_on_s, self.r_lo,
+                      self.r_hi, self.ttg_off_s, self.p2_stages, **self._kw)
+
+    def solve(self, state, targets, data, guess, tol, max_iter):
+        sol = super().solve(state, targets, data, guess, tol, max_iter)
+        self.last_P2x = np.full(2, math.nan)
+        self.last_P2_used = False
+        self.last_P2_weight = 0.0
+        self.last_P2_message = "not computed"
+        if not sol.converged or state.t0_s < self.t_on_s or sol.t_f_s - state.t0_s < self.ttg_off_s:
+            return sol
+        stage = state.stage if state.stage is not None else (1 if state.t0_s < data.t_stage_s else 2)
+        if stage not in self.p2_stages:
+            return sol
+        P2x, _, msg = second_order_P2x(state, targets, data, sol, self.last_pulses, n_nodes=self.p2_nodes,
+                                       inner_nodes=self.p2_inner_nodes, tol=tol, max_iter=max_iter)
+        if not np.all(np.isfinite(P2x)):  # fly the first-order multipliers, say so
+            self.last_P2_message = f"second-order term not added: {msg}"
+            return sol
+        self.last_P2_message = "ok"
+        res: FirstOrderResult = self._first[id(sol)]
+        self.last_P2x = P2x
+        if self.truncation == "decreasing" and not np.all(np.abs(P2x) < np.abs(res.P1x)):
+            return sol
+        wgt = 1.0
+        if self.truncation == "relative":
+            r = float(np.max(np.abs(P2x) / np.abs(res.lambda0 + res.P1x)))
+            wgt = min(1.0, max(0.0, (self.r_hi - r) / (self.r_hi - self.r_lo)))
+        self.last_P2_weight = wgt
+        if wgt == 0.0:
+            return sol
+        self.last_P2_used = True
+        P = res.P1x + wgt * self.p2_scale * P2x
+        res = replace(res, P1x=P, lambda_corrected=res.lambda0 + P)
+        self._first = {id(sol): res}
+        self.last_first_order = res
+        return sol
+
+
+class FirstPulsePlusStrategy(SecondOrderPulseStrategy):
+    """Order ``first_pulse_plus`` (beyond the report): first_pulse plus eps^2 P2x in stage 1, weighted
+    by its relative size r (full weight for r <= 0.4, none for r >= 0.8; see
+    :class:`SecondOrderPulseStrategy`). Measured (default scenario, 400 RK4 steps per stage,
+    benchmarks/explore_gap.py): 330,594 lb against first_pulse's 330,552 lb and the shooting
+    optimum's 330,645 lb; P2x is added from about 58 s on; ~0.11 s per stage-1 update."""
+
+    name = "first_pulse_plus"
+
+    def __init__(self, p2_nodes: int = 8, p2_inner_nodes: int = 12, p2_scale: float = 1.0,
+                 truncation: str = "relative", t_on_s: float = -math.inf, r_lo: float = 0.4, r_hi: float = 0.8,
+                 ttg_off_s: float = 0.0, p2_stages: tuple = (1,), **kw) -> None:
+        super().__init__(p2_nodes, p2_inner_nodes, p2_scale, truncation, t_on_s, r_lo, r_hi, ttg_off_s,
+                         p2_stages, **kw)

@@ -1,0 +1,110 @@
+"""Tests of fmus/guidance/experimental.py: the second-order term eps^2 P2 of the HJB expansion.
+
+References: the shooting optimum of the full problem (fmus/openloop/shooting.py: its final time and
+costates along its own path are the exact value function and its gradient), central differences with
+two step sizes, and the report's method first_pulse flown in the same closed loop.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.bench_first_order import fly
+from fmus.guidance.bvp import BVPState, Targets
+from fmus.guidance.experimental import (FirstPulsePlusStrategy, SecondOrderPulseStrategy, second_order_P2,
+                                        second_order_P2x)
+from fmus.guidance.first_order import first_order_P1
+from fmus.guidance.law import GuidanceLaw
+from fmus.openloop.shooting import ShootingProblem, solve_shooting
+from fmus.vehicle import model
+from fmus.vehicle.model import VehicleData
+
+DATA = VehicleData()
+
+
+@pytest.fixture(scope="module")
+def shooting():
+    sh = solve_shooting(ShootingProblem(data=DATA))
+    assert sh.success, sh.message
+    return sh
+
+
+def _on_optimum(sh, t_s: float):
+    """(state tuple, costates (lambda_h, lambda_V, lambda_gamma)) of the shooting optimum at t_s."""
+    h, V, g = (float(x) for x in np.asarray(sh.states_at(np.array([t_s])))[0])
+    m = float(model.mass_slug(t_s, 35.0, model.mass_from_weight_slug(3021107.44, DATA), DATA))
+    return (t_s, h, V, g, m), np.asarray(sh.costates_at(np.array([t_s])))[0]
+
+
+def _second_order_update(x):
+    st = SecondOrderPulseStrategy(truncation="none")
+    law = GuidanceLaw(strategy=st, data=DATA)
+    out = law.update(*x)
+    assert out.status_name == "converged", out.message
+    return law, st, out
+
+
+@pytest.mark.parametrize("t_s", [85.0, 140.0])
+def test_shooting_final_time_second_order_value(shooting, t_s):
+    """t_f0 + eps P1 + eps^2 P2 from a state of the optimum estimates the optimum's final time (the exact
+    value of the minimum-time problem there) within 0.1 s, ten times better than t_f0 + eps P1
+    (measured at 85 / 140 s: 0.04 / 0.004 s against 1.29 / 1.36 s)."""
+    x, _ = _on_optimum(shooting, t_s)
+    law, st, out = _second_order_update(x)
+    sol = out.solution
+    P1 = first_order_P1(sol.path, DATA, st.last_pulses)
+    P2 = second_order_P2(sol, law.targets, DATA, st.last_pulses)
+    assert P2.status == "ok", P2.message
+    err1 = sol.t_f_s + P1 - shooting.t_f_s
+    err2 = sol.t_f_s + P1 + P2.P2_s - shooting.t_f_s
+    assert abs(err2) < 0.1
+    assert abs(err2) < 0.1 * abs(err1)
+
+
+def test_shooting_costates_second_order_multipliers_at_100_s(shooting):
+    """At 100 s on the optimum, eps^2 P2x takes lambda_V to the shooting costate within 10 % of the
+    first-order error (measured 2.6 %) and lambda_gamma within 50 % (measured 27 %: P2x over-corrects
+    lambda_gamma by a quarter)."""
+    x, lam = _on_optimum(shooting, 100.0)
+    _, st, _ = _second_order_update(x)
+    res = st.last_first_order
+    second = res.lambda_corrected
+    first = second - st.last_P2x
+    exact = lam[1:3]
+    assert abs(second[0] - exact[0]) < 0.1 * abs(first[0] - exact[0])
+    assert abs(second[1] - exact[1]) < 0.5 * abs(first[1] - exact[1])
+
+
+def test_second_order_P2x_central_differences_step_independent(shooting):
+    """eps^2 P2x by central differences with steps (0.5 ft/s, 2e-4 rad) and (2 ft/s, 1e-3 rad) agree to
+    1e-4 relative (measured 1e-5): the difference quotient is not dominated by truncation or noise."""
+    x, _ = _on_optimum(shooting, 100.0)
+    law, st, out = _second_order_update(x)
+    state = BVPState(*x, stage=1)
+    a, _, ma = second_order_P2x(state, Targets(), DATA, out.solution, st.last_pulses, dV_ft_s=0.5, dgamma_rad=2e-4)
+    b, _, mb = second_order_P2x(state, Targets(), DATA, out.solution, st.last_pulses, dV_ft_s=2.0, dgamma_rad=1e-3)
+    assert ma == mb == "ok"
+    np.testing.assert_allclose(a, b, rtol=1e-4)
+
+
+def test_table_7_1_first_pulse_plus_beats_first_pulse_closed_loop_100_steps():
+    """Closed loop, 100 RK4 steps per stage (~12 s): first_pulse_plus ends more than 20 lb heavier than
+    the report's first_pulse (measured 330,586.9 against 330,545.3 lb; at 400 steps 330,593.6 against
+    330,552.5, optimum 330,645) within |dh| <= 1 ft, |dV| <= 0.1 ft/s, |dgamma| <= 0.001 deg
+    (measured -0.12 ft, 0, 9.2e-4 deg) and with a gamma error no larger than first_pulse's (1.26e-3)."""
+    plus = fly(law=GuidanceLaw(strategy=FirstPulsePlusStrategy(), data=DATA), steps_per_stage=100)
+    ref = fly("first_pulse", steps_per_stage=100)
+    assert plus.weight_f_lb - ref.weight_f_lb > 20.0
+    assert abs(plus.dh_ft) <= 1.0 and abs(plus.dV_ft_s) <= 0.1 and abs(plus.dgamma_deg) <= 1e-3
+    assert abs(plus.dgamma_deg) <= abs(ref.dgamma_deg)
+    assert set(plus.statuses) <= {"converged", "frozen"} and all(math.isfinite(v) for v in (plus.t_f_s,))
+
+
+def test_second_order_strategy_rejects_bad_options():
+    """Unknown truncation rule and an inverted weight ramp are errors naming the values."""
+    with pytest.raises(ValueError, match="truncation"):
+        SecondOrderPulseStrategy(truncation="sometimes")
+    with pytest.raises(ValueError, match="r_lo"):
+        SecondOrderPulseStrategy(r_lo=0.8, r_hi=0.4)
