@@ -38,6 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Optional
 
+import os
+
 import numpy as np
 import pytest
 
@@ -47,6 +49,15 @@ import pytest
 # ``fmus`` first imported from there would break later imports of its submodules.
 import fmus  # noqa: F401,E402
 from orchestrator import build
+
+
+# Property-based tests: random exploration on developers' machines, the same
+# examples on every CI run (CI=true), so that a landing never depends on luck.
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+    _hypothesis_settings.load_profile("ci")
 
 
 # ----------------------------------------------------------------------

@@ -271,7 +271,7 @@ def test_invalid_input_raises_value_error_naming_variable_and_value(kwargs, word
 def test_step_far_below_ground_refused():
     # Diving at -80 deg with a 30 s step: the RK4 step ends far below h = -1000 ft.
     s0 = replace(S0, gamma_rad=math.radians(-80.0))
-    with pytest.raises(ValueError, match=r"h_ft = -[0-9.e+]+ \[ft\]: more than 1000.0 ft below the ground"):
+    with pytest.raises(ValueError, match=r"h_ft = -[0-9.e+]+ \[ft\]: expected >= -1000.0 ft \(no further below the ground\)"):
         advance(s0, 30.0, 0.0, D)
     # The threshold is documented and adjustable: a short dive to about -300 ft is accepted.
     low = advance(replace(S0, h_ft=100.0, gamma_rad=math.radians(-80.0)), 0.6, 0.0, D)

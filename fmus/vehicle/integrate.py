@@ -163,7 +163,7 @@ def validate_alpha(alpha_rad: float, name: str = "alpha_rad") -> float:
     """Check an angle of attack (finite, |alpha| <= pi rad); return it as float."""
     a = check_finite(name, alpha_rad, "rad")
     if abs(a) > MAX_ABS_ALPHA_RAD:
-        raise ValueError(f"{name} = {a!r} [rad]: |alpha| > pi rad (degrees passed as radians?)")
+        raise ValueError(f"{name} = {a!r} [rad]: expected |alpha| <= pi rad (degrees passed as radians?)")
     return a
 
 
@@ -187,14 +187,14 @@ def validate_state(state: PlantState, max_below_ground_ft: float = MAX_BELOW_GRO
                        ("theta_rad", "rad"), ("m_slug", "slug")):
         v = getattr(state, name)
         if not math.isfinite(v):
-            raise ValueError(f"state {name} = {v!r} [{unit}]: not finite{suffix}")
+            raise ValueError(f"state {name} = {v!r} [{unit}]: expected a finite number{suffix}")
     if not state.m_slug > 0.0:
         raise ValueError(f"state m_slug = {state.m_slug!r} [slug]: expected > 0{suffix}")
     if not state.V_ft_s > 0.0:
         raise ValueError(f"state V_ft_s = {state.V_ft_s!r} [ft/s]: expected > 0{suffix}")
     if state.h_ft < -max_below_ground_ft:
-        raise ValueError(f"state h_ft = {state.h_ft!r} [ft]: more than {max_below_ground_ft!r} ft "
-                         f"below the ground{suffix}")
+        raise ValueError(f"state h_ft = {state.h_ft!r} [ft]: expected >= {-max_below_ground_ft!r} ft "
+                         f"(no further below the ground){suffix}")
     if state.stage not in (1, 2):
         raise ValueError(f"state stage = {state.stage!r}: expected 1 or 2{suffix}")
 

@@ -168,8 +168,9 @@ class Vehicle(UnitSlave):
             if int(self.substeps) < 1:
                 raise ValueError(f"parameter substeps = {int(self.substeps)!r}: expected >= 1")
             if float(self.h0_ft) < -float(self.max_below_ground_ft):
-                raise ValueError(f"parameter h0_ft = {float(self.h0_ft)!r} [ft]: more than "
-                                 f"max_below_ground_ft = {float(self.max_below_ground_ft)!r} ft below the ground")
+                raise ValueError(f"parameter h0_ft = {float(self.h0_ft)!r} [ft]: expected >= "
+                                 f"-max_below_ground_ft = {-float(self.max_below_ground_ft)!r} ft "
+                                 "(no further below the ground)")
             state = initial_state(float(self.t0_s), float(self.h0_ft), float(self.V0_ft_s),
                                   math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
                                   model.mass_from_weight_slug(float(self.weight0_lb), data), data,
