@@ -11,21 +11,24 @@ Measured 2026-12-13 (python benchmarks/explore_gap.py, default scenario, 400 ste
 cores; about 1 min a flight with the second-order term; the last column lists non-converged updates):
 
     shooting optimum: 330645.2 lb (0)
-    variant                           weight lb   gap lb   gain lb     dh ft    dV ft/s   dgam deg  wall s
-    first_pulse (the report)           330552.5     92.7       0.0   -0.0104    0.0e+00   1.26e-04     4.1  {'frozen': 1}
-    p2, always (no truncation)         324673.4   5971.8   -5879.1   -0.0044    0.0e+00  -8.06e-04    72.9  {'frozen': 1}
-    p2, only while |P2x| < |P1x|       330394.4    250.8    -158.1   -0.0028    0.0e+00  -8.20e-04    69.6
-    p2, t >= 65 s                      330582.2     63.0      29.7   -0.0024    0.0e+00  -8.17e-04    56.7
-    p2, relative weight 0.25-0.5       330585.4     59.8      32.9   -0.0025    0.0e+00  -8.18e-04    70.0
-    p2, relative weight 0.4-0.8        330592.2     53.0      39.7   -0.0026    0.0e+00  -8.18e-04    66.1
-    p2, rel. 0.25-0.5, off last 10 s   330586.8     58.4      34.3   -0.0043    0.0e+00   3.45e-04    67.2  {'frozen': 1}
-    p2, rel. 0.6-1.2, off last 10 s    330572.0     73.1      19.5   -0.0040    0.0e+00   3.34e-04    71.2  {'frozen': 1}
-    p2 stage 1, rel. 0.3-0.6           330590.5     54.7      38.0   -0.0096    0.0e+00   8.46e-05    47.7  {'frozen': 1}
-    p2 stage 1, rel. 0.5-1.0           330588.7     56.5      36.2   -0.0094    3.6e-12   7.58e-05    46.4  {'frozen': 1}
-    p2 stage 1, rel. 0.4-0.8 (plus)    330593.6     51.6      41.1   -0.0095    3.6e-12   8.04e-05    47.6  {'frozen': 1}
+    variant                               weight lb   gap lb   gain lb     dh ft    dV ft/s   dgam deg  wall s
+    first_pulse (the report)               330552.5     92.7       0.0   -0.0104    0.0e+00   1.26e-04     4.1  {'frozen': 1}
+    p2, always (no truncation)             324673.4   5971.8   -5879.1   -0.0044    0.0e+00  -8.06e-04    72.9  {'frozen': 1}
+    p2, only while |P2x| < |P1x|           330394.4    250.8    -158.1   -0.0028    0.0e+00  -8.20e-04    69.6
+    p2, t >= 65 s                          330582.2     63.0      29.7   -0.0024    0.0e+00  -8.17e-04    56.7
+    p2, relative weight 0.25-0.5           330585.4     59.8      32.9   -0.0025    0.0e+00  -8.18e-04    70.0
+    p2, relative weight 0.4-0.8            330592.2     53.0      39.7   -0.0026    0.0e+00  -8.18e-04    66.1
+    p2, rel. 0.25-0.5, off last 10 s       330586.8     58.4      34.3   -0.0043    0.0e+00   3.45e-04    67.2  {'frozen': 1}
+    p2, rel. 0.6-1.2, off last 10 s        330572.0     73.1      19.5   -0.0040    0.0e+00   3.34e-04    71.2  {'frozen': 1}
+    p2 stage 1, rel. 0.3-0.6               330590.5     54.7      38.0   -0.0096    0.0e+00   8.46e-05    47.7  {'frozen': 1}
+    p2 stage 1, rel. 0.5-1.0               330588.7     56.5      36.2   -0.0094    3.6e-12   7.58e-05    46.4  {'frozen': 1}
+    p2 stage 1, rel. 0.4-0.8, 8/12 nodes   330593.6     51.6      41.1   -0.0095    3.6e-12   8.04e-05    46.8  {'frozen': 1}
+    plus, 2 pulses per stage               330453.2    192.0     -99.3   -0.0093    0.0e+00   6.90e-05    48.0  {'frozen': 1}
+    first_pulse_plus (4/6 nodes)           330594.0     51.1      41.5   -0.0095    0.0e+00   8.15e-05    25.0  {'frozen': 1}
 
-(the table printed by this script; 'plus' is :class:`~fmus.guidance.experimental.FirstPulsePlusStrategy`.)
-At 100 / 200 steps per stage: plus 330,586.9 / 330,591.5 lb, first_pulse 330,545.3 / 330,550.3 lb.
+(the table printed by this script; the last three rows from ``--variants``, gains against the first row;
+first_pulse_plus is :class:`~fmus.guidance.experimental.FirstPulsePlusStrategy`.)
+At 100 / 200 steps per stage (8/12 nodes): 330,586.9 / 330,591.5 lb, first_pulse 330,545.3 / 330,550.3 lb.
 Other cases, 400 steps (ramp not re-tuned): h_f = 496,080 ft: shooting 329,872.2, plus 329,825.1,
 first_pulse 329,783.6 lb; I_sp -1 % (425.7 s): shooting 323,379.9, plus 323,331.3, first_pulse
 323,290.9 lb (terminal errors of plus within 0.01 ft, 0 ft/s, 6e-5 deg in both).
@@ -63,7 +66,9 @@ VARIANTS = {
     "p2, rel. 0.6-1.2, off last 10 s": lambda: SecondOrderPulseStrategy(r_lo=0.6, r_hi=1.2, ttg_off_s=10.0),
     "p2 stage 1, rel. 0.3-0.6": lambda: SecondOrderPulseStrategy(r_lo=0.3, r_hi=0.6, p2_stages=(1,)),
     "p2 stage 1, rel. 0.5-1.0": lambda: SecondOrderPulseStrategy(r_lo=0.5, r_hi=1.0, p2_stages=(1,)),
-    "p2 stage 1, rel. 0.4-0.8 (plus)": FirstPulsePlusStrategy,
+    "p2 stage 1, rel. 0.4-0.8, 8/12 nodes": lambda: SecondOrderPulseStrategy(r_lo=0.4, r_hi=0.8, p2_stages=(1,)),
+    "plus, 2 pulses per stage": lambda: FirstPulsePlusStrategy(pulses_per_stage=2),
+    "first_pulse_plus (4/6 nodes)": FirstPulsePlusStrategy,
 }
 
 
@@ -77,7 +82,7 @@ def main(argv=None) -> None:
     sh = solve_shooting(ShootingProblem())
     w_opt = float(sh.weight_f_lb)
     print(f"shooting optimum: {w_opt:.1f} lb ({sh.status})")
-    print(f"{'variant':32s} {'weight lb':>10s} {'gap lb':>8s} {'gain lb':>9s} {'dh ft':>9s} {'dV ft/s':>10s} "
+    print(f"{'variant':36s} {'weight lb':>10s} {'gap lb':>8s} {'gain lb':>9s} {'dh ft':>9s} {'dV ft/s':>10s} "
           f"{'dgam deg':>10s} {'wall s':>7s}")
     w_fp = math.nan
     for name in a.variants:
@@ -87,12 +92,12 @@ def main(argv=None) -> None:
             f = fly("first_pulse", steps_per_stage=a.steps) if make is None else \
                 fly(law=GuidanceLaw(strategy=make()), steps_per_stage=a.steps)
         except (RuntimeError, ValueError) as exc:
-            print(f"{name:32s} failed after {time.perf_counter() - wall:.1f} s: {exc}")
+            print(f"{name:36s} failed after {time.perf_counter() - wall:.1f} s: {exc}")
             continue
         if make is None:
             w_fp = f.weight_f_lb
         bad = {k: v for k, v in f.statuses.items() if k != "converged"}
-        print(f"{name:32s} {f.weight_f_lb:10.1f} {w_opt - f.weight_f_lb:8.1f} {f.weight_f_lb - w_fp:9.1f} "
+        print(f"{name:36s} {f.weight_f_lb:10.1f} {w_opt - f.weight_f_lb:8.1f} {f.weight_f_lb - w_fp:9.1f} "
               f"{f.dh_ft:9.4f} {f.dV_ft_s:10.1e} {f.dgamma_deg:10.2e} {f.wall_time_s:7.1f}  {bad or ''}")
 
 

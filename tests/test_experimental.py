@@ -90,16 +90,17 @@ def test_second_order_P2x_central_differences_step_independent(shooting):
 
 
 def test_table_7_1_first_pulse_plus_beats_first_pulse_closed_loop_100_steps():
-    """Closed loop, 100 RK4 steps per stage (~12 s): first_pulse_plus ends more than 20 lb heavier than
-    the report's first_pulse (measured 330,586.9 against 330,545.3 lb; at 400 steps 330,593.6 against
-    330,552.5, optimum 330,645) within |dh| <= 1 ft, |dV| <= 0.1 ft/s, |dgamma| <= 0.001 deg
-    (measured -0.12 ft, 0, 9.2e-4 deg) and with a gamma error no larger than first_pulse's (1.26e-3)."""
+    """Closed loop, 100 RK4 steps per stage (~7 s): first_pulse_plus ends more than 20 lb heavier than
+    the report's first_pulse (measured 330,587.4 against 330,545.3 lb; at 400 steps 330,594.0 against
+    330,552.5, optimum 330,645.2) within |dh| <= 1 ft, |dV| <= 0.1 ft/s, |dgamma| <= 0.001 deg
+    (measured -0.12 ft, 0, 9.3e-4 deg: the 100-step end game; 8e-5 deg at 400 steps) and with a gamma
+    error no larger than first_pulse's (1.26e-3 deg)."""
     plus = fly(law=GuidanceLaw(strategy=FirstPulsePlusStrategy(), data=DATA), steps_per_stage=100)
     ref = fly("first_pulse", steps_per_stage=100)
     assert plus.weight_f_lb - ref.weight_f_lb > 20.0
     assert abs(plus.dh_ft) <= 1.0 and abs(plus.dV_ft_s) <= 0.1 and abs(plus.dgamma_deg) <= 1e-3
     assert abs(plus.dgamma_deg) <= abs(ref.dgamma_deg)
-    assert set(plus.statuses) <= {"converged", "frozen"} and all(math.isfinite(v) for v in (plus.t_f_s,))
+    assert set(plus.statuses) <= {"converged", "frozen"} and math.isfinite(plus.t_f_s)
 
 
 def test_second_order_strategy_rejects_bad_options():

@@ -259,13 +259,15 @@ class SecondOrderPulseStrategy(FirstPulseStrategy):
 class FirstPulsePlusStrategy(SecondOrderPulseStrategy):
     """Order ``first_pulse_plus`` (beyond the report): first_pulse plus eps^2 P2x in stage 1, weighted
     by its relative size r (full weight for r <= 0.4, none for r >= 0.8; see
-    :class:`SecondOrderPulseStrategy`). Measured (default scenario, 400 RK4 steps per stage,
-    benchmarks/explore_gap.py): 330,594 lb against first_pulse's 330,552 lb and the shooting
-    optimum's 330,645 lb; P2x is added from about 58 s on; ~0.11 s per stage-1 update."""
+    :class:`SecondOrderPulseStrategy`), 4 / 6 Gauss-Legendre nodes per arc for P2 / each node's P1x
+    (P2x within 1-3 % of 8 / 12 nodes). Measured (default scenario, 400 RK4 steps per stage,
+    benchmarks/explore_gap.py): 330,594.0 lb against first_pulse's 330,552.5 lb and the shooting
+    optimum's 330,645.2 lb (8 / 12 nodes: 330,593.6 lb); eps^2 P2x is added from about 58 s on;
+    median 58 ms per stage-1 update (first_pulse 4.6 ms), stage 2 as first_pulse."""
 
     name = "first_pulse_plus"
 
-    def __init__(self, p2_nodes: int = 8, p2_inner_nodes: int = 12, p2_scale: float = 1.0,
+    def __init__(self, p2_nodes: int = 4, p2_inner_nodes: int = 6, p2_scale: float = 1.0,
                  truncation: str = "relative", t_on_s: float = -math.inf, r_lo: float = 0.4, r_hi: float = 0.8,
                  ttg_off_s: float = 0.0, p2_stages: tuple = (1,), **kw) -> None:
         super().__init__(p2_nodes, p2_inner_nodes, p2_scale, truncation, t_on_s, r_lo, r_hi, ttg_off_s,
