@@ -69,7 +69,8 @@ class Guidance(UnitSlave):
         self.freeze_time_to_go_s = DEFAULT_FREEZE_TIME_TO_GO_S
         self.add_string("order", "parameter",
                         "guidance order: zeroth (chapter 4); first, first_pulse, first_pulse_body (chapters 5-7); "
-                        "first_ch8, first_pulse_ch8 (chapter 8 multipliers, Table 8.2)")
+                        "first_ch8, first_pulse_ch8 (chapter 8 multipliers, Table 8.2); first_pulse_plus "
+                        "(first_pulse plus a second-order term in stage 1; ours, not the report's)")
         # Tunable: retargeting in flight (chapter 9), e.g. by a scenario event of the master.
         self.add_real("h_f_ft", "parameter", "ft", "target altitude at cut-off (tunable)", tunable=True)
         self.add_real("V_f_ft_s", "parameter", "ft/s", "target speed at cut-off (tunable)", tunable=True)

@@ -153,13 +153,16 @@ class ZerothOrderStrategy:
 
 
 def _first_order_strategies() -> dict[str, type]:
-    """The first-order orders of fmus.guidance.first_order (chapters 5-7) and chapter8_law (Table 8.2)."""
+    """The first-order orders of fmus.guidance.first_order (chapters 5-7), chapter8_law (Table 8.2) and
+    the second-order extension of fmus.guidance.experimental (not the report's method)."""
     from fmus.guidance.chapter8_law import FirstOrderCh8Strategy, FirstPulseCh8Strategy
+    from fmus.guidance.experimental import FirstPulsePlusStrategy
     from fmus.guidance.first_order import FirstOrderStrategy, FirstPulseBodyStrategy, FirstPulseStrategy
 
     return {"first": FirstOrderStrategy, "first_pulse": FirstPulseStrategy,
             "first_pulse_body": FirstPulseBodyStrategy,
-            "first_ch8": FirstOrderCh8Strategy, "first_pulse_ch8": FirstPulseCh8Strategy}
+            "first_ch8": FirstOrderCh8Strategy, "first_pulse_ch8": FirstPulseCh8Strategy,
+            "first_pulse_plus": FirstPulsePlusStrategy}
 
 
 #: Implemented orders: name -> strategy class (constructed without arguments).
