@@ -45,7 +45,7 @@ from fmus.guidance.bvp import BVPResult, BVPState, Targets
 from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, first_order_correction,
                                        initial_state_partials)
 from fmus.guidance.perturbation import engines_at, first_order_integrand, perturbation_wind
-from fmus.guidance.pulses import PulseSchedule, gauss_legendre, to_bvp_pulses
+from fmus.guidance.pulses import PulseSchedule, arc_nodes, to_bvp_pulses
 from fmus.vehicle.model import VehicleData
 
 _CS = 1e-30
@@ -116,13 +116,7 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
     """
     wall = time.perf_counter()
     path = sol.path
-    ts, ws = [], []
-    for arc in path.arcs:
-        t, w = gauss_legendre(arc.t_start_s, arc.t_end_s, n_nodes)
-        ts.append(t)
-        ws.append(w)
-    t = np.concatenate(ts)
-    wq = np.concatenate(ws)
+    t, wq = arc_nodes(path.arcs, n_nodes)
     s = sol.evaluate(t)
     h, V, g, m, a = (np.asarray(x, dtype=float) for x in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, s.alpha_rad))
     lV, lg = np.asarray(s.lambda_V, dtype=float), np.asarray(s.lambda_gamma, dtype=float)

@@ -57,7 +57,7 @@ from typing import Optional
 import numpy as np
 
 from fmus.guidance.perturbation import engines_at, first_order_integrand
-from fmus.guidance.pulses import PulseSchedule, gauss_legendre
+from fmus.guidance.pulses import PulseSchedule, arc_nodes
 from fmus.guidance.bvp import BVPResult
 from fmus.guidance.zeroth_order import ZerothOrderPath
 from fmus.vehicle.model import VehicleData
@@ -223,13 +223,7 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     dp_dx = np.asarray(dp_dx, dtype=float)
     dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
     t0 = path.t0_s
-    ts, ws = [], []
-    for arc in path.arcs:
-        t, w = gauss_legendre(arc.t_start_s, arc.t_end_s, n_nodes)
-        ts.append(t)
-        ws.append(w)
-    t = np.concatenate(ts)
-    wq = np.concatenate(ws)
+    t, wq = arc_nodes(path.arcs, n_nodes)
     st, d_u, d_w, d_h = path.partials(t)
     lw = path.lambda_w(t)
     lu = np.full_like(t, path.c_u)
@@ -279,16 +273,11 @@ def first_order_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional[Pul
 def first_order_P1(path: ZerothOrderPath, data: VehicleData, pulses: Optional[PulseSchedule] = None,
                    n_nodes: int = DEFAULT_NODES) -> float:
     """eps P1 alone (the quadrature of Eq. 2.26 with the sign of ERRATA 17), s."""
-    ts, ws = [], []
-    for arc in path.arcs:
-        t, w = gauss_legendre(arc.t_start_s, arc.t_end_s, n_nodes)
-        ts.append(t)
-        ws.append(w)
-    t = np.concatenate(ts)
+    t, wq = arc_nodes(path.arcs, n_nodes)
     st = path.states(t)
     F = integrand_cartesian(t, st.h_ft, st.u_ft_s, st.w_ft_s, np.full_like(t, path.c_u), path.lambda_w(t),
                             path.mass_slug(t), data, pulses)
-    return float(np.sum(np.concatenate(ws) * np.real(F)))
+    return float(np.sum(wq * np.real(F)))
 
 
 # ----------------------------------------------------------------------

@@ -128,6 +128,17 @@ def gauss_legendre(a: float, b: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     return a + half * (x + 1.0), half * w
 
 
+def arc_nodes(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes (s) and weights of order ``n`` on every arc of a path, concatenated.
+
+    ``arcs``: objects with ``t_start_s`` and ``t_end_s`` (the arcs of a
+    :class:`~fmus.guidance.zeroth_order.ZerothOrderPath`): the quadrature is split
+    where the integrand is not smooth (staging, pulse edges).
+    """
+    nodes = [gauss_legendre(arc.t_start_s, arc.t_end_s, n) for arc in arcs]
+    return np.concatenate([t for t, _ in nodes]), np.concatenate([w for _, w in nodes])
+
+
 #: Averaging weights: the report's time average (6.6), or averages of the accelerations
 #: (force/m, weight 1/m), or the multiplier-weighted acceleration (lambda_u/m for A_x,
 #: lambda_w/m for A_z: the pulse then cancels the first-order return P1 of each interval).
