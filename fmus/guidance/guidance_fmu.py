@@ -119,28 +119,17 @@ class Guidance(UnitSlave):
     # ------------------------------------------------------------------
     def _make_law(self) -> None:
         """The law from the parameters; on failure ``self._error`` names the bad parameter."""
-        from fmus.guidance.bvp import Targets
         from fmus.guidance.law import GuidanceLaw
 
         try:
             data = vehicle_data_from(self)
-            values = {}
-            for name, unit in (("h_f_ft", "ft"), ("V_f_ft_s", "ft/s"), ("gamma_f_deg", "deg"),
-                               ("freeze_time_to_go_s", "s")):
-                v = float(getattr(self, name))
-                if not math.isfinite(v):
-                    raise ValueError(f"parameter {name} = {v!r} [{unit}]: expected a finite number")
-                values[name] = v
-            if not values["V_f_ft_s"] > 0.0:
-                raise ValueError(f"parameter V_f_ft_s = {values['V_f_ft_s']!r} [ft/s]: expected > 0")
-            if not values["freeze_time_to_go_s"] >= 0.0:
-                raise ValueError(f"parameter freeze_time_to_go_s = {values['freeze_time_to_go_s']!r} [s]: "
-                                 "expected >= 0")
+            targets = self._targets()
+            freeze = float(self.freeze_time_to_go_s)
+            if not (math.isfinite(freeze) and freeze >= 0.0):
+                raise ValueError(f"parameter freeze_time_to_go_s = {freeze!r} [s]: expected a finite number >= 0")
             order = self.order.decode() if isinstance(self.order, bytes) else str(self.order)
             try:
-                law = GuidanceLaw(order, Targets(values["h_f_ft"], values["V_f_ft_s"],
-                                                 math.radians(values["gamma_f_deg"])), data,
-                                  freeze_time_to_go_s=values["freeze_time_to_go_s"])
+                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze)
             except ValueError as exc:
                 raise ValueError(f"parameter {exc}") from None
         except (ValueError, TypeError, OverflowError) as exc:
@@ -150,6 +139,20 @@ class Guidance(UnitSlave):
         self._law = law
         self._data = data
         self._error = None
+
+    def _targets(self):
+        """The targets from the (tunable) parameters; ValueError naming a non-finite one or V_f_ft_s <= 0."""
+        from fmus.guidance.bvp import Targets
+
+        vals = {}
+        for name, unit in (("h_f_ft", "ft"), ("V_f_ft_s", "ft/s"), ("gamma_f_deg", "deg")):
+            v = float(getattr(self, name))
+            if not math.isfinite(v):
+                raise ValueError(f"parameter {name} = {v!r} [{unit}]: expected a finite number")
+            vals[name] = v
+        if not vals["V_f_ft_s"] > 0.0:
+            raise ValueError(f"parameter V_f_ft_s = {vals['V_f_ft_s']!r} [ft/s]: expected > 0")
+        return Targets(vals["h_f_ft"], vals["V_f_ft_s"], math.radians(vals["gamma_f_deg"]))
 
     def _inputs(self) -> tuple[float, float, float, float]:
         """(h ft, V ft/s, gamma rad, m slug) from the inputs; ValueError naming a bad one."""
@@ -179,21 +182,12 @@ class Guidance(UnitSlave):
         following steps keep re-solving for the new targets. Raises ValueError naming a
         non-finite target or V_f_ft_s <= 0 (the step is then refused, targets unchanged).
         """
-        from fmus.guidance.bvp import Targets
-
-        vals = {}
-        for name, unit in (("h_f_ft", "ft"), ("V_f_ft_s", "ft/s"), ("gamma_f_deg", "deg")):
-            v = float(getattr(self, name))
-            if not math.isfinite(v):
-                raise ValueError(f"parameter {name} = {v!r} [{unit}]: expected a finite number")
-            vals[name] = v
-        if not vals["V_f_ft_s"] > 0.0:
-            raise ValueError(f"parameter V_f_ft_s = {vals['V_f_ft_s']!r} [ft/s]: expected > 0")
-        new = Targets(vals["h_f_ft"], vals["V_f_ft_s"], math.radians(vals["gamma_f_deg"]))
+        new = self._targets()
         if new != self._law.targets:
             self._law.targets = new
-            self.log(f"t = {t_s!r} s: new targets h_f_ft = {vals['h_f_ft']!r}, V_f_ft_s = {vals['V_f_ft_s']!r}, "
-                     f"gamma_f_deg = {vals['gamma_f_deg']!r}", Fmi2Status.ok)
+            self.log(f"t = {t_s!r} s: new targets h_f_ft = {float(self.h_f_ft)!r}, "
+                     f"V_f_ft_s = {float(self.V_f_ft_s)!r}, gamma_f_deg = {float(self.gamma_f_deg)!r}",
+                     Fmi2Status.ok)
 
     def _update(self, t_s: float) -> None:
         """One guidance update at ``t_s`` from the current inputs; sets every output.
