@@ -10,10 +10,19 @@ modules). The ``fmus`` package is staged into a temporary folder first,
 without ``__pycache__``, ``*.pyc``, ``*.fmu`` or test caches, and shipped in
 the FMU's ``resources`` folder, where the pythonfmu loader imports it.
 
+Isolation (:func:`isolate_fmu`, applied to every FMU built here): pythonfmu
+runs every FMU in the host's interpreter, where ``sys.modules`` is shared, so
+the packages an FMU ships (``fmus``, pythonfmu's own copy) and its slave
+module (``resources/slavemodule.txt``) are renamed inside the FMU to
+``<name>_<tag>``, ``tag`` the first 12 hex digits of the SHA-256 of
+everything under ``resources/``; imports of those packages are rewritten. Two
+FMUs built from different code so never share a module, and no FMU imports
+the host's ``fmus`` or ``pythonfmu`` (docs/design-notes.md item 7).
+
 Rebuild policy: an FMU is rebuilt only when it does not exist or when any file
 of the ``fmus`` package (which every FMU ships whole) or the script is newer
 than the FMU; ``force=True`` (``--force``) always rebuilds. An existing FMU
-is recognised by its ``resources/slavemodule.txt`` (the script's module name),
+is recognised by its ``resources/slavemodule.txt`` (the script's module name and tag),
 so the model identifier (the slave's class name, e.g. ``Vehicle``) need not be
 known before building.
 
@@ -23,7 +32,10 @@ silently.
 from __future__ import annotations
 
 import argparse
+import ast
+import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -46,6 +58,13 @@ FMU_SCRIPTS: tuple[str, ...] = (
 
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.fmu", ".pytest_cache",
                                  ".hypothesis", "*.egg-info")
+
+
+#: Top-level packages an FMU may ship in ``resources/`` that :func:`isolate_fmu` renames.
+ISOLATED_PACKAGES: tuple[str, ...] = ("fmus", "pythonfmu", "pythonfmu3")
+
+#: Digits of the content tag.
+TAG_DIGITS = 12
 
 
 class BuildError(RuntimeError):
@@ -114,15 +133,115 @@ def existing_fmu(script: Path, out_dir: Path) -> Optional[Path]:
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         return None
-    module = Path(script).stem
+    built_as = re.compile(re.escape(Path(script).stem) + rf"(_[0-9a-f]{{{TAG_DIGITS}}})?")
     for fmu in sorted(out_dir.glob("*.fmu")):
-        try:
-            with zipfile.ZipFile(fmu) as z:
-                if z.read("resources/slavemodule.txt").decode().strip() == module:
-                    return fmu
-        except (KeyError, zipfile.BadZipFile, OSError):
-            continue
+        module = fmu_code_module(fmu)
+        if module is not None and built_as.fullmatch(module):
+            return fmu
     return None
+
+
+def code_tag(entries: Iterable[tuple[str, bytes]]) -> str:
+    """The content tag of an FMU's code: SHA-256 of its ``resources/`` entries (name and bytes), 12 hex digits."""
+    h = hashlib.sha256()
+    for name, data in sorted(entries):
+        h.update(name.encode("utf-8") + b"\0" + len(data).to_bytes(8, "little") + data)
+    return h.hexdigest()[:TAG_DIGITS]
+
+
+def _rewrite_imports(source: str, renames: dict[str, str], where: str) -> str:
+    """``source`` with absolute imports of the packages in ``renames`` renamed.
+
+    Only ``from X... import`` statements are rewritten (``import X.y`` would
+    bind a different name); any import of a renamed package left over is a
+    :class:`BuildError` naming the file and line.
+    """
+    names = "|".join(re.escape(n) for n in renames)
+    pattern = re.compile(rf"^(\s*from\s+)({names})(?=[.\s])", re.MULTILINE)
+    out = pattern.sub(lambda m: m.group(1) + renames[m.group(2)], source)
+    try:
+        tree = ast.parse(out)
+    except SyntaxError as exc:
+        raise BuildError(f"{where}: cannot parse after renaming the imports: {exc}") from exc
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            mods = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            mods = [node.module]
+        else:
+            continue
+        for mod in mods:
+            if mod.split(".")[0] in renames:
+                raise BuildError(f"{where}, line {node.lineno}: import of {mod!r} cannot be renamed for "
+                                 f"isolation; write it as 'from {mod} import ...'")
+    return out
+
+
+def isolate_fmu(fmu: Path, packages: Sequence[str] = ISOLATED_PACKAGES) -> str:
+    """Rename the code an FMU ships so that it cannot collide with other code in a host process.
+
+    In ``resources/``, each top-level package of ``packages`` present and the
+    slave module named in ``slavemodule.txt`` get the suffix ``_<tag>``
+    (:func:`code_tag` of the ``resources/`` entries before renaming), imports
+    of them in every ``.py`` file are rewritten, and ``slavemodule.txt`` names
+    the renamed module. Everything else (model description, binaries,
+    documentation) is copied unchanged. Works for FMI 2.0 (pythonfmu) and
+    FMI 3.0 (pythonfmu3) FMUs alike. Rewrites ``fmu`` in place.
+
+    Returns
+    -------
+    str
+        The tag.
+
+    Raises
+    ------
+    BuildError
+        If the FMU has no ``resources/slavemodule.txt``, is already isolated,
+        or has an import that cannot be renamed.
+    """
+    fmu = Path(fmu)
+    with zipfile.ZipFile(fmu) as z:
+        infos = z.infolist()
+        data = {i.filename: z.read(i) for i in infos if not i.is_dir()}
+    try:
+        module = data["resources/slavemodule.txt"].decode("utf-8").strip()
+    except KeyError as exc:
+        raise BuildError(f"{fmu}: no resources/slavemodule.txt (not a pythonfmu FMU?)") from exc
+    if re.search(rf"_[0-9a-f]{{{TAG_DIGITS}}}$", module):
+        raise BuildError(f"{fmu}: already isolated (slave module {module!r})")
+    tag = code_tag((n, b) for n, b in data.items() if n.startswith("resources/"))
+    present = [p for p in packages if f"resources/{p}/__init__.py" in data]
+    renames = {p: f"{p}_{tag}" for p in present + [module]}
+    out: dict[str, bytes] = {}
+    for name, blob in data.items():
+        new_name = name
+        if name.startswith("resources/"):
+            rel = name[len("resources/"):]
+            first, sep, rest = rel.partition("/")
+            if sep and first in present:
+                new_name = f"resources/{renames[first]}/{rest}"
+            elif not sep and rel == f"{module}.py":
+                new_name = f"resources/{renames[module]}.py"
+            if name.endswith(".py"):
+                blob = _rewrite_imports(blob.decode("utf-8"), renames, f"{fmu.name}!{name}").encode("utf-8")
+        if name == "resources/slavemodule.txt":
+            blob = renames[module].encode("utf-8")
+        out[new_name] = blob
+    tmp = fmu.with_name(fmu.name + ".isolating")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(out, key=lambda n: (n != "modelDescription.xml", n)):
+            z.writestr(name, out[name])
+    os.replace(tmp, fmu)
+    return tag
+
+
+def fmu_code_module(fmu: Path) -> Optional[str]:
+    """The slave module an FMU names in ``resources/slavemodule.txt`` (``<script>_<tag>`` once isolated)."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.read("resources/slavemodule.txt").decode("utf-8").strip()
+    except (KeyError, zipfile.BadZipFile, OSError):
+        return None
 
 
 def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
@@ -181,6 +300,7 @@ def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
             raise BuildError(
                 f"pythonfmu build of {script} failed (exit code {proc.returncode}, "
                 f"{len(built)} FMU files):\n{proc.stdout}\n{proc.stderr}")
+        isolate_fmu(built[0])
         target = out_dir / built[0].name
         if old is not None and old != target:
             old.unlink()

@@ -240,32 +240,6 @@ class FmuComponent:
             pass
 
 
-def pin_fmus_package() -> Optional[str]:
-    """Import the installed ``fmus`` package before any pythonfmu FMU is instantiated; return its folder.
-
-    pythonfmu FMUs run in this process's interpreter and share ``sys.modules``.
-    Each instantiation puts the FMU's extracted ``resources`` folder (holding a
-    copy of ``fmus``) first on ``sys.path``; without this, the first FMU's copy
-    would serve every FMU of every later run in the process, and would vanish
-    when its run's scratch folder is removed. Pinning makes all FMUs use one
-    copy, recorded in the summary (``fmus_package``). None if not installed
-    (or if ``fmus`` resolves to a namespace folder, e.g. a folder of FMUs named
-    ``fmus`` in the working directory: that is not imported).
-    """
-    import importlib
-    import importlib.util
-    import sys
-
-    mod = sys.modules.get("fmus")
-    if mod is None:
-        spec = importlib.util.find_spec("fmus")
-        if spec is None or spec.origin is None:  # not installed, or a namespace folder named fmus
-            return None
-        mod = importlib.import_module("fmus")
-    origin = getattr(mod, "__file__", None)
-    return str(Path(origin).resolve().parent) if origin else None
-
-
 # ----------------------------------------------------------------------
 # Result
 
@@ -381,7 +355,6 @@ class Session:
 
     def _setup(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
                settings: MasterSettings) -> None:
-        self.fmus_package = pin_fmus_package()
         for c in structure.components:
             self.components[c.name] = FmuComponent(c.name, c.fmu, model_descriptions[c.name], Path(self._tmp),
                                                    self.log_sink)
@@ -545,8 +518,11 @@ def provenance(structure: SystemStructure, settings: MasterSettings) -> tuple[di
         "master_settings": {k: (list(map(list, v)) if isinstance(v, tuple) else v)
                             for k, v in vars(settings).items()},
     }
+    from orchestrator.build import fmu_code_module
+
+    # "code": the FMU's slave module, named by the content tag of the code it ships (orchestrator/build.py).
     fmus = {c.name: {"file": f"{structure.archive}!{c.source}" if structure.archive else str(c.fmu),
-                     "source": c.source, "sha256": rec.sha256_file(c.fmu)}
+                     "source": c.source, "sha256": rec.sha256_file(c.fmu), "code": fmu_code_module(c.fmu)}
             for c in structure.components}
     return scenario, fmus, rec.environment_versions()
 
@@ -672,7 +648,6 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             session.open_recorder()
             session.initialize(start, overrides)
             result.scenario["parameters_applied"] = session.applied
-            result.scenario["fmus_package"] = session.fmus_package
             st = settings.start_time_parameter
             if st in session.plant.variables:
                 t0_plant = session.plant.get(st)

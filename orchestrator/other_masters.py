@@ -119,9 +119,6 @@ def run_fmpy_ssp(ssp_file: Path, start_time_s: float, stop_time_s: float, step_s
     """
     from fmpy.ssp.simulation import simulate_ssp
 
-    from orchestrator.master import pin_fmus_package
-
-    pin_fmus_package()
     t0 = time.perf_counter()
     try:
         res = simulate_ssp(str(ssp_file), start_time=start_time_s, stop_time=stop_time_s, step_size=step_size_s)

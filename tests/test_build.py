@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import time
 import zipfile
 from pathlib import Path
@@ -47,13 +48,50 @@ def test_vehicle_outputs_declare_no_direct_feedthrough(built_fmus):
     assert all(u.get("dependencies") == "" for u in unknowns)
 
 
-def test_fmu_ships_the_fmus_package_without_pycache(built_fmus):
+def test_fmu_ships_the_fmus_package_renamed_by_its_code_tag_without_pycache(built_fmus):
     for name, fmu in built_fmus.items():
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
-        assert "resources/fmus/vehicle/model.py" in names, name
-        assert "resources/fmus/common/fmi.py" in names, name
+            module = z.read("resources/slavemodule.txt").decode()
+            tag = module.rsplit("_", 1)[1]
+            sources = {n: z.read(n).decode() for n in names if n.endswith(".py")}
+        assert len(tag) == build.TAG_DIGITS and int(tag, 16) >= 0, module
+        assert f"resources/{module}.py" in names, name
+        assert f"resources/fmus_{tag}/vehicle/model.py" in names, name
+        assert f"resources/fmus_{tag}/common/fmi.py" in names, name
+        assert f"resources/pythonfmu_{tag}/fmi2slave.py" in names, name
+        # Nothing of the host's names is left: no resources/fmus, no import of fmus or pythonfmu.
+        assert not [n for n in names if n.startswith(("resources/fmus/", "resources/pythonfmu/"))], name
+        for n, text in sources.items():
+            assert not re.search(r"^\s*(from|import)\s+(fmus|pythonfmu)\b(?!_)", text, re.MULTILINE), n
         assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")], name
+
+
+def test_fmus_built_from_different_code_get_different_tags(built_fmus):
+    modules = {name: build.fmu_code_module(fmu) for name, fmu in built_fmus.items()}
+    tags = [m.rsplit("_", 1)[1] for m in modules.values()]
+    assert len(set(tags)) == len(tags), modules  # each script is part of what is hashed
+
+
+def test_code_tag_depends_on_names_and_contents():
+    base = [("resources/a.py", b"x = 1\n"), ("resources/b.py", b"")]
+    assert build.code_tag(base) == build.code_tag(list(reversed(base)))
+    assert build.code_tag(base) != build.code_tag([("resources/a.py", b"x = 2\n"), ("resources/b.py", b"")])
+    assert build.code_tag(base) != build.code_tag([("resources/c.py", b"x = 1\n"), ("resources/b.py", b"")])
+
+
+def test_import_rewriting_renames_from_imports_and_refuses_plain_imports():
+    renames = {"fmus": "fmus_0123456789ab", "pythonfmu": "pythonfmu_0123456789ab"}
+    src = ("from fmus.vehicle import model\nfrom pythonfmu import Fmi2Slave\n"
+           "def f():\n    from fmus.guidance.law import (\n        GuidanceLaw)\n"
+           "from fmus_other import x\nimport numpy\n")
+    out = build._rewrite_imports(src, renames, "t.py")
+    assert "from fmus_0123456789ab.vehicle import model" in out
+    assert "from pythonfmu_0123456789ab import Fmi2Slave" in out
+    assert "    from fmus_0123456789ab.guidance.law import (" in out
+    assert "from fmus_other import x" in out and "import numpy" in out
+    with pytest.raises(build.BuildError, match=r"t.py, line 2: import of 'fmus.vehicle.model'"):
+        build._rewrite_imports("x = 1\nimport fmus.vehicle.model\n", renames, "t.py")
 
 
 def test_rebuild_only_when_a_source_is_newer(tmp_path):
@@ -114,8 +152,10 @@ def test_unitslave_subclass_outside_the_package_builds_and_runs(tmp_path, fmu_in
     script.write_text(TINY)
     fmu = build.build_fmu(script, tmp_path / "out")
     assert fmu.name == "Tiny.fmu"
+    tag = build.fmu_code_module(fmu).rsplit("_", 1)[1]
     with zipfile.ZipFile(fmu) as z:
-        assert "resources/fmus/common/fmi.py" in z.namelist()
+        assert f"resources/fmus_{tag}/common/fmi.py" in z.namelist()
+        assert f"resources/tiny_fmu_{tag}.py" in z.namelist()
     inst = fmu_instance(fmu, "tiny")
     inst.initialize(0.0)
     inst.do_step(0.0, 0.25)

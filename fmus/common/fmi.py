@@ -19,6 +19,8 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
 from pythonfmu.enums import Fmi2Status
 
+from fmus.common.host import settle
+
 #: Unit name -> (SI base-unit exponents, factor to SI) for UnitDefinitions (read-only).
 UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
     "1": ({}, 1.0),
@@ -65,6 +67,8 @@ class UnitSlave(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._units: dict[str, str] = {}
+        # In a built FMU: isolate its code from the host's and from other FMUs' (fmus/common/host.py).
+        settle(self, kwargs.get("resources"))
 
     # ------------------------------------------------------------------
     def add_real(self, name: str, causality: str, unit: str, description: str, *,
