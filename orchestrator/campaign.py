@@ -43,10 +43,11 @@ from typing import Any, Callable, Mapping, Optional, Sequence, TextIO
 import numpy as np
 
 from orchestrator.dispersions import DispersionSet, load_dispersions
+from orchestrator.ssp import SSP_DIR
 from orchestrator.store import RunStore
 
 #: Default dispersion file (relative to the repository root).
-DEFAULT_DISPERSIONS = Path(__file__).resolve().parent.parent / "ssp" / "dispersions" / "default.json"
+DEFAULT_DISPERSIONS = SSP_DIR / "dispersions" / "default.json"
 
 #: Terminal tolerances of the acceptance criterion (issue #7).
 TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001}

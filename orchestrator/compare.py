@@ -43,6 +43,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 import numpy as np
 
 from orchestrator import tables as tb
+from orchestrator.ssp import SSP_DIR, default_build_dir
 
 #: Repository root.
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -53,8 +54,8 @@ ORDERS: tuple[str, ...] = ("zeroth", "first", "first_pulse", "first_pulse_body",
 #: costs ~10-60 times one of chapter 5, so they are started first.
 CHAPTER_8_ORDERS: tuple[str, ...] = ("first_pulse_ch8", "first_ch8")
 #: Scenario files (SSD, packed into .ssp archives with the built FMUs).
-CLOSED_LOOP_SSD = REPO_ROOT / "ssp" / "closed_loop.ssd"
-OPEN_LOOP_SSD = REPO_ROOT / "ssp" / "open_loop.ssd"
+CLOSED_LOOP_SSD = SSP_DIR / "closed_loop.ssd"
+OPEN_LOOP_SSD = SSP_DIR / "open_loop.ssd"
 #: Component names in those scenarios.
 PLANT, GUIDANCE, OPENLOOP = "vehicle", "guidance", "openloop"
 
@@ -475,7 +476,7 @@ def compare(out_dir: Path, *, orders: Sequence[str] = ORDERS, include_shooting: 
     steps_stage1, steps_stage2 : int, optional
         Communication steps per stage (default: the scenarios', 400 each).
     build_dir : Path, optional
-        FMUs and .ssp archives (default ``<repo>/build``).
+        FMUs and .ssp archives (default :func:`orchestrator.ssp.default_build_dir`).
     jobs : int, optional
         Worker processes for the runs (default: min(2, cores)).
     multipliers : bool
@@ -492,7 +493,7 @@ def compare(out_dir: Path, *, orders: Sequence[str] = ORDERS, include_shooting: 
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    build_dir = Path(build_dir) if build_dir is not None else REPO_ROOT / "build"
+    build_dir = Path(build_dir) if build_dir is not None else default_build_dir()
     jobs = _default_jobs() if jobs is None else int(jobs)
     cr = CompareResult(out_dir)
     progress(f"compare: building FMUs and packing scenarios into {build_dir}")
@@ -826,7 +827,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-shooting", action="store_true", help="skip the open loop and the shooting solve")
     parser.add_argument("--steps-per-stage", type=int, default=None,
                         help="communication steps per stage (default: the scenarios', 400)")
-    parser.add_argument("--build-dir", type=Path, default=None, help="FMUs and .ssp archives (default: <repo>/build)")
+    parser.add_argument("--build-dir", type=Path, default=None, help="FMUs and .ssp archives (default: <repo>/build in a checkout, else ./build)")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes for the runs (default: min(2, cores))")
     parser.add_argument("--no-multipliers", action="store_true", help="skip Table 8.1 and Figs. 8.2-8.3")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

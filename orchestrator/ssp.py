@@ -83,8 +83,24 @@ FMU_MIME = "application/x-fmu-sharedlibrary"
 SSV_MIME = "application/x-ssp-parameter-set"
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-#: The project's scenario folder.
-SSP_DIR = REPO_ROOT / "ssp"
+
+
+def _scenario_dir() -> Path:
+    """The built-in scenarios: the package data ``orchestrator/scenarios`` of a regular install
+    (setup.py maps the repository's ``ssp/`` folder there), else ``<repository>/ssp``."""
+    import orchestrator
+
+    installed = Path(orchestrator.__file__).resolve().parent / "scenarios"
+    return installed if (installed / "closed_loop.ssd").is_file() else REPO_ROOT / "ssp"
+
+
+#: The project's scenario folder (built-in scenarios, parameter sets and dispersions).
+SSP_DIR = _scenario_dir()
+
+
+def default_build_dir() -> Path:
+    """Where ``compare`` builds by default: ``<repository>/build`` in a checkout, else ``./build``."""
+    return REPO_ROOT / "build" if (REPO_ROOT / "pyproject.toml").is_file() else Path.cwd() / "build"
 
 
 class SSPError(Exception):
@@ -1101,6 +1117,22 @@ def safe_extract(archive: Path, dest: Path, *, max_bytes: int = MAX_UNPACKED_BYT
     return dest
 
 
+def builtin_scenario(path: Path) -> Path:
+    """``path``, or the built-in scenario it names when it does not exist.
+
+    A relative path that does not exist, written ``ssp/<file>`` (as in the
+    README) or ``<file>``, names the file of :data:`SSP_DIR` if there is one,
+    so that ``run ssp/closed_loop.ssd`` works from any folder after an install.
+    """
+    path = Path(path)
+    if path.exists() or path.is_absolute():
+        return path
+    parts = path.parts
+    rel = Path(*parts[1:]) if len(parts) > 1 and parts[0] == "ssp" else path
+    candidate = SSP_DIR / rel
+    return candidate if candidate.is_file() and candidate.suffix.lower() == ".ssd" else path
+
+
 def read_scenario(path: Path, workdir: Path, fmu_dirs: Optional[Sequence[Path]] = None) -> tuple[SystemStructure, dict]:
     """Read an ``.ssp`` or ``.ssd``, locate its FMUs, check everything against them.
 
@@ -1120,9 +1152,9 @@ def read_scenario(path: Path, workdir: Path, fmu_dirs: Optional[Sequence[Path]] 
     ------
     SSPError
     """
-    path = Path(path)
+    path = builtin_scenario(Path(path))
     if not path.exists():
-        raise SSPError(path, "", "file not found")
+        raise SSPError(path, "", f"file not found (built-in scenarios: {', '.join(sorted(p.name for p in SSP_DIR.glob('*.ssd')))}, in {SSP_DIR})")
     if path.suffix.lower() == ".ssp":
         unpacked = safe_extract(path, Path(workdir) / "ssp")
         ssd = unpacked / SSD_IN_ARCHIVE
