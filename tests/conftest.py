@@ -43,11 +43,9 @@ import os
 import numpy as np
 import pytest
 
-# Pin the ``fmus`` package to this repository before any FMU is instantiated: the
-# pythonfmu loader inserts the FMU's extracted resources folder (which holds a copy
-# of ``fmus``) at sys.path[0], and FmuInstance.free() deletes that folder, so an
-# ``fmus`` first imported from there would break later imports of its submodules.
-import fmus  # noqa: F401,E402
+# No pinning of the ``fmus`` package is needed before an FMU is instantiated: every built FMU
+# runs its own copy of the code under names tagged by its content (orchestrator/build.py,
+# fmus/common/host.py), whatever this process has imported.
 from orchestrator import build
 
 
