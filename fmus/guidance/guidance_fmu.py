@@ -80,6 +80,9 @@ class Guidance(UnitSlave):
                       "end game: when the predicted time-to-go is below this, hold the last solution and fly "
                       f"its open-loop law (default {DEFAULT_FREEZE_TIME_TO_GO_S} s: only a step starting closer "
                       "than that to cut-off; 0: re-solve at every step)")
+        self.q_max_lbf_ft2 = 0.0
+        self.add_real("q_max_lbf_ft2", "parameter", "lbf/ft2",
+                      "dynamic-pressure limit on the predicted path (Appendix C; 0: none)")
         register_vehicle_parameters(self)
         # Outputs.
         self.alpha_deg = 0.0
@@ -105,6 +108,11 @@ class Guidance(UnitSlave):
                          "2 failed (no solution: alpha = 0), 3 frozen (end game: last solution held)")
         self.add_integer("iterations", "output", "Newton iterations of the last update")
         self.add_real("update_time_s", "output", "s", "wall time of the last guidance update")
+        self.q_limit_status = 0
+        self.add_integer("q_limit_status", "output",
+                         "dynamic-pressure limit: 0 off, 1 inactive (predicted peak below), 2 active (split "
+                         "path, Appendix C), 3 passed (unconstrained law after the touch point), 4 infeasible "
+                         "(unconstrained law flown)")
 
         self._law = None
         self._error: Optional[str] = None
@@ -129,7 +137,8 @@ class Guidance(UnitSlave):
                 raise ValueError(f"parameter freeze_time_to_go_s = {freeze!r} [s]: expected a finite number >= 0")
             order = self.order.decode() if isinstance(self.order, bytes) else str(self.order)
             try:
-                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze)
+                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze,
+                                  q_max_lbf_ft2=float(self.q_max_lbf_ft2))
             except ValueError as exc:
                 raise ValueError(f"parameter {exc}") from None
         except (ValueError, TypeError, OverflowError) as exc:
@@ -206,6 +215,7 @@ class Guidance(UnitSlave):
         self.weight_f_pred_lb = out.weight_f_pred_lb
         self.status = int(out.status)
         self.iterations = int(out.iterations)
+        self.q_limit_status = int(getattr(self._law.strategy, "q_status_code", 0))
         self.update_time_s = time.perf_counter() - wall0
         if out.status in (1, 2):
             self.log(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}", Fmi2Status.warning)

@@ -233,6 +233,9 @@ class GuidanceLaw:
         Newton iterations per attempt.
     strategy : OrderStrategy, optional
         Overrides ``order``'s strategy (for new orders and tests).
+    q_max_lbf_ft2 : float, optional
+        Dynamic-pressure limit, lbf/ft^2 (Appendix C); 0 (default): none. With a limit the
+        order's strategy is wrapped in :class:`fmus.guidance.qlimit_law.QLimitStrategy`.
 
     Raises
     ------
@@ -243,13 +246,22 @@ class GuidanceLaw:
 
     def __init__(self, order: str = "zeroth", targets: Targets = Targets(), data: VehicleData = VehicleData(),
                  freeze_time_to_go_s: float = DEFAULT_FREEZE_TIME_TO_GO_S, tol: Tolerances = Tolerances(), max_iter: int = 30,
-                 strategy: Optional[OrderStrategy] = None) -> None:
+                 strategy: Optional[OrderStrategy] = None, q_max_lbf_ft2: float = 0.0) -> None:
         if strategy is None:
             if order not in ORDERS:
                 planned = f" ({order!r} is planned but not implemented yet)" if order in PLANNED_ORDERS else ""
                 raise ValueError(f"order = {order!r} is not a guidance order{planned}; "
                                  f"allowed: {tuple(ORDERS)}")
             strategy = ORDERS[order]()
+        qm = float(q_max_lbf_ft2)
+        if not (math.isfinite(qm) and qm >= 0.0):
+            raise ValueError(f"q_max_lbf_ft2 = {q_max_lbf_ft2!r} [lbf/ft2]: expected a finite number >= 0 "
+                             "(0: no dynamic-pressure limit)")
+        if qm > 0.0:  # Appendix C: the order under a dynamic-pressure limit (fmus.guidance.qlimit_law)
+            from fmus.guidance.qlimit_law import QLimitStrategy
+
+            strategy = QLimitStrategy(strategy, qm)
+        self.q_max_lbf_ft2 = qm
         f = float(freeze_time_to_go_s)
         if not (math.isfinite(f) and f >= 0.0):
             raise ValueError(f"freeze_time_to_go_s = {freeze_time_to_go_s!r} [s]: expected a finite number >= 0")

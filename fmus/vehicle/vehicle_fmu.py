@@ -93,6 +93,9 @@ class Vehicle(UnitSlave):
         self.add_integer("substeps", "parameter", "equal RK4 sub-steps per communication step (>= 1)")
         self.add_real("max_below_ground_ft", "parameter", "ft",
                       "a step ending more than this below the ground (h < -max_below_ground_ft) is refused")
+        self.q_max_lbf_ft2 = 0.0
+        self.add_real("q_max_lbf_ft2", "parameter", "lbf/ft2",
+                      "dynamic-pressure limit, for reporting only (the plant does not enforce it; 0: none)")
         register_vehicle_parameters(self)
         # Outputs (start values: the initial state of the default parameters).
         self.h_ft = 0.0
