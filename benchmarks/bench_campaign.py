@@ -28,8 +28,8 @@ import time
 from pathlib import Path
 
 from orchestrator.campaign import (CampaignConfig, TOLERANCES, resolve_runner, run_campaign)
-from orchestrator.dispersions import load_dispersions
-from orchestrator.store import RunStore
+from orchestrator.campaign.dispersions import load_dispersions
+from orchestrator.campaign.store import RunStore
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import fmus  # noqa: E402,F401  (pin the package before any pythonfmu FMU is instantiated)
-from orchestrator import build, master, other_masters, ssp  # noqa: E402
+from orchestrator import build, master, ssp  # noqa: E402
 
 
 def run_once(scenario: Path, overrides: dict, jacobi: bool) -> dict:
@@ -42,7 +42,7 @@ def run_once(scenario: Path, overrides: dict, jacobi: bool) -> dict:
         typed = ssp.check_overrides(structure, mds, overrides)
         t_read = time.perf_counter() - t0
         if jacobi:
-            r = other_masters.run_jacobi(structure, mds, Path(tmp) / "out", overrides=typed, plot=False)
+            r = master.run_jacobi(structure, mds, Path(tmp) / "out", overrides=typed, plot=False)
         else:
             r = master.run_gauss_seidel(structure, mds, Path(tmp) / "out", overrides=typed, plot=False)
         wall = time.perf_counter() - t0

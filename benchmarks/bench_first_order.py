@@ -7,9 +7,12 @@ fmus/vehicle/integrate.py) and the real-time factor (flight time / wall time), p
 time, weight and terminal errors. Not part of the test run.
 
 :func:`fly` is the closed loop used by tests/test_first_order.py as well: GuidanceLaw +
-:func:`fmus.vehicle.integrate.step`, stage-1 steps of (t_stage - t0)/400, stage-2 steps
-re-derived each step as (t_f predicted - t)/(steps left) (DESIGN.md), engine cut-off on velocity
-inside the step, guidance re-solved to the last step.
+:func:`fmus.vehicle.integrate.step` on the master's schedule
+(:class:`orchestrator.master.schedules.StagedAscentSchedule`: stage-1 steps of (t_stage - t0)/400,
+stage-2 steps re-derived each step as (t_f predicted - t)/(steps left), DESIGN.md), engine cut-off
+on velocity inside the step, guidance re-solved to the last step. In-process, the law's update
+needs no step size, so each stage-2 step is sized from the prediction of that same update (the
+master, which must pass dt to the controller FMU's doStep, uses the previous step's).
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ from fmus.guidance.bvp import Targets
 from fmus.guidance.law import GuidanceLaw
 from fmus.vehicle import integrate, model
 from fmus.vehicle.model import VehicleData
+from orchestrator.master.schedules import StagedAscentSchedule
 
 
 @dataclass
@@ -50,7 +54,7 @@ class Flight:
 def fly(order: str = "zeroth", data: VehicleData = VehicleData(), targets: Targets = Targets(),
         steps_per_stage: int = 400, law: GuidanceLaw | None = None, t0_s: float = 35.0, h0_ft: float = 9406.0,
         V0_ft_s: float = 660.0, gamma0_deg: float = 58.0, weight0_lb: float = 3021107.44,
-        theta0_deg: float = -79.0, keep_log: bool = False) -> Flight:
+        theta0_deg: float = -79.0, keep_log: bool = False, max_extra_steps: int = 200) -> Flight:
     """Fly the closed loop from the chapter-7 initial state (ERRATA 1) to engine cut-off."""
     wall0 = time.perf_counter()
     if law is None:
@@ -58,13 +62,10 @@ def fly(order: str = "zeroth", data: VehicleData = VehicleData(), targets: Targe
     s = integrate.initial_state(t0_s, h0_ft, V0_ft_s, math.radians(gamma0_deg), math.radians(theta0_deg),
                                 model.mass_from_weight_slug(weight0_lb, data), data)
     v_cut = targets.V_f_ft_s
-    ts = data.t_stage_s
-    dt1 = (ts - t0_s) / steps_per_stage
+    schedule = StagedAscentSchedule(t0_s, data.t_stage_s, steps_per_stage, steps_per_stage, max_extra_steps,
+                                    prediction_label="GuidanceLaw t_f_pred_s")
     fl = Flight(order, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan)
     cut = None
-    k = 0
-    left = steps_per_stage
-    extra = 0
     while cut is None:
         w = time.perf_counter()
         out = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
@@ -72,19 +73,7 @@ def fly(order: str = "zeroth", data: VehicleData = VehicleData(), targets: Targe
         fl.statuses[out.status_name] = fl.statuses.get(out.status_name, 0) + 1
         if keep_log:
             fl.log.append((s.t_s, out.alpha_rad, out.lambda_V, out.lambda_gamma, out.t_f_pred_s))
-        if s.stage == 1 and s.t_s < ts:
-            k += 1
-            dt = (t0_s + k * dt1 if k < steps_per_stage else ts) - s.t_s
-        else:
-            ttg = out.t_f_pred_s - s.t_s if math.isfinite(out.t_f_pred_s) else 1.0
-            if left > 0:
-                dt = max(ttg / left, 1e-3)
-                left -= 1
-            else:  # past the predicted cut-off: small steps until V reaches V_f
-                dt = max(ttg, 0.05)
-                extra += 1
-                if extra > 200:
-                    raise RuntimeError(f"no cut-off 200 steps after the predicted time (t = {s.t_s} s)")
+        dt = schedule.next_step(s.t_s, out.t_f_pred_s).dt_s  # ScheduleError if it runs out of steps
         r = integrate.step(s, dt, out.alpha_rad, data, cutoff_velocity_ft_s=v_cut)
         s = r.state
         if r.cutoff_state is not None:

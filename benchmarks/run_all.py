@@ -16,7 +16,7 @@ repeats:
 3. **closed loop through the FMUs and the master** per order (and the open
    loop): wall time, real-time factor (flight seconds per wall second), time in
    the controller's and the plant's doStep
-   (:func:`orchestrator.compare.run_scenario`, what ``run`` does);
+   (:func:`orchestrator.comparison.runs.run_scenario`, what ``run`` does);
 4. **shooting**: cold solve (zeroth-order start) and warm re-solve
    (from a state on the optimum at ``--warm-time`` s, perturbed by
    dh = 50 ft, dV = 2 ft/s, dgamma = 0.02 deg -- about what one closed-loop
@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 
 import fmus  # noqa: E402,F401  (pin the package before any pythonfmu FMU is instantiated)
 
-ORDERS = ("zeroth", "first", "first_pulse", "first_pulse_body")
+from orchestrator.comparison.orders import CHAPTER_7_ORDERS as ORDERS  # noqa: E402 (a selection of fmus.guidance.law.ORDERS)
 
 
 def _median(xs):
@@ -96,13 +96,13 @@ def bench_plant(repeats: int) -> dict:
 def bench_closed_loop(orders, steps_per_stage: int, repeats: int, build_dir: Path) -> dict:
     """Closed loops (and the open loop) through the master and the FMUs, from the packed .ssp archives.
 
-    Each run is :func:`orchestrator.compare.run_scenario` (what ``python -m
+    Each run is :func:`orchestrator.comparison.runs.run_scenario` (what ``python -m
     orchestrator run`` does, no plot) with ``steps_per_stage`` steps per stage;
     the numbers come from the master's summary (wall time, time in the
     controller's and the plant's doStep).
     """
     from orchestrator import build, ssp
-    from orchestrator.compare import run_scenario
+    from orchestrator.comparison.runs import run_scenario
 
     build.build_all(build_dir)
     packed, _ = ssp.pack_all(build_dir)

@@ -246,7 +246,7 @@ def main(args: argparse.Namespace) -> int:
             continue
         what = "built" if r.rebuilt else "up to date"
         print(f"{what:10s} {r.fmu}  (from {script}, {r.wall_time_s:.1f} s)")
-    # Pack the scenarios ssp/*.ssd into <out_dir>/<name>.ssp with these FMUs (orchestrator/ssp.py).
+    # Pack the scenarios ssp/*.ssd into <out_dir>/<name>.ssp with these FMUs (orchestrator/ssp).
     from orchestrator import ssp
 
     try:

@@ -5,7 +5,7 @@
     scenarios ``ssp/*.ssd`` into ``build/<name>.ssp`` with them.
 ``run FILE``
     Run one scenario (``.ssp`` archive or ``.ssd`` file) with the Gauss-Seidel
-    master (orchestrator/master.py). For an ``.ssd``, each component's FMU is
+    master (orchestrator/master/run.py). For an ``.ssd``, each component's FMU is
     looked for at its ``source`` relative to the SSD (the archive layout
     ``resources/X.fmu``), then as ``X.fmu`` in each ``--fmu-dir`` (default:
     ``./build``, then ``<repository>/build``). Writes ``trajectory.csv``,
@@ -13,10 +13,10 @@
     ``results/<scenario name>``).
 ``jacobi FILE``
     The same scenario under a plain fixed-step Jacobi master
-    (orchestrator/other_masters.py), for checking the FMUs under another master.
+    (orchestrator/master/run.py), for checking the FMUs under another master.
 ``compare``, ``campaign``
-    Registered when their modules (orchestrator/compare.py,
-    orchestrator/campaign.py) are present.
+    Registered when their packages (orchestrator/comparison,
+    orchestrator/campaign) are present.
 
 Exit codes: 0 success; 1 the run failed (the summary says why); 2 a broken or
 unsupported scenario or a usage error. Errors are printed as one line on
@@ -32,10 +32,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
-#: Optional subcommands: module -> help. A module provides add_arguments(parser) and main(args) -> int.
+#: Optional subcommands: name -> (module, help). A module provides add_arguments(parser) and main(args) -> int.
 OPTIONAL_COMMANDS = {
-    "compare": "the report's comparison (Tables 7.1, 7.2, 8.1, 8.2)",
-    "campaign": "dispersion campaigns",
+    "compare": ("orchestrator.comparison", "the report's comparison (Tables 7.1, 7.2, 8.1, 8.2)"),
+    "campaign": ("orchestrator.campaign", "dispersion campaigns"),
 }
 
 
@@ -103,17 +103,16 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
     try:
         overrides = parse_set(args.overrides)
         with tempfile.TemporaryDirectory(prefix="orchestrator_run_") as work:
-            structure, mds = ssp.read_scenario(args.scenario, Path(work), args.fmu_dir)
+            sc = master.load_scenario(args.scenario, Path(work), args.fmu_dir)
+            structure, mds = sc.structure, sc.model_descriptions
             typed = ssp.check_overrides(structure, mds, overrides)
             out = args.out or Path("results") / (structure.name + ("-jacobi" if jacobi else ""))
             if jacobi:
-                from orchestrator import other_masters
-
-                result = other_masters.run_jacobi(structure, mds, out, step_size_s=args.step_size,
-                                                  stop_time_s=args.stop_time, overrides=typed,
-                                                  plot=not args.no_plot)
+                result = master.run_jacobi(structure, mds, out, step_size_s=args.step_size,
+                                           stop_time_s=args.stop_time, settings=sc.settings, overrides=typed,
+                                           plot=not args.no_plot)
             else:
-                settings = structure.master
+                settings = sc.settings
                 n1 = args.steps_stage1 or args.steps_per_stage
                 n2 = args.steps_stage2 or args.steps_per_stage
                 for flag, v in (("steps per stage", n1), ("steps per stage", n2),
@@ -169,14 +168,14 @@ def build_parser(argv: Optional[Sequence[str]] = None) -> argparse.ArgumentParse
     p = sub.add_parser("jacobi", help="run a scenario with a plain fixed-step Jacobi master")
     add_run_arguments(p, jacobi=True)
     p.set_defaults(func=lambda a: run_main(a, jacobi=True))
-    for name, help_ in OPTIONAL_COMMANDS.items():
+    for name, (module, help_) in OPTIONAL_COMMANDS.items():
         if not (load_all or first == name):
             sub.add_parser(name, help=help_)
             continue
         try:
-            mod = importlib.import_module(f"orchestrator.{name}")
+            mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:
-            if exc.name == f"orchestrator.{name}":
+            if exc.name == module:
                 continue
             p = sub.add_parser(name, help=f"{help_} (unavailable: {exc})")
             p.set_defaults(func=lambda a, e=exc, n=name: _unavailable(n, e))

@@ -24,8 +24,9 @@ vehicle_reference (session)
 Helpers (import from ``tests.conftest``)
 ----------------------------------------
 FmuInstance
-    Drives one FMU instance through fmpy's ``FMU2Slave`` by variable name and
-    captures its log messages (``.messages``: list of (status, category, text)).
+    The master's FMU instance layer (``orchestrator.master.instance.FmuComponent``)
+    by variable name, capturing its log messages (``.messages``: list of (status,
+    category, text)).
 ivp_reference
     The solve_ivp reference of the plant on any grid and alpha schedule.
 """
@@ -33,7 +34,7 @@ from __future__ import annotations
 
 import math
 import shutil
-from ctypes import byref
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Optional
@@ -49,6 +50,7 @@ import pytest
 # ``fmus`` first imported from there would break later imports of its submodules.
 import fmus  # noqa: F401,E402
 from orchestrator import build
+from orchestrator.master.instance import FmuComponent
 
 
 # Property-based tests: random exploration on developers' machines, the same
@@ -101,8 +103,9 @@ def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> BuiltFMUs:
 _LOG_SINK: dict[str, list[tuple[int, str, str]]] = {}
 
 
-class FmuInstance:
-    """One co-simulation instance of an FMU, driven through fmpy's ``FMU2Slave`` by name.
+class FmuInstance(FmuComponent):
+    """One co-simulation instance of an FMU: the master's instance layer
+    (:class:`orchestrator.master.instance.FmuComponent`) with a test-friendly surface.
 
     Parameters
     ----------
@@ -118,87 +121,43 @@ class FmuInstance:
     Attributes
     ----------
     messages : list of (int, str, str)
-        Log messages (fmi2Status, category, message) received from the FMU.
+        Log messages (fmi2Status, category, message) received from the FMU, routed by
+        instance name through a sink shared by all FmuInstances (pythonfmu 0.7.0
+        delivers every instance's messages to the logger of the instance created last).
     model_description
         fmpy's model description.
+    fmu
+        fmpy's ``FMU2Slave``.
     """
 
     def __init__(self, path: Path, instance_name: str = "instance", unzipdir: Optional[Path] = None,
                  logging_on: bool = True) -> None:
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy import calloc, free
-        from fmpy.logging import addLoggerProxy
+        from fmpy import read_model_description
 
         self.path = Path(path)
         self.model_description = read_model_description(str(self.path))
         self._own_dir = unzipdir is None
-        self.unzipdir = Path(extract(str(self.path), unzipdir=str(unzipdir) if unzipdir else None))
-        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        work = Path(tempfile.mkdtemp(prefix="fmu_instance_")) if unzipdir is None else Path(unzipdir)
+        self._work = work
+        _LOG_SINK[instance_name] = []
+        super().__init__(instance_name, self.path, self.model_description, work, _LOG_SINK, logging_on=logging_on)
         self.instance_name = instance_name
-        # pythonfmu 0.7.0 delivers every instance's messages to the logger of the
-        # instance created last: route them by the instance name they carry (as
-        # orchestrator.master does), through a sink shared by all FmuInstances.
-        sink = _LOG_SINK
-        sink[instance_name] = []
-
-        def logger(component, instance, status, category, message):  # noqa: ARG001 (fmpy's signature)
-            who = (instance or b"").decode("utf-8", "replace")
-            sink.setdefault(who, []).append((int(status), (category or b"").decode("utf-8", "replace"),
-                                             (message or b"").decode("utf-8", "replace")))
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(cb))
-        self._callbacks = cb  # keep the ctypes callbacks alive as long as the instance
-        self._logger = logger
-        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=str(self.unzipdir),
-                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                             instanceName=instance_name)
-        self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
-        self._freed = False
-
-    @property
-    def messages(self) -> list[tuple[int, str, str]]:
-        """Log messages (fmi2Status, category, text) sent by this instance."""
-        return _LOG_SINK.setdefault(self.instance_name, [])
+        self.unzipdir = self.unzip_dir
+        self.fmu = self.slave
 
     # -- values by name ------------------------------------------------
-    def _vr(self, name: str) -> int:
-        try:
-            return self.variables[name].valueReference
-        except KeyError:
-            raise KeyError(f"{self.path.name} has no variable {name!r}") from None
-
-    def set(self, **values: Any) -> None:
+    def set(self, **values: Any) -> None:  # type: ignore[override]
         """Set variables by name (Real, Integer, Boolean or String, by their declared type)."""
         for name, value in values.items():
-            typ = self.variables[name].type if name in self.variables else None
-            vr = [self._vr(name)]
-            if typ == "Real":
-                self.fmu.setReal(vr, [float(value)])
-            elif typ in ("Integer", "Enumeration"):
-                self.fmu.setInteger(vr, [int(value)])
-            elif typ == "Boolean":
-                self.fmu.setBoolean(vr, [bool(value)])
-            else:
-                self.fmu.setString(vr, [str(value)])
+            if name not in self.variables:
+                raise KeyError(f"{self.path.name} has no variable {name!r}")
+            FmuComponent.set(self, name, value)
 
     def get(self, name: str) -> Any:
         """One variable's value by name."""
-        typ = self.variables[name].type if name in self.variables else None
-        vr = [self._vr(name)]
-        if typ == "Real":
-            return self.fmu.getReal(vr)[0]
-        if typ in ("Integer", "Enumeration"):
-            return self.fmu.getInteger(vr)[0]
-        if typ == "Boolean":
-            return bool(self.fmu.getBoolean(vr)[0])
-        value = self.fmu.getString(vr)[0]
-        return value.decode("utf-8") if isinstance(value, bytes) else value
+        if name not in self.variables:
+            raise KeyError(f"{self.path.name} has no variable {name!r}")
+        return FmuComponent.get(self, name)
 
     def get_many(self, names: Iterable[str]) -> dict[str, Any]:
         """Several variables by name."""
@@ -214,22 +173,13 @@ class FmuInstance:
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
 
-    def do_step(self, t: float, dt: float) -> None:
-        """fmi2DoStep; raises fmpy's ``FMICallException`` on a status other than OK."""
-        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
-
     def free(self) -> None:
         """Terminate (if possible) and free the instance, remove its temporary folder."""
         if self._freed:
             return
-        self._freed = True
-        try:
-            self.fmu.terminate()
-        except Exception:  # noqa: BLE001 (terminate after a failed step may be refused)
-            pass
-        self.fmu.freeInstance()
+        super().free()
         if self._own_dir:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            shutil.rmtree(self._work, ignore_errors=True)
 
     def __enter__(self) -> "FmuInstance":
         return self

@@ -1,4 +1,4 @@
-"""Dispersion campaigns on dask (orchestrator/campaign.py).
+"""Dispersion campaigns on dask (orchestrator/campaign).
 
 The machinery is checked with the synthetic runner, which counts its own executions in
 files (an account independent of the store); the real co-simulation is checked at the
@@ -20,8 +20,8 @@ import pytest
 
 from orchestrator.campaign import (CampaignConfig, add_arguments, execute_run, main, master_run, run_campaign,
                                    synthetic_run)
-from orchestrator.dispersions import load_dispersions
-from orchestrator.store import RunStore
+from orchestrator.campaign.dispersions import load_dispersions
+from orchestrator.campaign.store import RunStore
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT = REPO / "ssp" / "dispersions" / "default.json"
@@ -204,7 +204,7 @@ def test_master_runner_in_workers_applies_draws_and_equals_in_process_run(tmp_pa
     over = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
     from dataclasses import replace
     again = master.run_gauss_seidel(structure, mds, tmp_path / "again", overrides=over, plot=False,
-                                    settings=replace(structure.master, steps_stage1=10, steps_stage2=10))
+                                    settings=replace(master.settings_of(structure, mds), steps_stage1=10, steps_stage2=10))
     assert again.status == rows[2].outputs["status"]
     assert again.final_weight_lb == rows[2].outputs["final_weight_lb"]
     assert again.final_time_s == rows[2].outputs["final_time_s"]

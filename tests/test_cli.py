@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import recorder
+from orchestrator.master import recorder
 from tests.conftest_master import REPO, command_ssd, make_scenario, test_fmus  # noqa: F401 (fixture)
 
 

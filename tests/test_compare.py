@@ -1,4 +1,4 @@
-"""The comparison (orchestrator/compare.py): tables and report against the run summaries that produced them.
+"""The comparison (orchestrator/comparison): tables and report against the run summaries that produced them.
 
 Two levels:
 
@@ -21,10 +21,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import compare as cmp
-from orchestrator import tables as tb
+from orchestrator.comparison import case as cmp_case
+from orchestrator.comparison import pipeline as cmp
+from orchestrator.comparison import orders as cmp_orders
+from orchestrator.comparison import rundata
+from orchestrator.comparison import tables as tb
 from orchestrator.master import RunResult
-from orchestrator.recorder import CsvRecorder, write_summary
+from orchestrator.master.recorder import CsvRecorder, write_summary
 
 
 # ----------------------------------------------------------------------
@@ -55,7 +58,7 @@ def fake_run(run_dir: Path, method: str, t_f: float, w_f: float, *, controller: 
 
 def test_method_result_is_the_masters_summary(tmp_path):
     d = fake_run(tmp_path / "zeroth", "zeroth", 371.25, 322500.5, err=(33.0, 1e-7, -0.23))
-    r = cmp.method_result(cmp.load_run(d, "zeroth"))
+    r = rundata.method_result(rundata.load_run(d, "zeroth"))
     s = json.loads((d / "summary.json").read_text())
     assert (r.t_f_s, r.weight_f_lb) == (s["final_time_s"], s["final_weight_lb"])
     assert (r.h_err_ft, r.V_err_ft_s, r.gamma_err_deg) == (33.0, 1e-7, -0.23)
@@ -64,23 +67,23 @@ def test_method_result_is_the_masters_summary(tmp_path):
 
 def test_compute_time_is_the_guidance_update_time_without_the_initial_row(tmp_path):
     d = fake_run(tmp_path / "first", "first", 370.0, 329000.0, n=11, update_time=0.25)
-    run = cmp.load_run(d, "first")
+    run = rundata.load_run(d, "first")
     # 11 rows: the first holds the value after initialisation, 10 updates follow.
-    assert cmp.controller_update_time_s(run) == pytest.approx(10 * 0.25)
-    assert cmp.method_result(run).compute_time_s == pytest.approx(2.5)
+    assert rundata.controller_update_time_s(run) == pytest.approx(10 * 0.25)
+    assert rundata.method_result(run).compute_time_s == pytest.approx(2.5)
 
 
 def test_shooting_compute_time_is_the_given_solve_time(tmp_path):
     d = fake_run(tmp_path / "shooting", "shooting", 369.58, 330645.0, controller="openloop")
-    r = cmp.method_result(cmp.load_run(d, "shooting"), compute_time_s=1.75)
+    r = rundata.method_result(rundata.load_run(d, "shooting"), compute_time_s=1.75)
     assert r.compute_time_s == 1.75 and r.n_updates == 0
 
 
 def test_controller_outputs_are_plotted_at_the_time_they_were_computed(tmp_path):
     # Master semantics: row k+1 holds the controller output computed from the state at t_k.
     d = fake_run(tmp_path / "z", "zeroth", 300.0, 1.0, n=5)
-    run = cmp.load_run(d, "zeroth")
-    tr = cmp.run_traces(run)
+    run = rundata.load_run(d, "zeroth")
+    tr = rundata.run_traces(run)
     t = run.time_s
     np.testing.assert_array_equal(tr["alpha_deg"][0], t[:-1])
     np.testing.assert_allclose(tr["alpha_deg"][1], [0.1, 0.2, 0.3, 0.4])
@@ -89,7 +92,7 @@ def test_controller_outputs_are_plotted_at_the_time_they_were_computed(tmp_path)
 
 def test_open_loop_theta_p_is_gamma_plus_alpha(tmp_path):
     d = fake_run(tmp_path / "s", "shooting", 300.0, 1.0, controller="openloop", n=4)
-    tr = cmp.run_traces(cmp.load_run(d, "shooting"))
+    tr = rundata.run_traces(rundata.load_run(d, "shooting"))
     gamma = 58.0 - 2.5 * np.arange(3)
     alpha = 0.1 * np.arange(1, 4)
     np.testing.assert_allclose(tr["theta_p_deg"][1], gamma + alpha)
@@ -104,8 +107,8 @@ def test_outputs_from_fake_runs_equal_their_summaries(tmp_path):
     cr = cmp.CompareResult(tmp_path)
     for m, tf, w in (("zeroth", 371.4, 322800.0), ("first", 369.9, 329300.0), ("shooting", 369.58, 330645.0)):
         d = fake_run(tmp_path / "runs" / m, m, tf, w, controller="openloop" if m == "shooting" else "guidance")
-        cr.runs[m] = cmp.load_run(d, m)
-        cr.methods[m] = cmp.method_result(cr.runs[m], 2.0 if m == "shooting" else None)
+        cr.runs[m] = rundata.load_run(d, m)
+        cr.methods[m] = rundata.method_result(cr.runs[m], 2.0 if m == "shooting" else None)
     cr.multipliers = [tb.MultiplierResult("shooting", 35.0, -1.2754, -139.5)]
     cr.available_orders = ("zeroth", "first")
     cmp.write_outputs(cr, progress=lambda s: None)
@@ -136,7 +139,7 @@ def test_cli_rejects_an_unknown_order_with_exit_code_2(capsys):
 
 def test_scenario_case_is_the_ssp_parameter_files():
     # ERRATA 1-3 as bound by ssp/*.ssv: h0 = 9406 ft, V0 = 660 ft/s, gamma0 = 58 deg, S = 1413.7 ft^2.
-    c = cmp.scenario_case()
+    c = cmp_case.scenario_case()
     assert (c.t0_s, c.h0_ft, c.V0_ft_s, c.weight0_lb) == (35.0, 9406.0, 660.0, 3021107.44)
     assert c.gamma0_rad == pytest.approx(math.radians(58.0))
     assert (c.h_f_ft, c.V_f_ft_s, c.gamma_f_rad) == (486080.0, 25770.0, 0.0)
@@ -151,7 +154,7 @@ def test_scenario_case_is_the_ssp_parameter_files():
 STEPS = 60
 ORDERS = ("zeroth", "first", "first_pulse", "first_ch8", "first_pulse_ch8")
 #: Orders of Table 7.1 (the chapter 8 orders are Table 8.2's).
-ORDERS_7 = tuple(o for o in ORDERS if o not in cmp.CHAPTER_8_ORDERS)
+ORDERS_7 = tuple(o for o in ORDERS if o not in cmp_orders.CHAPTER_8_ORDERS)
 
 
 @pytest.fixture(scope="session")
@@ -174,7 +177,7 @@ def test_every_row_of_table_7_1_is_its_runs_summary(real_compare):
     for m in cr.methods:
         s = json.loads((cr.out_dir / "runs" / m / "summary.json").read_text())
         assert s["status"] == "ok", s["message"]
-        if m in cmp.CHAPTER_8_ORDERS:  # Table 8.2's new rows, not in Table 7.1
+        if m in cmp_orders.CHAPTER_8_ORDERS:  # Table 8.2's new rows, not in Table 7.1
             assert tb.LABELS[m] not in rows
             row = rows8[tb.LABELS[tb.ORDER_TO_TABLE_8_2[m]]]
         else:

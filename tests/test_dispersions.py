@@ -1,4 +1,4 @@
-"""Dispersion files and draws (orchestrator/dispersions.py).
+"""Dispersion files and draws (orchestrator/campaign/dispersions.py).
 
 References: numpy's SeedSequence.spawn (the per-run stream), scipy.stats laws (the
 distributions, by Kolmogorov-Smirnov and exact moments), VehicleData's field metadata
@@ -16,7 +16,7 @@ from hypothesis import given, settings, HealthCheck, strategies as st
 from scipy import stats
 
 from fmus.vehicle.model import VehicleData
-from orchestrator.dispersions import (DispersionError, dispersion_from_dict, dispersion_set_from_dict,
+from orchestrator.campaign.dispersions import (DispersionError, dispersion_from_dict, dispersion_set_from_dict,
                                       load_dispersions, run_generator, to_parameter_unit)
 
 REPO = Path(__file__).resolve().parent.parent

@@ -1,7 +1,7 @@
-"""Figures 7.4-7.11 and 8.2-8.6 (orchestrator/figures.py): every file written, a PNG, not empty."""
+"""Figures 7.4-7.11 and 8.2-8.6 (orchestrator/comparison/figures.py): every file written, a PNG, not empty."""
 import numpy as np
 
-from orchestrator import figures as fg
+from orchestrator.comparison import figures as fg
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -480,7 +480,8 @@ def closed_loop_scenario(built_fmus, tmp_path_factory):
 def test_property_bad_guidance_parameters_fail_cleanly(closed_loop_scenario, tmp_path, values):
     """Bad targets, orders or vehicle data for the guidance: a failed run with a reason, or a
     run that ends (ok) -- never an exception out of the master, never NaN alpha recorded."""
-    from orchestrator import master, recorder
+    from orchestrator import master
+    from orchestrator.master import recorder
 
     structure, mds = closed_loop_scenario
     out = Path(tempfile.mkdtemp(dir=tmp_path))

@@ -18,6 +18,7 @@ from fmus.guidance import bvp
 from fmus.guidance.law import ORDERS, STATUS_CODES, GuidanceLaw, ZerothOrderStrategy
 from fmus.guidance.zeroth_order import pitch_angle_rad
 from fmus.vehicle import integrate, model
+from orchestrator.master.schedules import StagedAscentSchedule
 
 DATA = model.VehicleData()
 TARGETS = bvp.Targets()
@@ -33,24 +34,19 @@ class Flight:
 
 
 def fly(data: model.VehicleData, steps: int = 400, freeze_time_to_go_s: float = 0.0, law=None) -> Flight:
-    """Closed loop: GuidanceLaw -> integrate.step (RK4, alpha held), cut-off on V located in the step."""
+    """Closed loop: GuidanceLaw -> integrate.step (RK4, alpha held), cut-off on V located in the step,
+    on the master's staged-ascent schedule (stage 2 sized from this update's prediction)."""
     law = law or GuidanceLaw(data=data, targets=TARGETS, freeze_time_to_go_s=freeze_time_to_go_s)
     s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
                                 3021107.44 / data.g_s_ft_s2, data)
     outs, times = [], []
-    k1 = k2 = 0
-    dt = None
+    schedule = StagedAscentSchedule(35.0, data.t_stage_s, steps, steps, max_extra_steps=50)
     for _ in range(2 * steps + 50):
         o = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
         assert math.isfinite(o.alpha_rad)
         outs.append(o)
         times.append(s.t_s)
-        if s.stage == 1:
-            dt = (data.t_stage_s - s.t_s) / (steps - k1)  # lands exactly on staging
-            k1 += 1
-        elif k2 < steps:
-            dt = (o.t_f_pred_s - s.t_s) / (steps - k2)  # stage 2: from the predicted t_f (DESIGN.md)
-            k2 += 1
+        dt = schedule.next_step(s.t_s, o.t_f_pred_s).dt_s
         r = integrate.step(s, dt, o.alpha_rad, data, cutoff_velocity_ft_s=TARGETS.V_f_ft_s)
         if r.cutoff_state is not None:
             return Flight(r.cutoff_state, outs, outs[0], times)

@@ -1,4 +1,4 @@
-"""The Gauss-Seidel master (orchestrator/master.py) and the Jacobi master (orchestrator/other_masters.py).
+"""The Gauss-Seidel master and the Jacobi master (orchestrator/master/run.py) and their schedules (orchestrator/master/schedules.py).
 
 Plant: the real Vehicle FMU. Controller: the test-only Command FMU
 (tests/fmus/command_fmu.py): constant alpha, fixed t_f_pred_s, failures on
@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import master, other_masters, recorder, ssp
+from orchestrator import master, ssp
+from orchestrator.master import recorder
 from tests.conftest_master import command_ssd, make_scenario, test_fmus  # noqa: F401 (fixture)
 from fmus.vehicle import model
 
@@ -38,10 +39,10 @@ def _fmus(built_fmus, test_fmus):  # noqa: F811
 def run_command(tmp: Path, fmus, *, settings_changes=None, jacobi=False, **ssd_kw):
     ssd = make_scenario(tmp / "scenario", fmus, command_ssd(**ssd_kw))
     structure, mds = ssp.read_scenario(ssd, tmp / "work")
-    settings = replace(structure.master, **(settings_changes or {}))
+    settings = replace(master.settings_of(structure, mds), **(settings_changes or {}))
     out = tmp / "out"
     if jacobi:
-        r = other_masters.run_jacobi(structure, mds, out, settings=settings, plot=False)
+        r = master.run_jacobi(structure, mds, out, settings=settings, plot=False)
     else:
         r = master.run_gauss_seidel(structure, mds, out, settings=settings, plot=False)
     header, data = recorder.read_csv(out / "trajectory.csv")
@@ -263,7 +264,7 @@ def test_jacobi_closed_loop_zeroth_reaches_target_less_precisely(built_fmus, tmp
 
     structure, mds = ssp.read_scenario(REPO / "ssp" / "closed_loop.ssd", tmp_path / "work",
                                        [Path(built_fmus["Guidance"]).parent])
-    r = other_masters.run_jacobi(structure, mds, tmp_path / "out", plot=False)
+    r = master.run_jacobi(structure, mds, tmp_path / "out", plot=False)
     assert r.status == "ok", r.message
     assert r.final_time_s == pytest.approx(371.50, abs=0.5)
     assert r.terminal_error["gamma_deg"] == pytest.approx(-0.24, abs=0.1)

@@ -1,4 +1,4 @@
-"""Recording (orchestrator/recorder.py): rows on disk as they happen, strict JSON, hashes, plot.
+"""Recording (orchestrator/master/recorder.py): rows on disk as they happen, strict JSON, hashes, plot.
 
 References: the file as another reader (or a killed process) sees it, Python's
 json parser in strict mode, hashlib, the PNG signature.
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import recorder as rec
+from orchestrator.master import recorder as rec
 from tests.conftest_master import REPO
 
 
@@ -38,7 +38,7 @@ def test_rows_are_on_disk_before_close(tmp_path):
 def test_killed_writer_leaves_its_rows(tmp_path):
     """A process killed at row 700 (os._exit: no clean-up) leaves rows 1-699 in the file."""
     code = (f"import os, sys; sys.path.insert(0, {str(REPO)!r})\n"
-            "from orchestrator.recorder import CsvRecorder\n"
+            "from orchestrator.master.recorder import CsvRecorder\n"
             f"r = CsvRecorder({str(tmp_path / 'k.csv')!r}, ['c.v [s]'])\n"
             "for k in range(1, 700): r.record(float(k), [k * 0.5])\n"
             "os._exit(3)\n")

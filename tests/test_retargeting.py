@@ -44,8 +44,7 @@ def fmus(built_fmus, test_fmus):  # noqa: F811
 def test_events_are_parsed_sorted_and_typed_by_the_fmu(fmus, tmp_path):
     ssd = make_scenario(tmp_path / "c", fmus, _ssd_with_events(
         _ev("150.5", "vehicle", "cutoff_time_s", "200") + _ev("100", "vehicle", "cutoff_time_s", "250.25")))
-    structure, _ = ssp.read_scenario(ssd, tmp_path / "w")
-    evs = structure.master.events
+    evs = master.load_scenario(ssd, tmp_path / "w").settings.events
     assert [(e.time_s, e.component, e.variable, e.value) for e in evs] == [
         (100.0, "vehicle", "cutoff_time_s", 250.25), (150.5, "vehicle", "cutoff_time_s", 200.0)]
     assert all(isinstance(e.value, float) for e in evs)
@@ -65,7 +64,7 @@ def test_events_are_parsed_sorted_and_typed_by_the_fmu(fmus, tmp_path):
 def test_invalid_events_are_refused_naming_the_event(fmus, tmp_path, events, match):
     ssd = make_scenario(tmp_path / "c", fmus, _ssd_with_events(events))
     with pytest.raises(SSPError, match=match):
-        ssp.read_scenario(ssd, tmp_path / "w")
+        master.load_scenario(ssd, tmp_path / "w")
 
 
 def test_event_on_vehicle_backstop_cutoff_input_ends_flight_at_that_time(fmus, tmp_path):
@@ -97,12 +96,11 @@ def test_event_after_the_end_is_reported_not_silently_dropped(fmus, tmp_path):
 
 
 def test_jacobi_master_refuses_events_rather_than_ignoring_them(fmus, tmp_path):
-    from orchestrator import other_masters
 
     ssd = make_scenario(tmp_path / "c", fmus, _ssd_with_events(_ev("100", "vehicle", "cutoff_time_s", "120")))
     structure, mds = ssp.read_scenario(ssd, tmp_path / "w")
     with pytest.raises(master.MasterError, match="Jacobi"):
-        other_masters.run_jacobi(structure, mds, tmp_path / "out", plot=False)
+        master.run_jacobi(structure, mds, tmp_path / "out", plot=False)
 
 
 # ----------------------------------------------------------------------
@@ -127,7 +125,7 @@ def _run(ssd: Path, work: Path, steps: int, overrides=None):
     structure, mds = ssp.read_scenario(ssd, work / "w")
     over = ssp.check_overrides(structure, mds, overrides or {})
     return master.run_gauss_seidel(structure, mds, work / "out", overrides=over, plot=False,
-                                   settings=replace(structure.master, steps_stage1=steps, steps_stage2=steps))
+                                   settings=replace(master.settings_of(structure, mds), steps_stage1=steps, steps_stage2=steps))
 
 
 @pytest.mark.parametrize("order, steps, tol_h_ft, tol_gamma_deg, agree_h_ft, agree_gamma_deg", [
@@ -160,7 +158,7 @@ def test_h_f_changed_mid_flight_is_reached_as_if_targeted_from_the_start(
 
 
 def _column(result, name: str):
-    from orchestrator import recorder
+    from orchestrator.master import recorder
 
     header, data = recorder.read_csv(Path(result.files["csv"]))
     col = next(i for i, h in enumerate(header) if h.startswith(name + " "))

@@ -1,4 +1,4 @@
-"""SSP 1.0 reading, validation and packing (orchestrator/ssp.py).
+"""SSP 1.0 reading, validation and packing (orchestrator/ssp).
 
 References: the SSP 1.0 XML schemas shipped with fmpy (applied directly with
 lxml), the report's default case (chapter 7 with ERRATA.md items 1-3), the
@@ -16,7 +16,7 @@ import pytest
 from lxml import etree
 
 from fmus.vehicle.model import VehicleData
-from orchestrator import ssp
+from orchestrator import master, ssp
 from tests.conftest_master import REPO, command_ssd, make_scenario, test_fmus  # noqa: F401 (fixture)
 
 SSP_DIR = REPO / "ssp"
@@ -35,8 +35,7 @@ def fmus(built_fmus, test_fmus):  # noqa: F811
 
 def read(folder: Path, fmus, text: str, files=None) -> ssp.SystemStructure:
     ssd = make_scenario(folder, fmus, text, files=files)
-    structure, _ = ssp.read_scenario(ssd, folder / "work")
-    return structure
+    return master.load_scenario(ssd, folder / "work").structure  # the master settings checked too
 
 
 def broken(folder: Path, fmus, text: str, files=None) -> ssp.SSPError:
@@ -64,8 +63,9 @@ def test_closed_loop_ssd_components_connections_experiment():
     assert conns == {("vehicle", v, "guidance", v) for v in ("h_ft", "V_ft_s", "gamma_deg", "weight_lb")} | {
         ("guidance", "alpha_deg", "vehicle", "alpha_deg")}
     assert s.start_time_s == 35.0  # chapter 7: t0 = 35 s
-    assert (s.master.steps_stage1, s.master.steps_stage2) == (400, 400)  # chapter 7: 400 steps per stage
-    assert s.master.plant == "vehicle" and s.master.controller == "guidance"
+    ms = master.parse_settings(s)
+    assert (ms.steps_stage1, ms.steps_stage2) == (400, 400)  # chapter 7: 400 steps per stage
+    assert ms.plant == "vehicle" and ms.controller == "guidance"
     g = {p.name: p for p in s.component("guidance").parameters}
     assert g["order"].value == "zeroth"
 

@@ -1,4 +1,4 @@
-"""The campaign store (orchestrator/store.py): WAL, one row per run, dedup, identity, durability.
+"""The campaign store (orchestrator/campaign/store.py): WAL, one row per run, dedup, identity, durability.
 
 References: SQLite itself (a second connection / another process reads what was
 committed), and the primary-key definition (first result wins).
@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from orchestrator.store import RunStore, StoreMismatchError
+from orchestrator.campaign.store import RunStore, StoreMismatchError
 
 IDENT = {"scenario": "s.ssd", "seed": 3, "dispersions_digest": "abc", "steps_per_stage": 50}
 
@@ -76,7 +76,7 @@ def test_committed_row_survives_a_killed_writer_process(tmp_path):
     db = tmp_path / "c.sqlite"
     code = (
         "import os, signal\n"
-        "from orchestrator.store import RunStore\n"
+        "from orchestrator.campaign.store import RunStore\n"
         f"s = RunStore({str(db)!r}, {IDENT!r})\n"
         "s.insert(9, 'zeroth', 3, {'a': 1}, {'b': 2}, 'ok')\n"
         "os.kill(os.getpid(), signal.SIGKILL)\n")

@@ -1,4 +1,4 @@
-"""Tables 7.1, 7.2, 8.1, 8.2 (orchestrator/tables.py) against the report's published values and plain arithmetic."""
+"""Tables 7.1, 7.2, 8.1, 8.2 (orchestrator/comparison/tables.py) against the report's published values and plain arithmetic."""
 import csv
 import io
 import math
@@ -6,7 +6,7 @@ import math
 import pytest
 
 from fmus.vehicle.model import VehicleData
-from orchestrator import tables as tb
+from orchestrator.comparison import tables as tb
 
 
 def _result(method, t_f, w, g=0.0, h=0.0, V=0.0, ct=1.0, n=800):

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
-from orchestrator import tables as tb
+from orchestrator.comparison import tables as tb
 
 
 def staging_weights_lb(data=None, t0_s: float = 35.0, weight0_lb: float = 3021107.44) -> tuple[float, float]:

@@ -6,7 +6,7 @@ and no display are involved.
 
 Inputs are plain arrays: a *trace* maps a quantity key of :data:`QUANTITIES`
 to ``(t_s, values)`` (time from lift-off in s, values in the quantity's unit).
-The caller (``orchestrator.compare``) extracts traces from the recorded runs.
+The caller (``orchestrator.comparison``) extracts traces from the recorded runs.
 """
 from __future__ import annotations
 

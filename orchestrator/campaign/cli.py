@@ -1,0 +1,112 @@
+"""``python -m orchestrator campaign``: the command line of dispersion campaigns."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+from orchestrator.campaign.config import DEFAULT_DISPERSIONS, CampaignConfig
+from orchestrator.campaign.dispersions import load_dispersions
+from orchestrator.campaign.executor import run_campaign
+from orchestrator.campaign.runners import resolve_runner
+
+
+def parse_controllers(text: str) -> tuple[tuple[str, ...], dict[str, str]]:
+    """``"zeroth,openloop,mine=x.ssd"`` -> (("zeroth", "openloop", "mine"), {"mine": "x.ssd"}).
+
+    Raises
+    ------
+    ValueError
+        Empty or repeated labels, or labels that are not identifiers.
+    """
+    labels, scenario_for = [], {}
+    for item in (c.strip() for c in text.split(",")):
+        if not item:
+            continue
+        label, eq, path = item.partition("=")
+        label = label.strip()
+        if not label.isidentifier():
+            raise ValueError(f"--controllers: {label!r} is not a valid label")
+        if eq:
+            if not path.strip():
+                raise ValueError(f"--controllers: {item!r}: expected label=scenario")
+            scenario_for[label] = path.strip()
+        labels.append(label)
+    if not labels or len(set(labels)) != len(labels):
+        raise ValueError(f"--controllers = {text!r}: expected distinct labels")
+    return tuple(labels), scenario_for
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``campaign`` subcommand's options to ``parser``."""
+    parser.add_argument("scenario", help="scenario file (.ssp or .ssd)")
+    parser.add_argument("--runs", type=int, required=True, help="number of dispersion draws")
+    parser.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    parser.add_argument("--scheduler", default=None,
+                        help="address of an existing dask scheduler (default: an embedded LocalCluster)")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="worker processes of the embedded LocalCluster (default 2)")
+    parser.add_argument("--out", type=Path, default=Path("results/campaign"), help="output folder")
+    parser.add_argument("--dispersions", type=Path, default=DEFAULT_DISPERSIONS,
+                        help=f"dispersion file, JSON or TOML (default {DEFAULT_DISPERSIONS.name})")
+    parser.add_argument("--controllers", default="zeroth",
+                        help="comma-separated controllers, each run on the same draws: guidance orders "
+                             "(zeroth, first, first_pulse, ...: the scenario's controller 'order'), "
+                             "'openloop' (the open-loop scenario), or LABEL=SCENARIO to run another "
+                             "scenario as it is (default zeroth)")
+    parser.add_argument("--openloop-scenario", type=Path, default=None,
+                        help="scenario of the 'openloop' controller (default: open_loop.ssp/.ssd beside "
+                             "the scenario)")
+    parser.add_argument("--steps-per-stage", type=int, default=None, help="master steps per stage")
+    parser.add_argument("--fmu-dir", type=Path, action="append", default=None,
+                        help="where the FMUs of an .ssd are (repeatable; default ./build, then <repo>/build)")
+    parser.add_argument("--keep-run-files", action="store_true",
+                        help="keep each run's CSV and summary under OUT/runs/")
+    parser.add_argument("--runner", default="master", choices=("master", "synthetic"),
+                        help="'master' (the FMUs) or 'synthetic' (a stand-in, to check a cluster)")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the ``campaign`` subcommand; return 0 if every run is stored and ok."""
+    try:
+        if args.runs < 1:
+            raise ValueError(f"--runs = {args.runs}: expected >= 1")
+        if args.seed < 0:
+            raise ValueError(f"--seed = {args.seed}: expected >= 0")
+        if args.steps_per_stage is not None and args.steps_per_stage < 1:
+            raise ValueError(f"--steps-per-stage = {args.steps_per_stage}: expected >= 1")
+        controllers, scenario_for = parse_controllers(args.controllers)
+        extra: dict[str, Any] = {}
+        if scenario_for:
+            extra["scenario_for"] = scenario_for
+        if args.openloop_scenario:
+            extra["openloop_scenario"] = str(args.openloop_scenario)
+        if args.fmu_dir:
+            extra["fmu_dirs"] = [str(Path(d).resolve()) for d in args.fmu_dir]
+        dispersions = load_dispersions(args.dispersions)
+        runner = resolve_runner(args.runner)
+        config = CampaignConfig(scenario=str(args.scenario), runs=args.runs, seed=args.seed,
+                                controllers=controllers, dispersions=dispersions, out_dir=args.out,
+                                steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files,
+                                extra=extra)
+        result = run_campaign(config, runner, scheduler=args.scheduler, workers=args.workers)
+    except (ValueError, OSError, RuntimeError) as exc:
+        print(f"campaign: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"campaign {result.status}: {result.message}; {result.stored} new runs in "
+          f"{result.wall_time_s:.1f} s ({result.runs_per_minute:.1f} runs/min on {result.workers} workers); "
+          f"summary {result.summary_path}")
+    for c, s in result.summary["per_controller"].items():
+        w = s["final_weight_lb"]
+        print(f"  {c:12s} ok {s['ok']}/{s['runs']}, within tolerances {s['within_tolerances']}, "
+              f"final weight {w.get('mean', math.nan):.0f} +- {w.get('std', math.nan):.0f} lb")
+    total_failed = sum(s["failed"] for s in result.summary["per_controller"].values())
+    return 0 if result.status == "complete" and total_failed == 0 else 1
+
+
+def _cli(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m orchestrator.campaign", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return main(parser.parse_args(argv))

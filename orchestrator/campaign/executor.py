@@ -1,0 +1,229 @@
+"""Dispersion campaigns on dask (``python -m orchestrator campaign``).
+
+A campaign runs the same ``N`` dispersion draws (see :mod:`orchestrator.campaign.dispersions`)
+under each requested controller (guidance orders such as ``zeroth``/``first_pulse``,
+and ``openloop``, the shooting optimum played back). Each run is one full
+co-simulation, executed by a *runner* ``run_one(spec: dict) -> dict`` in a dask worker
+**process**: an embedded :class:`distributed.LocalCluster` (``processes=True``, ``K``
+workers of one thread each) by default, or an existing cluster (``--scheduler``).
+
+Durability: the client (never a worker) stores each finished run in the SQLite store
+(:mod:`orchestrator.campaign.store`) the moment its future completes (``as_completed``), one
+committed row per run. Rerunning the same campaign submits only the runs that are not
+stored yet; a worker that dies mid-run makes dask re-run its task elsewhere and the
+store's primary key (run_id, controller) rejects any duplicate.
+
+A run's spec (the dict handed to the runner)::
+
+    {"run_id": 7, "controller": "zeroth", "seed": 1, "scenario": "ssp/nominal.ssd",
+     "overrides": {"isp_s": 431.2, ...}, "apply_to": {"isp_s": ["vehicle"]},
+     "steps_per_stage": 100, "out_dir": "<campaign out>/runs/zeroth/0007" or None}
+
+and the runner returns the run's summary (``status``, ``final_time_s``, ``final_weight_lb``,
+``terminal_error`` {``h_ft``, ``V_ft_s``, ``gamma_deg``}, ...). A runner exception is
+caught in the worker and stored as a ``failed`` run with its error text: nothing fails
+silently, and a failing run does not stop the campaign.
+
+Outputs in ``--out``: ``campaign.sqlite`` (the store), ``summary.json``, and the plots
+``final_weight.png`` and ``terminal_errors.png``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Mapping, Optional, TextIO
+
+from orchestrator.campaign.config import CampaignConfig, CampaignResult, Runner
+from orchestrator.campaign.runners import synthetic_run
+from orchestrator.campaign.store import RunStore
+from orchestrator.campaign.summary import _write_json_atomic, plot_campaign, summarize
+
+
+def execute_run(runner: Runner, spec: dict) -> dict:
+    """Run one spec with ``runner`` (in a worker); never raises.
+
+    Returns
+    -------
+    dict
+        ``run_id``, ``controller``, ``outputs`` (the runner's summary, {} on an exception),
+        ``status`` (``ok``/``failed``), ``error`` (text), ``wall_time_s``, ``worker``.
+    """
+    t0 = time.perf_counter()
+    try:
+        worker = _worker_address()
+        outputs = runner(spec)
+        if not isinstance(outputs, Mapping):
+            raise TypeError(f"runner returned {type(outputs).__name__}, expected a dict")
+        outputs = dict(outputs)
+        run_status = str(outputs.get("status", "ok"))
+        ok = run_status not in ("failed", "error", "fatal", "discard")
+        error = "" if ok else str(outputs.get("reason") or outputs.get("message") or outputs.get("error")
+                                  or f"run status {run_status!r}")
+    except Exception as exc:  # noqa: BLE001 -- recorded as a failed run, with its traceback
+        outputs, ok = {}, False
+        error = f"{type(exc).__name__}: {exc}\n" + "".join(traceback.format_exc(limit=8))
+        worker = _worker_address()
+    return {"run_id": spec["run_id"], "controller": spec["controller"], "outputs": outputs,
+            "status": "ok" if ok else "failed", "error": error,
+            "wall_time_s": time.perf_counter() - t0, "worker": worker}
+
+
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"pid:{os.getpid()}"
+
+
+def _progress_line(done: int, total: int, failed: int, t0: float, width: int = 30) -> str:
+    frac = done / total if total else 1.0
+    elapsed = time.perf_counter() - t0
+    rate = done / elapsed * 60.0 if elapsed > 0 and done else 0.0
+    eta = (total - done) / (rate / 60.0) if rate > 0 else math.inf
+    bar = "#" * int(round(frac * width))
+    eta_s = f"{eta:5.0f} s" if math.isfinite(eta) else "    ? s"
+    return (f"[{bar:<{width}}] {done}/{total} runs, {failed} failed, "
+            f"{rate:.1f} runs/min, eta {eta_s}")
+
+
+def make_client(scheduler: Optional[str] = None, workers: int = 2):
+    """A dask Client: on ``scheduler`` (an address), or on a new LocalCluster.
+
+    The LocalCluster has ``workers`` worker processes of one thread each, no dashboard.
+    Returns ``(client, cluster_or_None)``; close both when done.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout="30s"), None
+    if workers < 1:
+        raise ValueError(f"workers = {workers!r}: expected >= 1")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=":0", silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, client=None,
+                 scheduler: Optional[str] = None, workers: int = 2,
+                 stop_after: Optional[int] = None, progress: Optional[TextIO] = sys.stderr,
+                 plots: bool = True) -> CampaignResult:
+    """Run (or resume) a campaign: submit the missing runs, store each as it completes.
+
+    Parameters
+    ----------
+    config : CampaignConfig
+    runner : callable
+        ``run_one(spec) -> summary``, importable by the workers (module-level function).
+    client : distributed.Client, optional
+        Use this client (left open). Else one is made by :func:`make_client`.
+    scheduler : str, optional
+        Address of an existing scheduler (ignored when ``client`` is given).
+    workers : int, optional
+        Worker processes of the embedded LocalCluster.
+    stop_after : int, optional
+        Stop after storing this many new runs (cancel the rest): an interruption on purpose.
+    progress : text stream, optional
+        Where the progress bar goes (None: silent).
+    plots : bool, optional
+        Write the PNG plots.
+
+    Returns
+    -------
+    CampaignResult
+    """
+    from distributed import as_completed
+
+    t_start = time.perf_counter()
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    store = RunStore(out / "campaign.sqlite", identity=config.identity())
+    own_client = client is None
+    cluster = None
+    run_ids = range(config.runs)
+    todo = store.missing(run_ids, config.controllers)
+    requested = config.runs * len(config.controllers)
+    stored = failed = 0
+    n_workers = 0
+    status, message = "complete", ""
+    t_run0 = time.perf_counter()
+    t_last = t_run0
+    try:
+        if todo:
+            if own_client:
+                client, cluster = make_client(scheduler, workers)
+            n_workers = len(client.scheduler_info().get("workers", {}))
+            token = config.dispersions.digest[:12]
+            specs = {(r, c): config.spec(r, c) for r, c in todo}
+            t_run0 = time.perf_counter()
+            futures = [client.submit(execute_run, runner, spec, pure=False,
+                                     key=f"campaign-{token}-s{config.seed}-{c}-{r:05d}-{time.time_ns()}")
+                       for (r, c), spec in specs.items()]
+            keys = {f.key: rc for f, rc in zip(futures, specs)}
+            seq = as_completed(futures)
+            try:
+                for fut in seq:
+                    key = keys[fut.key]
+                    try:
+                        res = fut.result()
+                    except Exception as exc:  # noqa: BLE001 -- e.g. KilledWorker: the run killed its workers
+                        res = {"run_id": key[0], "controller": key[1], "outputs": {}, "status": "failed",
+                               "error": f"{type(exc).__name__}: {exc}", "wall_time_s": math.nan,
+                               "worker": ""}
+                    spec = specs[(res["run_id"], res["controller"])]
+                    new = store.insert(res["run_id"], res["controller"], config.seed, spec["overrides"],
+                                       res["outputs"], res["status"], res["error"], res["wall_time_s"],
+                                       res["worker"])
+                    fut.release()
+                    if new:
+                        stored += 1
+                        failed += res["status"] == "failed"
+                        t_last = time.perf_counter()
+                    if progress is not None:
+                        line = _progress_line(stored, len(todo), failed, t_run0)
+                        if getattr(progress, "isatty", lambda: False)():
+                            progress.write("\r" + line)
+                        else:
+                            progress.write(line + "\n")
+                        progress.flush()
+                    if stop_after is not None and stored >= stop_after and stored < len(todo):
+                        status, message = "interrupted", f"stopped after {stored} runs (stop_after)"
+                        break
+            except KeyboardInterrupt:
+                status, message = "interrupted", f"interrupted by the user after {stored} new runs"
+            finally:
+                if status == "interrupted":
+                    client.cancel([f for f in futures if not f.done()])
+                if progress is not None and getattr(progress, "isatty", lambda: False)():
+                    progress.write("\n")
+        else:
+            message = "every run is already stored"
+    finally:
+        if own_client and client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    run_time = max(t_last - t_run0, 0.0)
+    if status == "complete":
+        left = store.missing(run_ids, config.controllers)
+        if left:
+            status, message = "interrupted", f"{len(left)} runs missing"
+        elif not message:
+            message = f"{stored} runs stored ({failed} failed)"
+    result = CampaignResult(status=status, message=message, requested=requested, submitted=len(todo),
+                            stored=stored, duplicates=store.duplicates_ignored, failed=failed,
+                            wall_time_s=time.perf_counter() - t_start, run_time_s=run_time,
+                            runs_per_minute=stored / run_time * 60.0 if run_time > 0 else math.nan,
+                            workers=n_workers)
+    summary = summarize(store, config, result)
+    result.summary = summary
+    result.summary_path = out / "summary.json"
+    _write_json_atomic(result.summary_path, summary)
+    if plots:
+        result.plot_paths = plot_campaign(store, config.controllers, out)
+    store.close()
+    return result

@@ -1,0 +1,154 @@
+"""Runners: ``run_one(spec) -> summary`` executed in a worker (a synthetic one for tests, the master)."""
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from orchestrator.campaign.config import Runner
+
+
+def synthetic_run(spec: dict) -> dict:
+    """A stand-in runner (no FMUs): a smooth function of the draw, for machinery checks.
+
+    ``spec`` may carry ``sleep_s`` (run duration, s), ``fail_ids`` (run ids that raise),
+    ``log_dir`` (a file per execution is created there: counts executions independently
+    of the store) and ``overrides``. The summary mimics the master's.
+    """
+    log_dir = spec.get("log_dir")
+    if log_dir:
+        Path(log_dir).mkdir(parents=True, exist_ok=True)
+        tag = f"{spec['controller']}-{spec['run_id']:05d}-{os.getpid()}-{time.time_ns()}"
+        (Path(log_dir) / tag).write_text("started\n")
+    time.sleep(float(spec.get("sleep_s", 0.0)))
+    if spec["run_id"] in spec.get("fail_ids", ()):
+        raise RuntimeError(f"synthetic failure of run {spec['run_id']}")
+    x = sum(float(v) for v in spec.get("overrides", {}).values())
+    return {"status": "ok", "final_time_s": 369.6 + 1e-3 * math.sin(x),
+            "final_weight_lb": 330000.0 + 100.0 * math.cos(x),
+            "terminal_error": {"h_ft": 0.1 * math.sin(x), "V_ft_s": 0.0, "gamma_deg": 1e-4 * math.cos(x)}}
+
+
+RUNNERS = {"synthetic": "orchestrator.campaign.runners:synthetic_run"}
+
+
+def resolve_runner(name: str) -> Runner:
+    """The runner function for a ``--runner`` name (``master`` or ``synthetic``)."""
+    if name == "master":
+        return master_run
+    if name == "synthetic":
+        return synthetic_run
+    raise ValueError(f"runner {name!r}: expected 'master' or 'synthetic'")
+
+
+#: Controller name that selects the open-loop scenario instead of a guidance order.
+OPENLOOP = "openloop"
+
+
+def default_openloop_scenario(scenario: str) -> str:
+    """The open-loop scenario beside ``scenario``: ``open_loop.ssp``/``.ssd`` in its folder."""
+    p = Path(scenario)
+    return str(p.with_name("open_loop" + p.suffix))
+
+
+def master_overrides(spec: Mapping[str, Any], structure, model_descriptions) -> dict[str, dict[str, Any]]:
+    """``component -> {variable: value}`` for one run: the draw and the controller choice.
+
+    A dispersed parameter goes to the components of its ``apply_to`` list, or, when the
+    list is empty, to every component that has a parameter of that name. Values are
+    converted from the dispersion's unit to the FMU variable's declared unit. A
+    controller other than ``openloop`` sets the ``order`` parameter of the scenario's
+    controller component (MasterSettings ``controller``).
+
+    Raises
+    ------
+    ValueError
+        An ``apply_to`` component that is not in the scenario or lacks the parameter,
+        or a parameter that no component has.
+    """
+    from orchestrator.campaign.dispersions import to_parameter_unit
+
+    comps = {c.name.lower(): c.name for c in structure.components}
+    variables = {c.name: {v.name: v for v in model_descriptions[c.name].modelVariables}
+                 for c in structure.components}
+    out: dict[str, dict[str, Any]] = {}
+    units = spec.get("units", {})
+    for name, value in spec.get("overrides", {}).items():
+        targets = spec.get("apply_to", {}).get(name) or []
+        if targets:
+            names = []
+            for t in targets:
+                if t.lower() not in comps:
+                    raise ValueError(f"dispersion {name!r}: apply_to component {t!r} is not in the scenario "
+                                     f"(components: {', '.join(comps.values())})")
+                names.append(comps[t.lower()])
+        else:
+            names = [c for c, vs in variables.items() if name in vs and vs[name].causality == "parameter"]
+        if not names:
+            raise ValueError(f"dispersion {name!r}: no component of {structure.display} has this parameter")
+        for c in names:
+            v = variables[c].get(name)
+            if v is None or v.causality != "parameter":
+                raise ValueError(f"dispersion {name!r}: component {c!r} has no parameter of that name")
+            x = to_parameter_unit(float(value), units.get(name, v.unit or "1"), v.unit or "1", name=name) \
+                if v.unit and units.get(name) else float(value)
+            out.setdefault(c, {})[name] = x
+    controller = spec.get("controller")
+    if controller and controller != OPENLOOP and controller not in (spec.get("scenario_for") or {}):
+        from orchestrator.master import settings_of
+
+        ctrl = settings_of(structure, model_descriptions).controller
+        if ctrl is None or "order" not in variables.get(ctrl, {}):
+            raise ValueError(f"controller {controller!r}: the scenario's controller component "
+                             f"{ctrl!r} has no parameter 'order'")
+        out.setdefault(ctrl, {})["order"] = controller
+    return out
+
+
+def master_run(spec: dict) -> dict:
+    """Run one scenario with the draw's parameter overrides on the real master.
+
+    The thin wrapper around :func:`orchestrator.ssp.read_scenario`,
+    :func:`orchestrator.ssp.check_overrides` and
+    :func:`orchestrator.master.run_gauss_seidel` that a campaign worker calls.
+    Which scenario and controller: a label in ``spec["scenario_for"]`` (``label -> scenario``)
+    runs that scenario as it is; ``"openloop"`` runs ``spec["openloop_scenario"]`` (default:
+    :func:`default_openloop_scenario`); any other label is a guidance order, set on the
+    scenario's controller component.
+    ``spec["steps_per_stage"]`` (optional) sets both stages' step counts; ``spec["out_dir"]``
+    (optional) keeps the run's CSV and summary (else a scratch folder, removed).
+
+    Returns
+    -------
+    dict
+        The master's summary (``status`` ``ok``/``failed``, ``final_time_s``,
+        ``final_weight_lb``, ``terminal_error``, ...). Raises only if the run cannot start
+        (bad scenario or overrides), which :func:`execute_run` records as a failed run.
+    """
+    import tempfile
+    from dataclasses import replace
+
+    from orchestrator import master, ssp
+
+    scenario = spec["scenario"]
+    label = spec.get("controller")
+    if label in (spec.get("scenario_for") or {}):
+        scenario = spec["scenario_for"][label]
+    elif label == OPENLOOP:
+        scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
+    with tempfile.TemporaryDirectory(prefix="campaign_run_") as work:
+        fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
+        sc = master.load_scenario(Path(scenario), Path(work), fmu_dirs)
+        structure, mds, settings = sc.structure, sc.model_descriptions, sc.settings
+        overrides = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
+        n = spec.get("steps_per_stage")
+        if n:
+            settings = replace(settings, steps_stage1=int(n), steps_stage2=int(n))
+        out = Path(spec["out_dir"]) if spec.get("out_dir") else Path(work) / "run"
+        result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
+                                         plot=False)
+        summary = result.summary()
+    summary.setdefault("reason", summary.get("message", ""))
+    return summary

@@ -1,0 +1,121 @@
+"""A campaign's summary.json and plots, from its store."""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping, Optional, Sequence
+
+import numpy as np
+
+from orchestrator.campaign.config import TOLERANCES, CampaignConfig, CampaignResult
+from orchestrator.campaign.store import RunStore
+
+
+def _stats(values: Sequence[float]) -> dict:
+    a = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if a.size == 0:
+        return {"n": 0}
+    return {"n": int(a.size), "mean": float(a.mean()), "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
+            "min": float(a.min()), "p05": float(np.percentile(a, 5)), "median": float(np.median(a)),
+            "p95": float(np.percentile(a, 95)), "max": float(a.max()),
+            "max_abs": float(np.abs(a).max())}
+
+
+def _terminal(outputs: Mapping, key: str) -> Optional[float]:
+    te = outputs.get("terminal_error") or {}
+    v = te.get(key)
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -> dict:
+    """The campaign summary (JSON-ready) from every stored run (all invocations)."""
+    per: dict[str, Any] = {}
+    for c in config.controllers:
+        rows = list(store.rows(c))
+        ok = [r for r in rows if r.status == "ok"]
+        errs = {k: [_terminal(r.outputs, k) for r in ok] for k in TOLERANCES}
+        within = [all(v is not None and abs(v) <= TOLERANCES[k] for k, v in
+                      ((k, _terminal(r.outputs, k)) for k in TOLERANCES)) for r in ok]
+        per[c] = {
+            "runs": len(rows), "ok": len(ok), "failed": len(rows) - len(ok),
+            "failures": [{"run_id": r.run_id, "error": r.error.splitlines()[0] if r.error else ""}
+                         for r in rows if r.status != "ok"][:20],
+            "final_weight_lb": _stats([r.outputs.get("final_weight_lb") for r in ok]),
+            "final_time_s": _stats([r.outputs.get("final_time_s") for r in ok]),
+            "terminal_error": {k: _stats(v) for k, v in errs.items()},
+            "within_tolerances": int(sum(within)),
+            "wall_time_s": _stats([r.wall_time_s for r in rows]),
+        }
+    return {
+        "scenario": str(config.scenario), "seed": config.seed, "runs": config.runs,
+        "controllers": list(config.controllers), "steps_per_stage": config.steps_per_stage,
+        "dispersions": {"source": config.dispersions.source, "digest": config.dispersions.digest,
+                        "parameters": [d.__dict__ | {"apply_to": list(d.apply_to), "low": repr(d.low),
+                                                     "high": repr(d.high)}
+                                       for d in config.dispersions.dispersions]},
+        "tolerances": TOLERANCES,
+        "status": result.status, "message": result.message,
+        "this_invocation": {"submitted": result.submitted, "stored": result.stored,
+                            "duplicates_ignored": result.duplicates, "failed": result.failed,
+                            "workers": result.workers, "wall_time_s": result.wall_time_s,
+                            "run_time_s": result.run_time_s,
+                            "runs_per_minute": result.runs_per_minute
+                            if math.isfinite(result.runs_per_minute) else None},
+        "store": {"path": str(store.path), "rows": store.count()},
+        "per_controller": per,
+    }
+
+
+def _write_json_atomic(path: Path, obj: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".part")
+    tmp.write_text(json.dumps(obj, indent=2, allow_nan=False, default=str) + "\n")
+    os.replace(tmp, path)
+
+
+def plot_campaign(store: RunStore, controllers: Sequence[str], out_dir: Path) -> list[Path]:
+    """Write ``final_weight.png`` and ``terminal_errors.png``; return their paths."""
+    import matplotlib
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    data = {c: [r for r in store.rows(c) if r.status == "ok"] for c in controllers}
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for c in controllers:
+        w = [r.outputs.get("final_weight_lb") for r in data[c]]
+        w = [v for v in w if isinstance(v, (int, float)) and math.isfinite(v)]
+        if w:
+            ax.hist(w, bins=min(20, max(5, len(w) // 3)), alpha=0.5, label=f"{c} (n={len(w)})")
+    ax.set_xlabel("final weight, lb")
+    ax.set_ylabel("runs")
+    ax.set_title("Final weight at engine cut-off, dispersed runs")
+    ax.legend()
+    fig.tight_layout()
+    p = Path(out_dir) / "final_weight.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+
+    labels = {"h_ft": "h error, ft", "V_ft_s": "V error, ft/s", "gamma_deg": "gamma error, deg"}
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4))
+    for ax, (k, label) in zip(axes, labels.items()):
+        series = [[v for v in (_terminal(r.outputs, k) for r in data[c]) if v is not None]
+                  for c in controllers]
+        for i, s in enumerate(series):
+            x = np.full(len(s), i) + np.linspace(-0.15, 0.15, len(s)) if s else []
+            ax.plot(x, s, "o", ms=3, alpha=0.6)
+        ax.axhspan(-TOLERANCES[k], TOLERANCES[k], color="g", alpha=0.15, label="tolerance")
+        ax.set_xticks(range(len(controllers)))
+        ax.set_xticklabels(controllers, rotation=20)
+        ax.set_yscale("symlog", linthresh=TOLERANCES[k])
+        ax.set_title(label)
+    axes[0].legend()
+    fig.suptitle("Terminal errors at cut-off, per controller (same draws)")
+    fig.tight_layout()
+    p = Path(out_dir) / "terminal_errors.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    return paths

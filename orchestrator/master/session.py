@@ -1,0 +1,197 @@
+"""A session: the FMU instances of one run, their wiring, parameters, initialization, events and recorder."""
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping, Optional
+
+from orchestrator.master import recorder as rec
+from orchestrator.master.errors import MasterError, StepFailure
+from orchestrator.master.instance import _STATUS_LABEL, FmuComponent, pin_fmus_package
+from orchestrator.master.settings import MasterSettings
+from orchestrator.ssp import SystemStructure, effective_parameters
+
+if TYPE_CHECKING:
+    from orchestrator.master.result import RunResult
+
+
+class Session:
+    """The FMU instances of one run, their wiring and the recorder.
+
+    Use as a context manager; :meth:`close` terminates and frees every
+    instance and removes the scratch folder -- except after an fmi2Fatal
+    (:attr:`fatal`), when no FMI function may be called on any instance (FMI
+    2.0): then the instances are left allocated. (With pythonfmu 0.7.0,
+    ``fmi2FreeInstance`` after a Python exception in ``do_step`` corrupts the
+    host process's memory: a later garbage collection segfaults.)
+    """
+
+    def __init__(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
+                 out_dir: Path, settings: MasterSettings) -> None:
+        self.structure = structure
+        self.settings = settings
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self._tmp = tempfile.mkdtemp(prefix="orchestrator_")
+        self.components: dict[str, FmuComponent] = {}
+        self.recorder: Optional[rec.CsvRecorder] = None
+        self.applied: dict[str, dict[str, Any]] = {}
+        self.log_sink: dict[str, list[tuple[int, str, str]]] = {}
+        self.fatal = False
+        self.events_done = 0
+        try:
+            self._setup(structure, model_descriptions, settings)
+        except Exception:
+            self.close()
+            raise
+
+    def _setup(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
+               settings: MasterSettings) -> None:
+        self.fmus_package = pin_fmus_package()
+        for c in structure.components:
+            self.components[c.name] = FmuComponent(c.name, c.fmu, model_descriptions[c.name], Path(self._tmp),
+                                                   self.log_sink)
+        s = settings
+        if s.plant not in self.components:
+            raise MasterError(f"{structure.display}: plant {s.plant!r} is not a component")
+        self.plant = self.components[s.plant]
+        self.controllers = [self.components[c.name] for c in structure.components if c.name != s.plant]
+        # Inputs of each component: (input name, source component, source output, factor, offset).
+        self.wiring: dict[str, list[tuple[str, str, str, float, float]]] = {n: [] for n in self.components}
+        for cn in structure.connections:
+            self.wiring[cn.end_element].append((cn.end_connector, cn.start_element, cn.start_connector,
+                                                cn.factor, cn.offset))
+        # The controller whose t_f_pred sizes stage 2.
+        if s.controller is not None:
+            self.controller = self.components[s.controller]
+        else:
+            cands = [c for c in self.controllers if s.tf_pred_output in c.variables
+                     and c.variables[s.tf_pred_output].causality == "output"]
+            if len(cands) != 1:
+                raise MasterError(f"{structure.display}: cannot tell the controller: "
+                                  f"{len(cands)} components output {s.tf_pred_output!r}; "
+                                  "name it in the MasterSettings annotation (controller=...)")
+            self.controller = cands[0]
+        self._require(self.controller, s.tf_pred_output, "output", "Real")
+        self._require(self.plant, s.burning_output, "output", "Boolean")
+        self._require(self.plant, s.stage_time_parameter, "parameter", "Real")
+        self.columns: list[tuple[str, str]] = [(n, v.name) for n, comp in self.components.items()
+                                               for v in comp.outputs]
+
+
+    def _require(self, comp: FmuComponent, name: str, causality: str, typ: str) -> None:
+        v = comp.variables.get(name)
+        if v is None or v.causality != causality or v.type != typ:
+            have = f"{v.causality} {v.type}" if v is not None else "no such variable"
+            raise MasterError(f"{self.structure.display}: component {comp.name!r} needs a {typ} {causality} "
+                              f"{name!r} for its role in the master ({have}); set the role name in the "
+                              "MasterSettings annotation")
+
+    # -- setup ------------------------------------------------------------
+    def initialize(self, start_time_s: float, overrides: Mapping[str, Mapping[str, Any]] = {}) -> None:  # noqa: B006
+        """setupExperiment, bound parameters (+ overrides), initialization; first outputs read."""
+        for c in self.structure.components:
+            comp = self.components[c.name]
+            comp.slave.setupExperiment(startTime=start_time_s)
+            params = {name: p.value for name, p in effective_parameters(c).items()}
+            params.update(overrides.get(c.name, {}))
+            for name, value in params.items():
+                try:
+                    comp.set(name, value)
+                except Exception as exc:  # noqa: BLE001
+                    raise StepFailure(c.name, start_time_s, f"setting parameter {c.name}.{name} = {value!r} "
+                                      f"failed: {exc}; {comp.last_error()}", name) from None
+            self.applied[c.name] = params
+        for comp in self.components.values():
+            try:
+                comp.slave.enterInitializationMode()
+                comp.slave.exitInitializationMode()
+            except Exception as exc:  # noqa: BLE001
+                raise StepFailure(comp.name, start_time_s, f"initialization of {comp.name!r} failed: {exc}; "
+                                  f"FMU log: {comp.last_error()}", kind="initialization") from None
+            comp.read_outputs()
+        # A plant that refuses its own initialization logs an error but returns OK (pythonfmu):
+        for comp in self.components.values():
+            errs = [m for m in comp.messages if m[0] >= 3]
+            if errs:
+                raise StepFailure(comp.name, start_time_s, f"{comp.name!r} logged an error during "
+                                  f"initialization: {errs[-1][2]}", kind="initialization")
+
+    def open_recorder(self, csv_name: str = "trajectory.csv") -> None:
+        units = {n: {v.name: v.unit for v in comp.outputs} for n, comp in self.components.items()}
+        cols = [rec.column_name(n, var, units[n][var]) for n, var in self.columns]
+        self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols)
+
+    def record(self, t: float) -> None:
+        self.recorder.record(t, [self.components[n].values[var] for n, var in self.columns])
+
+    # -- stepping ---------------------------------------------------------
+    def set_inputs(self, comp: FmuComponent, source: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                   t: float = math.nan) -> None:
+        """Set ``comp``'s connected inputs from the current (or given snapshot of) outputs."""
+        for inp, src_comp, src_var, factor, offset in self.wiring[comp.name]:
+            values = source[src_comp] if source is not None else self.components[src_comp].values
+            v = values[src_var]
+            if isinstance(v, float):
+                v = factor * v + offset
+            try:
+                comp.set(inp, v)
+            except Exception as exc:  # noqa: BLE001
+                raise StepFailure(comp.name, t, f"setting input {comp.name}.{inp} = {v!r} failed: {exc}; "
+                                  f"FMU log: {comp.last_error()}", inp) from None
+
+    def apply_events(self, t: float, result: "RunResult") -> None:
+        """Apply the scenario events due at ``t`` (time_s <= t + 1e-9), each once, in time order."""
+        events = self.settings.events
+        while self.events_done < len(events) and events[self.events_done].time_s <= t + 1e-9:
+            ev = events[self.events_done]
+            self.events_done += 1
+            comp = self.components[ev.component]
+            try:
+                comp.set(ev.variable, ev.value)
+            except Exception as exc:  # noqa: BLE001
+                raise StepFailure(comp.name, t, f"event at {ev.time_s!r} s: setting {comp.name}.{ev.variable} = "
+                                  f"{ev.value!r} failed: {exc}; FMU log: {comp.last_error()}", ev.variable,
+                                  kind="event") from None
+            result.notes.append(f"event applied at t = {t!r} s (scheduled {ev.time_s!r} s): "
+                                f"{comp.name}.{ev.variable} = {ev.value!r}")
+
+    def step_component(self, comp: FmuComponent, t: float, dt: float) -> None:
+        """doStep and read the outputs; a failure or a NaN output raises :class:`StepFailure`."""
+        try:
+            comp.do_step(t, dt)
+        except Exception as exc:  # noqa: BLE001 -- FMICallException or anything from ctypes
+            status = getattr(exc, "status", None)
+            label = _STATUS_LABEL.get(status, "exception") if status is not None else "exception"
+            if status == 4:
+                self.fatal = True
+            log = comp.last_error()
+            raise StepFailure(comp.name, t, f"{comp.name}.doStep(t = {t!r} s, dt = {dt!r} s) failed "
+                              f"({label}): {exc}" + (f"; FMU log: {log}" if log else ""),
+                              kind=f"fmi2{label.capitalize()}" if status is not None else "exception") from None
+        try:
+            comp.read_outputs()
+        except Exception as exc:  # noqa: BLE001
+            raise StepFailure(comp.name, t + dt, f"reading the outputs of {comp.name} failed: {exc}",
+                              kind="exception") from None
+        bad = comp.first_nan()
+        if bad is not None:
+            raise StepFailure(comp.name, t, f"output {comp.name}.{bad} is NaN after the step from "
+                              f"t = {t!r} s (dt = {dt!r} s)", bad, kind="nan")
+
+    # -- clean up ---------------------------------------------------------
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        if not self.fatal:
+            for comp in getattr(self, "components", {}).values():
+                comp.free()
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
