@@ -357,9 +357,11 @@ def test_regular_install_builds_and_runs_the_default_scenario_from_an_empty_fold
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] == "ok", summary["message"]
         assert all(re.fullmatch(r"[a-z]+_fmu_[0-9a-f]{12}", f["code"]) for f in summary["fmus"].values())
-    check = ("from orchestrator import campaign, compare, ssp; "
-             "print(ssp.SSP_DIR, campaign.DEFAULT_DISPERSIONS.is_file(), compare.CLOSED_LOOP_SSD.is_file())")
+    check = ("from orchestrator import ssp; from orchestrator.campaign.config import DEFAULT_DISPERSIONS; "
+             "from orchestrator.comparison.runs import CLOSED_LOOP_SSD; "
+             "print(ssp.SSP_DIR, DEFAULT_DISPERSIONS.is_file(), CLOSED_LOOP_SSD.is_file())")
     proc = subprocess.run([str(installed_python), "-I", "-c", check], cwd=folder, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
     ssp_dir, dispersions, closed = proc.stdout.split()
     assert Path(ssp_dir).parts[-2:] == ("orchestrator", "scenarios") and dispersions == closed == "True"
 

@@ -50,8 +50,9 @@ from typing import Optional
 #: Names given by the build: ``<name>_<12 hex digits>``.
 _TAGGED = re.compile(r"^(?P<base>[A-Za-z_][A-Za-z0-9_]*)_(?P<tag>[0-9a-f]{12})$")
 
-#: pythonfmu versions whose native wrapper has the defects of items 3 and 4.
-_PYTHONFMU_DEFECTS = ("0.7.0",)
+#: (runtime package, version) whose native wrapper has the defects of items 3 and 4 (verified:
+#: pythonfmu 0.7.0's PySlaveInstance.cpp and fmi2.cpp; add another only after checking its sources).
+_NATIVE_DEFECTS = frozenset({("pythonfmu", "0.7.0")})
 
 
 def is_built_name(name: str) -> bool:
@@ -80,7 +81,7 @@ def settle(slave: object, resources: Optional[str]) -> None:
     _restore_sys_path(resources)
     runtime = next((p for p in packages if _TAGGED.match(p).group("base").startswith("pythonfmu")), None)
     version = getattr(sys.modules.get(f"{runtime}._version"), "__version__", None) if runtime else None
-    if version in _PYTHONFMU_DEFECTS:
+    if runtime is not None and (_TAGGED.match(runtime).group("base"), version) in _NATIVE_DEFECTS:
         _return_slave_module_reference(slave_module)
         _empty_native_interpreter_state(resources)
 
