@@ -4,8 +4,10 @@
     Build the FMUs into ``build/`` (orchestrator/build.py) and pack the
     scenarios ``ssp/*.ssd`` into ``build/<name>.ssp`` with them.
 ``run FILE``
-    Run one scenario (``.ssp`` archive or ``.ssd`` file) with the Gauss-Seidel
-    master (orchestrator/master/run.py). For an ``.ssd``, each component's FMU is
+    Run one scenario (``.ssp`` archive or ``.ssd`` file) on the schedule its
+    master annotation selects (orchestrator/master/run.py): ``fixed`` (any
+    system, startTime to stopTime, ``--step-size``, ``--algorithm``; the default
+    without the annotation) or ``staged-ascent`` (``--steps-per-stage``). For an ``.ssd``, each component's FMU is
     looked for at its ``source`` relative to the SSD (the archive layout
     ``resources/X.fmu``), then as ``X.fmu`` in each ``--fmu-dir`` (default:
     ``./build``, then ``<repository>/build``). Writes ``trajectory.csv``,
@@ -72,6 +74,14 @@ def add_run_arguments(parser: argparse.ArgumentParser, jacobi: bool = False) -> 
         parser.add_argument("--stop-time", type=float, default=None,
                             help="give up at this time, s (default: the scenario's stopTime, else 600)")
     else:
+        parser.add_argument("--step-size", type=float, default=None,
+                            help="fixed schedule: communication step, s (default: the master annotation's "
+                                 "stepSize, else the FMUs' smallest DefaultExperiment stepSize, else "
+                                 "(stopTime - startTime) / 500)")
+        parser.add_argument("--stop-time", type=float, default=None,
+                            help="fixed schedule: stop time, s (default: the SSD's DefaultExperiment stopTime)")
+        parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default=None,
+                            help="fixed schedule: stepping algorithm (default: the annotation's, gauss-seidel)")
         parser.add_argument("--steps-per-stage", type=int, default=None,
                             help="communication steps in each stage (default: the scenario's, 400)")
         parser.add_argument("--steps-stage1", type=int, default=None, help="steps in stage 1")
@@ -83,16 +93,20 @@ def add_run_arguments(parser: argparse.ArgumentParser, jacobi: bool = False) -> 
 def _print_result(result: Any, out: Path) -> None:
     s = result
     print(f"{s.status}: {s.message}")
-    if s.status == "ok":
+    if s.status == "ok" and "fixed" not in s.steps:
         te = s.terminal_error
         fmt = lambda v, f: "n/a" if v is None else format(v, f)  # noqa: E731
         print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error "
               f"h {fmt(te.get('h_ft'), '.3f')} ft, V {fmt(te.get('V_ft_s'), '.4f')} ft/s, "
               f"gamma {fmt(te.get('gamma_deg'), '.5f')} deg")
     steps = s.steps
-    print(f"  steps: stage 1 {steps['stage1']}, stage 2 {steps['stage2']}, extra {steps['extra']}; "
-          f"{s.rows} rows; wall {s.wall_time_s:.2f} s (controller {s.guidance_time_s:.2f} s, "
-          f"plant {s.plant_time_s:.2f} s)")
+    if "fixed" in steps:
+        print(f"  steps: {steps['fixed']} ({s.master}); {s.rows} rows; wall {s.wall_time_s:.2f} s (doStep: "
+              + ", ".join(f"{n} {t:.3f} s" for n, t in s.step_time_s.items()) + ")")
+    else:
+        print(f"  steps: stage 1 {steps['stage1']}, stage 2 {steps['stage2']}, extra {steps['extra']}; "
+              f"{s.rows} rows; wall {s.wall_time_s:.2f} s (controller {s.guidance_time_s:.2f} s, "
+              f"plant {s.plant_time_s:.2f} s)")
     print(f"  results in {out}")
 
 
@@ -111,7 +125,23 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
                 result = master.run_jacobi(structure, mds, out, step_size_s=args.step_size,
                                            stop_time_s=args.stop_time, settings=sc.settings, overrides=typed,
                                            plot=not args.no_plot)
+            elif sc.settings.schedule == "fixed":
+                staged = [f for f, v in (("--steps-per-stage", args.steps_per_stage), ("--steps-stage1", args.steps_stage1),
+                                         ("--steps-stage2", args.steps_stage2),
+                                         ("--max-extra-steps", args.max_extra_steps)) if v is not None]
+                if staged:
+                    raise ValueError(f"{staged[0]} applies to the staged-ascent schedule; this scenario runs on "
+                                     "the fixed schedule (use --step-size)")
+                result = master.run_fixed(structure, mds, out, settings=sc.settings, step_size_s=args.step_size,
+                                          stop_time_s=args.stop_time, algorithm=args.algorithm, overrides=typed,
+                                          plot=not args.no_plot)
             else:
+                fixed_only = [f for f, v in (("--step-size", args.step_size), ("--stop-time", args.stop_time),
+                                             ("--algorithm", args.algorithm)) if v is not None]
+                if fixed_only:
+                    raise ValueError(f"{fixed_only[0]} applies to the fixed schedule; this scenario runs on the "
+                                     "staged-ascent schedule (its master annotation), whose steps are set by "
+                                     "--steps-per-stage")
                 settings = sc.settings
                 n1 = args.steps_stage1 or args.steps_per_stage
                 n2 = args.steps_stage2 or args.steps_per_stage
@@ -162,7 +192,7 @@ def build_parser(argv: Optional[Sequence[str]] = None) -> argparse.ArgumentParse
     p = sub.add_parser("build", help="build the FMUs and pack the .ssp scenarios into build/")
     build.add_arguments(p)
     p.set_defaults(func=build.main)
-    p = sub.add_parser("run", help="run a scenario (.ssp or .ssd) with the Gauss-Seidel master")
+    p = sub.add_parser("run", help="run a scenario (.ssp or .ssd) on its schedule (fixed or staged-ascent)")
     add_run_arguments(p)
     p.set_defaults(func=run_main)
     p = sub.add_parser("jacobi", help="run a scenario with a plain fixed-step Jacobi master")

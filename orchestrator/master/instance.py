@@ -8,12 +8,17 @@ from pathlib import Path
 from typing import Any, Optional
 
 from orchestrator.ssp import safe_extract
+from orchestrator.ssp.resolve import type_family as real_type
 
 _STATUS_LABEL = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
 
 class FmuComponent:
-    """One co-simulation instance driven through fmpy's ``FMU2Slave``.
+    """One co-simulation instance driven through fmpy's ``FMU2Slave`` (FMI 2.0) or ``FMU3Slave`` (FMI 3.0).
+
+    Values are set and read by variable name in the FMI 2.0 type families (Real, Integer,
+    Boolean, String); FMI 3.0 Float32/Float64 are Real, the integer types Integer. FMI 3.0
+    scalars only (no arrays, clocks, binaries).
 
     Parameters
     ----------
@@ -24,23 +29,26 @@ class FmuComponent:
     model_description
         fmpy's model description of ``fmu``.
     workdir : Path
-        Where to unpack it.
-    logging_on : bool, optional
-        ``loggingOn`` of the instantiation.
+        Where to unpack it (``workdir/fmu_<name>``).
     log_sink : dict, optional
         ``instance name -> list of messages``, shared by the components of one
         run: pythonfmu 0.7.0 delivers every instance's log messages to the
         logger of the instance created last, so messages are routed by the
         instance name they carry, not by the callback that received them.
+        (FMI 3.0 log messages carry no instance name: they go to this instance.)
+    logging_on : bool, optional
+        ``loggingOn`` of the instantiation.
 
     Attributes
     ----------
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"``.
     outputs : list
         The output variables (fmpy ``ModelVariable``), in model-description order.
     values : dict
         The latest output values read, by name.
     messages : list of (int, str, str)
-        Log messages (fmi2Status, category, text) from the FMU.
+        Log messages (status, category, text) from the FMU.
     step_time_s : float
         Wall time spent in doStep, s.
     """
@@ -48,14 +56,10 @@ class FmuComponent:
     def __init__(self, name: str, fmu: Path, model_description: Any, workdir: Path,
                  log_sink: Optional[dict[str, list[tuple[int, str, str]]]] = None, *,
                  logging_on: bool = True) -> None:
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
-
         self.name = name
         self.fmu_path = Path(fmu)
         self.md = model_description
+        self.fmi_version = "3.0" if str(model_description.fmiVersion).startswith("3") else "2.0"
         self.variables = {v.name: v for v in model_description.modelVariables}
         self.outputs = [v for v in model_description.modelVariables if v.causality == "output"]
         self.values: dict[str, Any] = {}
@@ -70,6 +74,16 @@ class FmuComponent:
         unzip = Path(workdir) / f"fmu_{name}"
         safe_extract(self.fmu_path, unzip)
         self.unzip_dir = unzip
+        if self.fmi_version == "3.0":
+            self._instantiate3(unzip, logging_on)
+        else:
+            self._instantiate2(unzip, logging_on)
+
+    def _instantiate2(self, unzip: Path, logging_on: bool) -> None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
 
         sink = self._sink
 
@@ -85,66 +99,88 @@ class FmuComponent:
         addLoggerProxy(byref(cb))
         self._callbacks = cb  # keep the ctypes callbacks alive with the instance
         self._logger = logger
-        self.slave = FMU2Slave(guid=model_description.guid, unzipDirectory=str(unzip),
-                               modelIdentifier=model_description.coSimulation.modelIdentifier,
-                               instanceName=name)
+        md = self.md
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip),
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
         self.slave.instantiate(callbacks=cb, loggingOn=logging_on)
+
+    def _instantiate3(self, unzip: Path, logging_on: bool) -> None:
+        from fmpy.fmi3 import FMU3Slave
+
+        messages = self._sink[self.name]
+
+        def log_message(env, status, category, message):  # noqa: ARG001 (fmpy's signature)
+            messages.append((int(status), (category or b"").decode("utf-8", "replace"),
+                             (message or b"").decode("utf-8", "replace")))
+
+        self._logger = log_message
+        md = self.md
+        self.slave = FMU3Slave(guid=md.guid, unzipDirectory=str(unzip),
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        self.slave.instantiate(loggingOn=logging_on, logMessage=log_message)
 
     @property
     def messages(self) -> list[tuple[int, str, str]]:
-        """Log messages (fmi2Status, category, text) this instance sent."""
+        """Log messages (status, category, text) this instance sent."""
         return self._sink.setdefault(self.name, [])
 
     # -- values ---------------------------------------------------------
+    def _setter(self, typ: str):
+        sl = self.slave
+        if self.fmi_version == "2.0":
+            return {"Real": (sl.setReal, float), "Integer": (sl.setInteger, int), "Enumeration": (sl.setInteger, int),
+                    "Boolean": (sl.setBoolean, bool), "String": (sl.setString, str)}.get(typ)
+        fn = getattr(sl, f"set{typ}", None) if typ != "Enumeration" else sl.setInt64
+        conv = {"Real": float, "Integer": int, "Boolean": bool, "String": str}.get(real_type(typ))
+        return (fn, conv) if fn is not None and conv is not None else None
+
+    def _getter(self, typ: str):
+        sl = self.slave
+        if self.fmi_version == "2.0":
+            return {"Real": (sl.getReal, float), "Integer": (sl.getInteger, int), "Enumeration": (sl.getInteger, int),
+                    "Boolean": (sl.getBoolean, bool), "String": (sl.getString, _text)}.get(typ)
+        fn = getattr(sl, f"get{typ}", None) if typ != "Enumeration" else sl.getInt64
+        conv = {"Real": float, "Integer": int, "Boolean": bool, "String": _text}.get(real_type(typ))
+        return (fn, conv) if fn is not None and conv is not None else None
+
     def set(self, name: str, value: Any) -> None:
         """Set one variable by name, by its declared type."""
         v = self.variables[name]
-        vr = [v.valueReference]
-        if v.type == "Real":
-            self.slave.setReal(vr, [float(value)])
-        elif v.type in ("Integer", "Enumeration"):
-            self.slave.setInteger(vr, [int(value)])
-        elif v.type == "Boolean":
-            self.slave.setBoolean(vr, [bool(value)])
-        elif v.type == "String":
-            self.slave.setString(vr, [str(value)])
-        else:
+        acc = self._setter(v.type)
+        if acc is None:
             raise TypeError(f"{self.name}.{name}: type {v.type} not supported")
+        fn, conv = acc
+        fn([v.valueReference], [conv(value)])
 
     def get(self, name: str) -> Any:
         """Read one variable by name."""
         v = self.variables[name]
-        vr = [v.valueReference]
-        if v.type == "Real":
-            return float(self.slave.getReal(vr)[0])
-        if v.type in ("Integer", "Enumeration"):
-            return int(self.slave.getInteger(vr)[0])
-        if v.type == "Boolean":
-            return bool(self.slave.getBoolean(vr)[0])
-        s = self.slave.getString(vr)[0]
-        return s.decode("utf-8") if isinstance(s, bytes) else s
+        acc = self._getter(v.type)
+        if acc is None:
+            raise TypeError(f"{self.name}.{name}: type {v.type} not supported")
+        fn, conv = acc
+        return conv(fn([v.valueReference])[0])
 
     def read_outputs(self) -> dict[str, Any]:
         """Read every output (one FMI call per type) into :attr:`values`; return it."""
         for typ, vs in self._by_type.items():
-            vrs = [v.valueReference for v in vs]
-            if typ == "Real":
-                got = [float(x) for x in self.slave.getReal(vrs)]
-            elif typ in ("Integer", "Enumeration"):
-                got = [int(x) for x in self.slave.getInteger(vrs)]
-            elif typ == "Boolean":
-                got = [bool(x) for x in self.slave.getBoolean(vrs)]
-            else:
-                got = [x.decode("utf-8") if isinstance(x, bytes) else x for x in self.slave.getString(vrs)]
+            acc = self._getter(typ)
+            if acc is None:
+                raise TypeError(f"{self.name}: outputs of type {typ} are not supported")
+            fn, conv = acc
+            got = [conv(x) for x in fn([v.valueReference for v in vs])]
             for v, x in zip(vs, got):
                 self.values[v.name] = x
         return self.values
 
     def first_nan(self) -> Optional[str]:
         """Name of the first Real output that is NaN, or None."""
-        for v in self._by_type.get("Real", ()):
-            if math.isnan(self.values[v.name]):
-                return v.name
+        for typ, vs in self._by_type.items():
+            if real_type(typ) != "Real":
+                continue
+            for v in vs:
+                if math.isnan(self.values[v.name]):
+                    return v.name
         return None
 
     def last_error(self) -> str:
@@ -155,10 +191,28 @@ class FmuComponent:
         return self.messages[-1][2] if self.messages else ""
 
     # -- life cycle -----------------------------------------------------
+    def setup_experiment(self, start_time_s: float, stop_time_s: Optional[float] = None) -> None:
+        """FMI 2.0 ``setupExperiment`` (FMI 3.0 takes the times at :meth:`enter_initialization`)."""
+        self._start, self._stop = start_time_s, stop_time_s
+        if self.fmi_version == "2.0":
+            self.slave.setupExperiment(startTime=start_time_s, stopTime=stop_time_s)
+
+    def enter_initialization(self) -> None:
+        if self.fmi_version == "2.0":
+            self.slave.enterInitializationMode()
+        else:
+            self.slave.enterInitializationMode(startTime=getattr(self, "_start", 0.0),
+                                               stopTime=getattr(self, "_stop", None))
+
+    def exit_initialization(self) -> None:
+        self.slave.exitInitializationMode()
+
     def do_step(self, t: float, dt: float) -> None:
         t0 = time.perf_counter()
         try:
-            self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+            out = self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+            if self.fmi_version == "3.0" and out is not None and out[1]:
+                raise RuntimeError(f"the FMU requested to terminate the simulation in doStep(t = {t!r} s)")
         finally:
             self.step_time_s += time.perf_counter() - t0
             self.steps += 1
@@ -176,6 +230,10 @@ class FmuComponent:
             self.slave.freeInstance()
         except Exception:  # noqa: BLE001
             pass
+
+
+def _text(x: Any) -> str:
+    return x.decode("utf-8") if isinstance(x, bytes) else x
 
 
 def pin_fmus_package() -> Optional[str]:

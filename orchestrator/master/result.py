@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
+from orchestrator.ssp.resolve import type_family
+from orchestrator.ssp.units import variable_unit
 
 if TYPE_CHECKING:
     from orchestrator.master.session import Session
@@ -60,6 +62,7 @@ class RunResult:
     steps: dict = field(default_factory=lambda: {"stage1": 0, "stage2": 0, "extra": 0})
     rows: int = 0
     wall_time_s: float = 0.0
+    step_time_s: dict = field(default_factory=dict)
     guidance_time_s: float = 0.0
     plant_time_s: float = 0.0
     setup_time_s: float = math.nan
@@ -83,6 +86,7 @@ class RunResult:
             "terminal_state_source": self.terminal_state_source, "targets": self.targets,
             "steps": self.steps, "rows": self.rows, "wall_time_s": self.wall_time_s,
             "guidance_time_s": self.guidance_time_s, "plant_time_s": self.plant_time_s,
+            "step_time_s": self.step_time_s,
             "setup_time_s": self.setup_time_s, "loop_time_s": self.loop_time_s,
             "staging_time_s": self.staging_time_s, "coast_after_cutoff_s": self.coast_after_cutoff_s,
             "controller_status_counts": self.controller_status_counts, "notes": self.notes,
@@ -172,3 +176,19 @@ def plot_run(result: RunResult, session: Session, png: Path) -> Optional[Path]:
         col = rec.column_name(comp, var, units[comp][var])
         series.append((col, data[:, header.index(col)], held))
     return rec.plot_trajectories(t, series, png, title=f"{session.structure.name}: {result.status}")
+
+
+def plot_outputs(result: RunResult, session: "Session", png: Path, max_series: int = 8) -> Optional[Path]:
+    """The PNG of the first ``max_series`` Real outputs against time, from the CSV (any system)."""
+    header, data = rec.read_csv(Path(result.files["csv"]))
+    if data.shape[0] < 2:
+        return None
+    series = []
+    for n, comp in session.components.items():
+        for v in comp.outputs:
+            col = rec.column_name(n, v.name, variable_unit(v))
+            if col in header and type_family(v.type) == "Real" and len(series) < max_series:
+                series.append((col, data[:, header.index(col)], False))
+    if not series:
+        return None
+    return rec.plot_trajectories(data[:, 0], series, png, title=f"{session.structure.name}: {result.status}")

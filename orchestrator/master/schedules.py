@@ -158,20 +158,44 @@ def jacobi_times(t0_s: float, step_s: float, stop_s: float) -> list[float]:
     return [t0_s + k * step_s for k in range(1, max(n, 0) + 1)]
 
 
+def fixed_times(t0_s: float, step_s: float, stop_s: float) -> list[float]:
+    """Communication points t_k = t0 + k step, the last one clipped to ``stop_s`` (fmpy's grid).
+
+    As ``fmpy.simulate_fmu`` does for co-simulation: stop when t_k is at ``stop_s`` (within
+    ``math.isclose``), and a point beyond ``stop_s`` becomes ``stop_s``.
+    """
+    out: list[float] = []
+    t = t0_s
+    k = 0
+    while not (t > stop_s or math.isclose(t, stop_s)):
+        k += 1
+        t = t0_s + k * step_s
+        if t > stop_s and not math.isclose(t, stop_s):
+            t = stop_s
+        out.append(t)
+    return out
+
+
 @dataclass
 class FixedStepSchedule:
-    """A constant step ``step_s`` from ``t0_s`` to the first point at or after ``stop_s`` (s)."""
+    """A constant step ``step_s`` from ``t0_s`` to ``stop_s`` (s).
+
+    ``clip_to_stop`` (default): the grid of :func:`fixed_times`, ending on ``stop_s``; else that
+    of :func:`jacobi_times`, ending at the first point at or after ``stop_s``.
+    """
 
     t0_s: float
     step_s: float
     stop_s: float
+    clip_to_stop: bool = True
     steps: int = 0
     _times: list = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_s) and self.step_s > 0.0):
             raise ValueError(f"step_size_s = {self.step_s!r}: expected > 0")
-        self._times = jacobi_times(self.t0_s, self.step_s, self.stop_s)
+        grid = fixed_times if self.clip_to_stop else jacobi_times
+        self._times = grid(self.t0_s, self.step_s, self.stop_s)
 
     @property
     def done(self) -> bool:

@@ -5,13 +5,14 @@ import math
 import shutil
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Optional
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.instance import _STATUS_LABEL, FmuComponent, pin_fmus_package
+from orchestrator.master.instance import _STATUS_LABEL, FmuComponent, pin_fmus_package, real_type
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure, effective_parameters
+from orchestrator.ssp.units import variable_unit
 
 if TYPE_CHECKING:
     from orchestrator.master.result import RunResult
@@ -53,16 +54,31 @@ class Session:
         for c in structure.components:
             self.components[c.name] = FmuComponent(c.name, c.fmu, model_descriptions[c.name], Path(self._tmp),
                                                    self.log_sink)
-        s = settings
-        if s.plant not in self.components:
-            raise MasterError(f"{structure.display}: plant {s.plant!r} is not a component")
-        self.plant = self.components[s.plant]
-        self.controllers = [self.components[c.name] for c in structure.components if c.name != s.plant]
         # Inputs of each component: (input name, source component, source output, factor, offset).
         self.wiring: dict[str, list[tuple[str, str, str, float, float]]] = {n: [] for n in self.components}
         for cn in structure.connections:
             self.wiring[cn.end_element].append((cn.end_connector, cn.start_element, cn.start_connector,
                                                 cn.factor, cn.offset))
+        self.columns: list[tuple[str, str]] = [(n, v.name) for n, comp in self.components.items()
+                                               for v in comp.outputs]
+        self.plant: Optional[FmuComponent] = None
+        self.controller: Optional[FmuComponent] = None
+        self.controllers: list[FmuComponent] = []
+
+    def bind_roles(self) -> None:
+        """The staged-ascent roles: plant, controllers (every other component), the controller
+        whose prediction sizes stage 2; their role variables checked.
+
+        Raises
+        ------
+        MasterError
+            A role that no component or variable fills (naming the annotation attribute to set).
+        """
+        s, structure = self.settings, self.structure
+        if s.plant not in self.components:
+            raise MasterError(f"{structure.display}: plant {s.plant!r} is not a component")
+        self.plant = self.components[s.plant]
+        self.controllers = [self.components[c.name] for c in structure.components if c.name != s.plant]
         # The controller whose t_f_pred sizes stage 2.
         if s.controller is not None:
             self.controller = self.components[s.controller]
@@ -77,24 +93,29 @@ class Session:
         self._require(self.controller, s.tf_pred_output, "output", "Real")
         self._require(self.plant, s.burning_output, "output", "Boolean")
         self._require(self.plant, s.stage_time_parameter, "parameter", "Real")
-        self.columns: list[tuple[str, str]] = [(n, v.name) for n, comp in self.components.items()
-                                               for v in comp.outputs]
-
 
     def _require(self, comp: FmuComponent, name: str, causality: str, typ: str) -> None:
         v = comp.variables.get(name)
-        if v is None or v.causality != causality or v.type != typ:
+        if v is None or v.causality != causality or real_type(v.type) != typ:
             have = f"{v.causality} {v.type}" if v is not None else "no such variable"
             raise MasterError(f"{self.structure.display}: component {comp.name!r} needs a {typ} {causality} "
                               f"{name!r} for its role in the master ({have}); set the role name in the "
                               "MasterSettings annotation")
 
     # -- setup ------------------------------------------------------------
-    def initialize(self, start_time_s: float, overrides: Mapping[str, Mapping[str, Any]] = {}) -> None:  # noqa: B006
-        """setupExperiment, bound parameters (+ overrides), initialization; first outputs read."""
+    def initialize(self, start_time_s: float, overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
+                   order: Optional[Sequence[str]] = None, stop_time_s: Optional[float] = None) -> None:
+        """setupExperiment, bound parameters (+ overrides), initialization; first outputs read.
+
+        With ``order`` (a stepping order), connected inputs are propagated along it inside
+        initialization mode and once more after it (so that the first row is consistent along
+        acyclic chains, direct feedthrough included); without, the FMUs initialize on their
+        bound values and start values alone (the staged-ascent schedule: its controllers get
+        their inputs at the first step).
+        """
         for c in self.structure.components:
             comp = self.components[c.name]
-            comp.slave.setupExperiment(startTime=start_time_s)
+            comp.setup_experiment(start_time_s, stop_time_s)
             params = {name: p.value for name, p in effective_parameters(c).items()}
             params.update(overrides.get(c.name, {}))
             for name, value in params.items():
@@ -104,14 +125,17 @@ class Session:
                     raise StepFailure(c.name, start_time_s, f"setting parameter {c.name}.{name} = {value!r} "
                                       f"failed: {exc}; {comp.last_error()}", name) from None
             self.applied[c.name] = params
-        for comp in self.components.values():
-            try:
-                comp.slave.enterInitializationMode()
-                comp.slave.exitInitializationMode()
-            except Exception as exc:  # noqa: BLE001
-                raise StepFailure(comp.name, start_time_s, f"initialization of {comp.name!r} failed: {exc}; "
-                                  f"FMU log: {comp.last_error()}", kind="initialization") from None
-            comp.read_outputs()
+        if order is None:
+            for comp in self.components.values():
+                self._init_call(comp, start_time_s, comp.enter_initialization, comp.exit_initialization)
+                comp.read_outputs()
+        else:
+            for comp in self.components.values():
+                self._init_call(comp, start_time_s, comp.enter_initialization)
+            self.propagate(order, start_time_s)
+            for comp in self.components.values():
+                self._init_call(comp, start_time_s, comp.exit_initialization)
+            self.propagate(order, start_time_s)
         # A plant that refuses its own initialization logs an error but returns OK (pythonfmu):
         for comp in self.components.values():
             errs = [m for m in comp.messages if m[0] >= 3]
@@ -119,8 +143,28 @@ class Session:
                 raise StepFailure(comp.name, start_time_s, f"{comp.name!r} logged an error during "
                                   f"initialization: {errs[-1][2]}", kind="initialization")
 
+    @staticmethod
+    def _init_call(comp: FmuComponent, t: float, *calls: Any) -> None:
+        for call in calls:
+            try:
+                call()
+            except Exception as exc:  # noqa: BLE001
+                raise StepFailure(comp.name, t, f"initialization of {comp.name!r} failed: {exc}; "
+                                  f"FMU log: {comp.last_error()}", kind="initialization") from None
+
+    def propagate(self, order: Sequence[str], t: float) -> None:
+        """Along ``order``: set each component's connected inputs, then read its outputs."""
+        for name in order:
+            comp = self.components[name]
+            self.set_inputs(comp, t=t)
+            try:
+                comp.read_outputs()
+            except Exception as exc:  # noqa: BLE001
+                raise StepFailure(comp.name, t, f"reading the outputs of {comp.name} failed: {exc}",
+                                  kind="exception") from None
+
     def open_recorder(self, csv_name: str = "trajectory.csv") -> None:
-        units = {n: {v.name: v.unit for v in comp.outputs} for n, comp in self.components.items()}
+        units = {n: {v.name: variable_unit(v) for v in comp.outputs} for n, comp in self.components.items()}
         cols = [rec.column_name(n, var, units[n][var]) for n, var in self.columns]
         self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols)
 

@@ -56,8 +56,19 @@ class Event(NamedTuple):
 
 @dataclass(frozen=True)
 class MasterSettings:
-    """Master settings of a scenario (the SSD annotation, see the module docstring)."""
+    """Master settings of a scenario (the SSD annotation, see the module docstring).
 
+    ``schedule`` selects the schedule: ``"fixed"`` (any system: startTime to stopTime at
+    ``step_size_s``, components in ``algorithm`` order) or ``"staged-ascent"`` (the report's
+    schedule, with the roles below). The dataclass default is ``"staged-ascent"``, what an
+    annotation without a ``schedule`` attribute means (the scenarios written before there was a
+    choice); a scenario without the annotation gets ``"fixed"`` (:func:`parse_settings`).
+    """
+
+    schedule: str = "staged-ascent"
+    algorithm: str = "gauss-seidel"
+    step_size_s: Optional[float] = None
+    order: tuple[str, ...] = ()
     steps_stage1: int = 400
     steps_stage2: int = 400
     max_extra_steps: int = 50
@@ -81,8 +92,16 @@ class MasterSettings:
     #: Scenario events (``Event`` children of MasterSettings), by time.
     events: tuple[Event, ...] = ()
 
-#: MasterSettings attribute in XML -> (field, type).
-_MASTER_ATTRS: dict[str, tuple[str, type]] = {
+#: Schedules (``schedule`` attribute) and algorithms of the fixed schedule (``algorithm``).
+SCHEDULES: tuple[str, ...] = ("fixed", "staged-ascent")
+ALGORITHMS: tuple[str, ...] = ("gauss-seidel", "jacobi")
+
+#: MasterSettings attribute in XML -> (field, type); "pairs" is ``a:b,c:d``, "names" ``a,b,c``.
+_MASTER_ATTRS: dict[str, tuple[str, Any]] = {
+    "schedule": ("schedule", SCHEDULES),
+    "algorithm": ("algorithm", ALGORITHMS),
+    "stepSize": ("step_size_s", float),
+    "order": ("order", "names"),
     "stepsStage1": ("steps_stage1", int),
     "stepsStage2": ("steps_stage2", int),
     "maxExtraSteps": ("max_extra_steps", int),
@@ -96,6 +115,8 @@ _MASTER_ATTRS: dict[str, tuple[str, type]] = {
     "stageTimeParameter": ("stage_time_parameter", str),
     "startTimeParameter": ("start_time_parameter", str),
     "statusOutput": ("status_output", str),
+    "cutoffStateOutputs": ("cutoff_state_outputs", "pairs"),
+    "targets": ("targets", "pairs"),
 }
 
 
@@ -111,7 +132,7 @@ def parse_settings(structure: SystemStructure) -> MasterSettings:
     settings = MasterSettings()
     found = structure.annotation(MASTER_ANNOTATION_TYPE)
     if not found:
-        return settings
+        return replace(settings, schedule="fixed")
     ann = found[0]
     if len(found) > 1:
         raise SSPError(display, f'<ssc:Annotation type="{MASTER_ANNOTATION_TYPE}"> (line {found[1].line})',
@@ -142,6 +163,28 @@ def parse_settings(structure: SystemStructure) -> MasterSettings:
             if v < (0 if attr == "maxExtraSteps" else 1):
                 raise SSPError(display, _describe(el, attr), f"{attr} = {v} is out of range")
             changes[fname] = v
+        elif typ is float:
+            try:
+                x = float(raw)
+            except ValueError:
+                raise SSPError(display, _describe(el, attr), f"{attr} must be a number") from None
+            if not (math.isfinite(x) and x > 0.0):
+                raise SSPError(display, _describe(el, attr), f"{attr} = {raw} must be finite and > 0")
+            changes[fname] = x
+        elif isinstance(typ, tuple):
+            if raw not in typ:
+                raise SSPError(display, _describe(el, attr), f"{attr} = {raw!r}: expected one of {', '.join(typ)}")
+            changes[fname] = raw
+        elif typ == "names":
+            changes[fname] = tuple(n.strip() for n in raw.split(",") if n.strip())
+        elif typ == "pairs":
+            pairs = []
+            for item in (x.strip() for x in raw.split(",") if x.strip()):
+                a, colon, b = item.partition(":")
+                if not colon or not a.strip() or not b.strip():
+                    raise SSPError(display, _describe(el, attr), f"{attr}: {item!r} is not name:name")
+                pairs.append((a.strip(), b.strip()))
+            changes[fname] = tuple(pairs)
         else:
             changes[fname] = raw
     events = []
@@ -181,14 +224,18 @@ def check_settings(structure: SystemStructure, model_descriptions: Mapping[str, 
     """
     d = structure.display
     names = [c.name for c in structure.components]
-    if settings.plant not in names:
+    for n in settings.order:
+        if n not in names:
+            raise SSPError(d, "<m:MasterSettings order>", f"order names {n!r}, not a component "
+                           f"(components: {', '.join(names)})")
+    if settings.schedule == "staged-ascent" and settings.plant not in names:
         raise SSPError(d, "<m:MasterSettings>", f"plant {settings.plant!r} is not a component "
                        f"(components: {', '.join(names)})")
     for ev in settings.events:
         if ev.component not in names:
             raise SSPError(d, f"<m:Event component=\"{ev.component}\"> (line {ev.line})",
                            f"component {ev.component!r} is not a component (components: {', '.join(names)})")
-    if settings.controller is not None and settings.controller not in names:
+    if settings.schedule == "staged-ascent" and settings.controller is not None and settings.controller not in names:
         raise SSPError(d, "<m:MasterSettings>", f"controller {settings.controller!r} is not a component "
                        f"(components: {', '.join(names)})")
     events = []

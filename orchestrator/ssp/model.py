@@ -33,6 +33,40 @@ class Connector:
 
 
 @dataclass(frozen=True)
+class Transform:
+    """An SSP transformation of a mapped parameter value.
+
+    ``kind`` is ``linear`` (``factor``, ``offset``: target = factor * source + offset, the source
+    already in the target's unit), ``boolean`` or ``integer`` (``table``: source -> target).
+    """
+
+    kind: str
+    factor: float = 1.0
+    offset: float = 0.0
+    table: tuple[tuple[Any, Any], ...] = ()
+    where: str = ""
+
+    def apply(self, value: Any, file: str = "", element: str = "") -> Any:
+        """The transformed value.
+
+        Raises
+        ------
+        SSPError
+            A mapping table without an entry for ``value``, or a linear transformation of a non-number.
+        """
+        from orchestrator.ssp.errors import SSPError
+
+        if self.kind == "linear":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise SSPError(file, element, f"a LinearTransformation needs a Real value, not {value!r}")
+            return self.factor * float(value) + self.offset
+        for a, b in self.table:
+            if a == value:
+                return b
+        raise SSPError(file, element, f"{self.where or self.kind + ' mapping'} has no entry for the value {value!r}")
+
+
+@dataclass(frozen=True)
 class ParameterValue:
     """One bound value: FMI variable name, type, Python value, unit, where it came from."""
 
@@ -43,6 +77,8 @@ class ParameterValue:
     file: str
     line: int = 0
     unit_definition: Optional[Unit] = None
+    #: A parameter mapping's transformation, applied after the unit conversion (then None).
+    transform: Optional["Transform"] = None
 
 
 @dataclass(frozen=True)
@@ -80,6 +116,8 @@ class Connection:
     factor: float = 1.0
     offset: float = 0.0
     line: int = 0
+    #: The connection's ssc:LinearTransformation (factor, offset), applied after the unit conversion.
+    transform: Optional[tuple[float, float]] = None
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from orchestrator.ssp.errors import SSPError
 from orchestrator.ssp.model import ParameterValue, SystemStructure, Unit
-from orchestrator.ssp.units import _unit_of, fmu_units, unit_conversion
+from orchestrator.ssp.units import _unit_of, fmu_units, unit_conversion, variable_unit
 from orchestrator.ssp.xmlio import refuse_doctype
 
 
@@ -73,9 +73,9 @@ def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
             raise
         except Exception as exc:  # noqa: BLE001 -- fmpy raises plain Exceptions
             raise SSPError(c.fmu, "modelDescription.xml", f"cannot read the FMU: {exc}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if md.fmiVersion not in ("2.0",) and not str(md.fmiVersion).startswith("3.") or md.coSimulation is None:
             raise SSPError(c.fmu, "modelDescription.xml",
-                           "not an FMI 2.0 co-simulation FMU (fmiVersion "
+                           "not an FMI 2.0 or 3.0 co-simulation FMU (fmiVersion "
                            f"{md.fmiVersion}, coSimulation {'yes' if md.coSimulation else 'no'})")
         out[c.name] = md
     return out
@@ -135,15 +135,17 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
                 raise SSPError(d, cdesc, f"no variable {con.name!r} in {c.fmu.name}")
             if v.causality not in causality_of_kind[con.kind]:
                 raise SSPError(d, cdesc, f"kind {con.kind!r} but {c.fmu.name} declares causality {v.causality!r}")
-            if con.type is not None and con.type != v.type:
+            if con.type is not None and con.type != type_family(v.type) and not (
+                    con.type == "Integer" and v.type == "Enumeration"):
                 raise SSPError(d, cdesc, f"type {con.type} but {c.fmu.name} declares {v.type}")
-            if con.unit is not None and v.type == "Real" and (v.unit or None) != con.unit:
+            vu = variable_unit(v)
+            if con.unit is not None and type_family(v.type) == "Real" and (vu or None) != con.unit:
                 cu = _unit_of(con.unit, structure.units)
-                fu = _unit_of(v.unit, funits, structure.units)
+                fu = _unit_of(vu, funits, structure.units)
                 if cu is None or fu is None or cu.exponents != fu.exponents or \
                         not math.isclose(cu.factor, fu.factor, rel_tol=1e-12) or cu.offset != fu.offset:
                     raise SSPError(d, cdesc, f"unit {con.unit!r} differs from the FMU's unit "
-                                   f"{v.unit!r} (connector units must match their FMU variables)")
+                                   f"{vu!r} (connector units must match their FMU variables)")
         params = []
         for p in c.parameters:
             pdesc = f"<ssv:Parameter name=\"{p.name}\"> (line {p.line}) for component {c.name!r}"
@@ -153,11 +155,14 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
             if v.causality not in ("parameter", "input") or v.variability == "constant":
                 raise SSPError(p.file, pdesc, f"{p.name!r} has causality {v.causality!r} and variability "
                                f"{v.variability!r}: not settable by a parameter binding")
-            if v.type != p.type and not (v.type == "Enumeration" and p.type == "Integer"):
+            if type_family(v.type) != p.type and not (v.type == "Enumeration" and p.type == "Integer"):
                 raise SSPError(p.file, pdesc, f"wrong type: the parameter set gives {p.type}, "
                                f"{c.fmu.name} declares {v.type}")
-            value = convert_parameter(p, v.unit, pdesc, funits, structure.units) if p.type == "Real" else p.value
-            params.append(replace(p, value=value, unit=v.unit if p.type == "Real" else None,
+            value = convert_parameter(p, variable_unit(v), pdesc, funits, structure.units) if p.type == "Real" \
+                else p.value
+            if p.type != "Real" and p.transform is not None:
+                value = p.transform.apply(value, p.file, pdesc)
+            params.append(replace(p, value=value, unit=variable_unit(v) if p.type == "Real" else None, transform=None,
                                   unit_definition=None))
         comps.append(replace(c, parameters=tuple(params)))
     structure = replace(structure, components=tuple(comps))
@@ -168,13 +173,13 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
                 f"endElement=\"{cn.end_element}\" endConnector=\"{cn.end_connector}\"> (line {cn.line})")
         vs = {v.name: v for v in model_descriptions[cn.start_element].modelVariables}[cn.start_connector]
         ve = {v.name: v for v in model_descriptions[cn.end_element].modelVariables}[cn.end_connector]
-        if vs.type != ve.type:
+        if type_family(vs.type) != type_family(ve.type):
             raise SSPError(d, desc, f"type mismatch: {cn.start_element}.{cn.start_connector} is {vs.type}, "
                            f"{cn.end_element}.{cn.end_connector} is {ve.type}")
         factor, offset = 1.0, 0.0
-        if vs.type == "Real" and not cn.suppress_unit_conversion:
-            su = structure.component(cn.start_element).connector(cn.start_connector).unit or vs.unit
-            eu = structure.component(cn.end_element).connector(cn.end_connector).unit or ve.unit
+        if type_family(vs.type) == "Real" and not cn.suppress_unit_conversion:
+            su = structure.component(cn.start_element).connector(cn.start_connector).unit or variable_unit(vs)
+            eu = structure.component(cn.end_element).connector(cn.end_connector).unit or variable_unit(ve)
             if (su or None) != (eu or None):
                 us = _unit_of(su, structure.units, fmu_units(model_descriptions[cn.start_element]))
                 ue = _unit_of(eu, structure.units, fmu_units(model_descriptions[cn.end_element]))
@@ -185,6 +190,11 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
                     factor, offset = unit_conversion(us, ue)
                 except ValueError as exc:
                     raise SSPError(d, desc, f"mismatched units: {exc}") from None
+        if cn.transform is not None:  # SSP 1.0: target = factor * (source in the target unit) + offset
+            if type_family(vs.type) != "Real":
+                raise SSPError(d, desc, f"a LinearTransformation needs Real connectors, not {vs.type}")
+            ft, ot = cn.transform
+            factor, offset = ft * factor, ft * offset + ot
         conns.append(replace(cn, factor=factor, offset=offset))
     structure = replace(structure, connections=tuple(conns))
     return structure
@@ -197,6 +207,7 @@ def convert_parameter(p: ParameterValue, to_unit: Optional[str], where: str,
     The one path from an SSV value to a number: the value's own unit definition (from its SSV or
     SSD), else the first of ``tables`` that defines it; ``to_unit`` from ``tables`` (an FMU's
     UnitDefinitions, then the SSD's). A value without a unit, or in ``to_unit`` already, is taken as is.
+    Then a parameter mapping's transformation, if any (SSP 1.0: after the unit conversion).
 
     Raises
     ------
@@ -207,7 +218,7 @@ def convert_parameter(p: ParameterValue, to_unit: Optional[str], where: str,
     if not math.isfinite(value):
         raise SSPError(p.file, where, f"value {value!r} is not finite")
     if p.unit is None or p.unit == (to_unit or None):
-        return value
+        return p.transform.apply(value, p.file, where) if p.transform is not None else value
     pu = p.unit_definition or _unit_of(p.unit, *tables)
     fu = _unit_of(to_unit, *tables)
     if pu is None or fu is None:
@@ -216,4 +227,16 @@ def convert_parameter(p: ParameterValue, to_unit: Optional[str], where: str,
         f, o = unit_conversion(pu, fu)
     except ValueError as exc:
         raise SSPError(p.file, where, str(exc)) from None
-    return f * value + o
+    value = f * value + o
+    return p.transform.apply(value, p.file, where) if p.transform is not None else value
+
+
+#: FMI 3.0 variable types -> the SSP / FMI 2.0 type family.
+_FMI3_FAMILY = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+                "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
+                "UInt64": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def type_family(fmi_type: str) -> str:
+    """The SSP type family (Real, Integer, Enumeration, Boolean, String) of an FMI 2.0 or 3.0 variable type."""
+    return _FMI3_FAMILY.get(fmi_type, fmi_type)

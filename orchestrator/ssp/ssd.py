@@ -8,6 +8,7 @@ from typing import Mapping, Optional
 from lxml import etree
 
 from orchestrator.ssp.errors import SSPError
+from orchestrator.ssp.mapping import apply_mapping, read_mapping, transformation
 from orchestrator.ssp.model import Annotation, Component, Connection, Connector, ParameterValue, SystemStructure, Unit
 from orchestrator.ssp.parameters import _VALUE_TYPES, _parameter_set, read_ssv
 from orchestrator.ssp.units import _read_units
@@ -42,8 +43,7 @@ def _bindings(el: etree._Element, base: Path, display: str, base_display: str,
             raise SSPError(display, desc, f"parameter binding type {b.get('type')!r} is not supported")
         if b.get("sourceBase", "SSD") != "SSD":
             raise SSPError(display, desc, "sourceBase='component' is not supported")
-        if b.find("ssd:ParameterMapping", NS) is not None:
-            raise SSPError(display, desc, "parameter mappings are not supported")
+        mapping = read_mapping(b, base, display, base_display, files, _safe_relative)
         prefix = b.get("prefix", "")
         src = b.get("source")
         inline = b.find("ssd:ParameterValues", NS)
@@ -72,7 +72,7 @@ def _bindings(el: etree._Element, base: Path, display: str, base_display: str,
             files.append("inline")
         else:
             raise SSPError(display, desc, "a parameter binding needs a source or inline ParameterValues")
-        out.extend((prefix + v.name, v) for v in values)
+        out.extend(apply_mapping(values, mapping, prefix))
     return out
 
 
@@ -158,9 +158,9 @@ def read_ssd(path: Path, display: Optional[str] = None) -> SystemStructure:
         desc = _describe(c, "startElement", "startConnector", "endElement", "endConnector")
         if c.get("startElement") is None or c.get("endElement") is None:
             raise SSPError(display, desc, "connections to system connectors are not supported")
-        if c.find("ssc:LinearTransformation", NS) is not None or len(
-                [t for t in c if isinstance(t.tag, str) and etree.QName(t).localname.endswith("Transformation")]):
-            raise SSPError(display, desc, "connection transformations are not supported")
+        tr = transformation(c, display, "a connection")
+        if tr is not None and tr.kind != "linear":
+            raise SSPError(display, tr.where, "only LinearTransformation is supported on connections")
         for end in ("start", "end"):
             comp = by_name.get(c.get(f"{end}Element"))
             if comp is None:
@@ -177,7 +177,8 @@ def read_ssd(path: Path, display: Optional[str] = None) -> SystemStructure:
         connections.append(Connection(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
                                       c.get("endConnector"),
                                       c.get("suppressUnitConversion", "false") in ("true", "1"),
-                                      line=c.sourceline or 0))
+                                      line=c.sourceline or 0,
+                                      transform=(tr.factor, tr.offset) if tr is not None else None))
     ends = {}
     for cn in connections:
         key = (cn.end_element, cn.end_connector)

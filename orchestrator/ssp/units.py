@@ -1,7 +1,7 @@
 """Units: SSD/SSV ``ssc:Units``, an FMU's UnitDefinitions, and the conversion between two units."""
 from __future__ import annotations
 
-from typing import Mapping, Optional
+from typing import Any, Mapping, Optional
 
 from lxml import etree
 
@@ -59,3 +59,12 @@ def _unit_of(name: Optional[str], *tables: Mapping[str, Unit]) -> Optional[Unit]
         if name in t:
             return t[name]
     return None
+
+
+def variable_unit(variable: Any) -> Optional[str]:
+    """The unit of an fmpy model variable: its own, else that of its ``declaredType`` (None if neither)."""
+    unit = getattr(variable, "unit", None)
+    if unit:
+        return unit
+    dt = getattr(variable, "declaredType", None)
+    return getattr(dt, "unit", None) or None
