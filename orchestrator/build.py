@@ -42,6 +42,7 @@ FMU_SCRIPTS: tuple[str, ...] = (
     "fmus/vehicle/vehicle_fmu.py",
     "fmus/guidance/guidance_fmu.py",
     "fmus/openloop/openloop_fmu.py",
+    "ssp/examples/user_plant_fmu.py",  # an example of a user's own plant (ssp/user_plant.ssd)
 )
 
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.fmu", ".pytest_cache",

@@ -141,13 +141,17 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
             sources.add(f"end of the cut-off step: includes {coast:.6g} s of coast after the cut-off "
                         "(the plant has no cut-off-state outputs)")
     result.coast_after_cutoff_s = coast
-    result.final_weight_lb = state.pop(s.weight_output, math.nan)
-    result.terminal_state = state
+    weight = state.pop(s.weight_output, math.nan)
+    result.final_weight_lb = _convert(session, plant, s.weight_output, weight, "lb")
     result.terminal_state_source = "; ".join(sorted(sources))
     targets = {}
     for var, param in s.targets:
         v = session.controller.variables.get(param)
-        targets[var] = session.controller.get(param) if v is not None and v.type == "Real" else None
+        ok = v is not None and type_family(v.type) == "Real"
+        targets[var] = session.controller.get(param) if ok else None
+        if ok and var in state:  # the plant's value in the unit of the controller's target (m -> ft, rad -> deg)
+            state[var] = _convert(session, plant, var, state[var], variable_unit(v))
+    result.terminal_state = state
     result.targets = targets
     result.terminal_error = {var: (state[var] - targets[var]) if targets.get(var) is not None and var in state
                              else None for var, _ in s.targets}
@@ -192,3 +196,27 @@ def plot_outputs(result: RunResult, session: "Session", png: Path, max_series: i
     if not series:
         return None
     return rec.plot_trajectories(data[:, 0], series, png, title=f"{session.structure.name}: {result.status}")
+
+
+#: Units the summary reports in when a plant declares others (name -> (SI exponents, factor)).
+_SUMMARY_UNITS = {"lb": ((("kg", 1),), 0.45359237), "s": ((("s", 1),), 1.0), "ft": ((("m", 1),), 0.3048),
+                  "ft/s": ((("m", 1), ("s", -1)), 0.3048), "deg": ((("rad", 1),), math.pi / 180.0)}
+
+
+def _convert(session: "Session", comp: Any, var: str, value: float, to_unit: Optional[str]) -> float:
+    """``comp.var``'s value in ``to_unit`` (the FMUs' UnitDefinitions; the same number if the units agree
+    or one of them is not known)."""
+    from orchestrator.ssp import Unit, fmu_units, unit_conversion
+
+    v = comp.variables.get(var)
+    unit = variable_unit(v) if v is not None else None
+    if unit is None or to_unit is None or unit == to_unit or not isinstance(value, float) or math.isnan(value):
+        return value
+    tables = [fmu_units(c.md) for c in session.components.values()]
+    tables.append({n: Unit(n, e, f) for n, (e, f) in _SUMMARY_UNITS.items()})
+    a = next((t[unit] for t in tables if unit in t), None)
+    b = next((t[to_unit] for t in tables if to_unit in t), None)
+    if a is None or b is None:
+        return value
+    f, o = unit_conversion(a, b)
+    return f * value + o

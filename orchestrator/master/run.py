@@ -109,9 +109,9 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     result.files = {"csv": str(out_dir / "trajectory.csv"), "summary": str(out_dir / "summary.json")}
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     with Session(structure, model_descriptions, out_dir, settings) as session:
+        if fixed is None:
+            session.bind_roles()  # MasterError: the run cannot start
         try:
-            if fixed is None:
-                session.bind_roles()
             session.open_recorder()
             if fixed is None:
                 session.initialize(start, overrides)
