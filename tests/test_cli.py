@@ -106,7 +106,8 @@ def test_build_packs_ssp_archives(tmp_path, built_fmus):
             names = z.namelist()
         assert "SystemStructure.ssd" in names and any(n.startswith("resources/") and n.endswith(".fmu")
                                                       for n in names)
-        assert all(n.endswith(".ssv") or n.startswith("resources/") or n == "SystemStructure.ssd" for n in names)
+        assert all(n.endswith((".ssv", ".ssm")) or n.startswith("resources/") or n == "SystemStructure.ssd"
+                   for n in names)
 
 
 #: Table 7.1, zeroth-order row: final time s, final weight lb, gamma error deg, h error ft (ERRATA 8: 35 ft).

@@ -243,6 +243,9 @@ def test_cli_runs_a_foreign_ssd_to_stop_time(cfmus, tmp_path, capsys):
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time [s]" and "osc.theta [rad]" in header and "gain.y [deg]" in header
     assert cli.main(["run", str(path), "--out", str(out), "--steps-per-stage", "10"]) == 2  # not this schedule
+    archive = ssp.pack_ssp(path, tmp_path / "foreign.ssp", [])  # and as an .ssp archive
+    assert cli.main(["run", str(archive), "--out", str(tmp_path / "out2"), "--step-size", "0.25", "--no-plot"]) == 0
+    assert json.loads((tmp_path / "out2" / "summary.json").read_text())["status"] == "ok"
 
 
 def test_annotation_selects_step_and_algorithm(cfmus, tmp_path):
