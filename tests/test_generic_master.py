@@ -277,3 +277,19 @@ def test_no_stop_time_is_refused(cfmus, tmp_path):
     sc = master.load_scenario(path, tmp_path / "w", [])
     with pytest.raises(master.MasterError, match="no stopTime"):
         master.run_fixed(sc.structure, sc.model_descriptions, tmp_path / "o", settings=sc.settings)
+
+
+def test_fmi3_binary_variable_is_refused_naming_it(cfmus, tmp_path):
+    """An FMI 3.0 variable the instance layer cannot carry (Binary) is refused when the scenario is read."""
+    import zipfile
+
+    src = zipfile.ZipFile(cfmus["Osc3"])
+    md = src.read("modelDescription.xml").decode().replace(
+        "  </ModelVariables>", '    <Binary name="blob" valueReference="9" causality="output"/>\n  </ModelVariables>')
+    bad = tmp_path / "Osc3.fmu"
+    with zipfile.ZipFile(bad, "w") as z:
+        for info in src.infolist():
+            z.writestr(info, md if info.filename == "modelDescription.xml" else src.read(info))
+    path = scenario(tmp_path / "c", {"Osc3": bad}, ssd(component("osc", "Osc3", connectors="")))
+    with pytest.raises(ssp.SSPError, match='<Binary name="blob">: output of type Binary is not supported'):
+        master.load_scenario(path, tmp_path / "w", [])

@@ -77,6 +77,14 @@ def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
             raise SSPError(c.fmu, "modelDescription.xml",
                            "not an FMI 2.0 or 3.0 co-simulation FMU (fmiVersion "
                            f"{md.fmiVersion}, coSimulation {'yes' if md.coSimulation else 'no'})")
+        for v in md.modelVariables:
+            if v.causality not in ("input", "output", "parameter"):
+                continue
+            if type_family(v.type) not in ("Real", "Integer", "Enumeration", "Boolean", "String") or \
+                    getattr(v, "dimensions", None):
+                raise SSPError(c.fmu, f'<{v.type} name="{v.name}">', f"{v.causality} of type {v.type}"
+                               + (" with dimensions (an array)" if getattr(v, "dimensions", None) else "")
+                               + " is not supported (scalar Real/Float, Integer, Boolean, String only)")
         out[c.name] = md
     return out
 
