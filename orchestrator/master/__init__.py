@@ -7,8 +7,8 @@ Modules
 ``session``         :class:`Session`: the instances of one run, wiring, parameters, events, recorder
 ``schedules``       where the communication points are (:class:`StagedAscentSchedule`, :class:`FixedStepSchedule`)
 ``graph``           the Gauss-Seidel stepping order from the connection graph (rule for cycles)
-``run``             :func:`run_fixed` (any system), :func:`run_gauss_seidel` (the scenario's schedule),
-                    :func:`run_jacobi`: one run-loop frame, failures, summary
+``run``             the run frame; :func:`run_gauss_seidel` (the scenario's schedule), :func:`run_jacobi`
+``fixed``           :func:`run_fixed`: any system on the fixed schedule (:func:`plan_fixed`: step, stop, order)
 ``result``          :class:`RunResult` (summary.json), terminal values, the run's plot
 ``recorder``        CSV written as it happens, summary.json, provenance hashes, trajectory plots
 ``fmpy_reference``  fmpy's own ``simulate_ssp``, for reference
@@ -18,8 +18,8 @@ from orchestrator.master.errors import MasterError, StepFailure
 from orchestrator.master.instance import FmuComponent, pin_fmus_package
 from orchestrator.master.result import RunResult
 from orchestrator.master.graph import step_order
-from orchestrator.master.run import (DEFAULT_STEPS, DEFAULT_STOP_TIME_S, FixedPlan, plan_fixed, run_fixed, run_gauss_seidel,
-                                     run_jacobi)
+from orchestrator.master.fixed import DEFAULT_STEPS, FixedPlan, plan_fixed, run_fixed
+from orchestrator.master.run import DEFAULT_STOP_TIME_S, run_gauss_seidel, run_jacobi
 from orchestrator.master.schedules import (MIN_STEP_S, FixedStepSchedule, ScheduleError, StagedAscentSchedule, Step,
                                            fixed_times, jacobi_times, stage1_times, stage2_step)
 from orchestrator.master.session import Session
