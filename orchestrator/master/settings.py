@@ -4,15 +4,19 @@
 ``org.als-hjb-guidance.master`` (:data:`MASTER_ANNOTATION_TYPE`) holding one
 element ``MasterSettings`` in the namespace ``urn:als-hjb-guidance:master:1``
 (:data:`MASTER_NS`). Its attributes, all optional (defaults in
-:class:`MasterSettings`): ``stepsStage1``, ``stepsStage2`` (communication
+:class:`MasterSettings`): ``schedule`` (``fixed`` or ``staged-ascent``; an annotation
+without it means ``staged-ascent``, no annotation ``fixed``); for the fixed schedule
+``stepSize`` (s), ``algorithm`` (``gauss-seidel``, ``jacobi``) and ``order`` (component
+names, comma-separated); for the staged-ascent schedule ``stepsStage1``, ``stepsStage2`` (communication
 steps per stage), ``maxExtraSteps`` (steps after the planned ones while the
 engine still burns), ``plant`` and ``controller`` (component names), and the
 role names of the few variables the master must know: ``tfPredOutput``
 (controller, s), ``burningOutput``, ``velocityOutput`` (ft/s),
 ``weightOutput`` (lb), ``cutoffTimeOutput`` (s), ``stageTimeParameter`` (s),
 ``startTimeParameter`` (s) of the plant, ``statusOutput`` of the controller
-(counted per value in the summary). ``Event`` children change a variable at a
-time (:class:`Event`). Example::
+(counted per value in the summary), ``cutoffStateOutputs`` and ``targets``
+(``name:name`` pairs, comma-separated). ``Event`` children change a variable at a
+time (:class:`Event`). ssp/README.md documents them all. Example::
 
     <ssc:Annotation type="org.als-hjb-guidance.master">
       <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1"
