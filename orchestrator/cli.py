@@ -96,9 +96,12 @@ def _print_result(result: Any, out: Path) -> None:
     if s.status == "ok" and "fixed" not in s.steps:
         te = s.terminal_error
         fmt = lambda v, f: "n/a" if v is None else format(v, f)  # noqa: E731
-        print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error "
-              f"h {fmt(te.get('h_ft'), '.3f')} ft, V {fmt(te.get('V_ft_s'), '.4f')} ft/s, "
-              f"gamma {fmt(te.get('gamma_deg'), '.5f')} deg")
+        if set(te) <= {"h_ft", "V_ft_s", "gamma_deg"}:
+            errors = (f"h {fmt(te.get('h_ft'), '.3f')} ft, V {fmt(te.get('V_ft_s'), '.4f')} ft/s, "
+                      f"gamma {fmt(te.get('gamma_deg'), '.5f')} deg")
+        else:  # a plant with other names: errors in the units of the controller's targets
+            errors = ", ".join(f"{k} {fmt(v, '.6g')}" for k, v in te.items()) + " (in the targets' units)"
+        print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error {errors}")
     steps = s.steps
     if "fixed" in steps:
         print(f"  steps: {steps['fixed']} ({s.master}); {s.rows} rows; wall {s.wall_time_s:.2f} s (doStep: "
