@@ -12,6 +12,6 @@ setup(
     packages=find_namespace_packages(include=["fmus*", "orchestrator*"])
     + ["orchestrator.scenarios", "orchestrator.scenarios.dispersions"],
     package_dir={"orchestrator.scenarios": "ssp"},
-    package_data={"orchestrator.scenarios": ["*.ssd", "*.ssv", "*.md"],
+    package_data={"orchestrator.scenarios": ["*.ssd", "*.ssv", "*.ssm", "*.md"],
                   "orchestrator.scenarios.dispersions": ["*.json", "*.toml"]},
 )
