@@ -43,7 +43,7 @@ def test_vehicle_outputs_declare_no_direct_feedthrough(built_fmus):
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
     unknowns = root.findall("ModelStructure/Outputs/Unknown")
     outputs = [sv for sv in root.iter("ScalarVariable") if sv.get("causality") == "output"]
-    assert len(unknowns) == len(outputs) == 20
+    assert len(unknowns) == len(outputs) == 20 + 12  # 2-D outputs + the 3-D option's (fmus/vehicle/fmu3d.py)
     assert all(u.get("dependencies") == "" for u in unknowns)
 
 

@@ -36,6 +36,7 @@ UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
     "lb/s": ({"kg": 1, "s": -1}, 0.45359237),
     "deg": ({"rad": 1}, math.pi / 180.0),
     "rad": ({"rad": 1}, 1.0),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0),
     "1/deg": ({"rad": -1}, 180.0 / math.pi),
     "1/deg2": ({"rad": -2}, (180.0 / math.pi) ** 2),
     # Minimum-time costates (H(t_f) = -1): seconds per unit of the state.

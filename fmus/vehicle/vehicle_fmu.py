@@ -33,6 +33,16 @@ The state at the cut-off instant itself (inside a step, before the coast to the
 end of the step) is output as ``*_at_cutoff_*`` (0 before cut-off), so that a
 master can read the terminal conditions and the final weight at the cut-off.
 
+3-D option: parameter ``model_3d`` true flies the 3-D point mass over a
+rotating spherical Earth (:mod:`fmus.vehicle.fmu3d`, :mod:`fmus.vehicle.model3d`)
+with the input ``bank_deg``, the parameters ``launch_latitude_deg``,
+``launch_longitude_deg``, ``heading0_deg``, ``earth_rate_rad_s`` and the
+outputs ``latitude_deg``, ``longitude_deg``, ``heading_deg``,
+``V_inertial_ft_s``, ``gamma_inertial_deg``, ``heading_inertial_deg``,
+``inclination_deg`` (and their ``*_at_cutoff_*``); the cut-off is then on the
+inertial speed. With ``model_3d`` false (default) the 2-D path runs as before
+and the 3-D outputs describe the equatorial, due-east, non-rotating case.
+
 No module-level mutable state: two instances in one process are independent.
 """
 from __future__ import annotations
@@ -44,7 +54,7 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.common.fmi import UnitSlave, register_vehicle_parameters, vehicle_data_from
-from fmus.vehicle import model
+from fmus.vehicle import fmu3d, model
 from fmus.vehicle.integrate import (MAX_BELOW_GROUND_FT, PlantState, check_finite, initial_state,
                                     step)
 
@@ -94,6 +104,7 @@ class Vehicle(UnitSlave):
         self.add_real("max_below_ground_ft", "parameter", "ft",
                       "a step ending more than this below the ground (h < -max_below_ground_ft) is refused")
         register_vehicle_parameters(self)
+        fmu3d.register(self)  # the 3-D option: model_3d, its parameters, bank_deg, its outputs
         # Outputs (start values: the initial state of the default parameters).
         self.h_ft = 0.0
         self.V_ft_s = 0.0
@@ -171,10 +182,14 @@ class Vehicle(UnitSlave):
                 raise ValueError(f"parameter h0_ft = {float(self.h0_ft)!r} [ft]: expected >= "
                                  f"-max_below_ground_ft = {-float(self.max_below_ground_ft)!r} ft "
                                  "(no further below the ground)")
-            state = initial_state(float(self.t0_s), float(self.h0_ft), float(self.V0_ft_s),
-                                  math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
-                                  model.mass_from_weight_slug(float(self.weight0_lb), data), data,
-                                  float(self.max_below_ground_ft))
+            if bool(self.model_3d):
+                fmu3d.earth_rate(self)
+                state = fmu3d.initial_state(self, data, float(self.max_below_ground_ft))
+            else:
+                state = initial_state(float(self.t0_s), float(self.h0_ft), float(self.V0_ft_s),
+                                      math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
+                                      model.mass_from_weight_slug(float(self.weight0_lb), data), data,
+                                      float(self.max_below_ground_ft))
         except (ValueError, TypeError, OverflowError) as exc:
             self._error = f"initialization failed: {exc}"
             return
@@ -190,8 +205,15 @@ class Vehicle(UnitSlave):
         self.h_ft = s.h_ft
         self.V_ft_s = s.V_ft_s
         self.gamma_deg = math.degrees(s.gamma_rad)
-        self.theta_deg = math.degrees(s.theta_rad)
-        self.downrange_ft = d.r_e_ft * (s.theta_rad - math.radians(float(self.theta0_deg)))
+        if isinstance(s, fmu3d.PlantState3D):
+            self.theta_deg = math.degrees(s.lon_rad)
+            self.downrange_ft = fmu3d.downrange_ft(s, math.radians(float(self.launch_latitude_deg)),
+                                                   math.radians(float(self.launch_longitude_deg)), d)
+            fmu3d.publish(self, s, self._cutoff_state, d)
+        else:
+            self.theta_deg = math.degrees(s.theta_rad)
+            self.downrange_ft = d.r_e_ft * (s.theta_rad - math.radians(float(self.theta0_deg)))
+            fmu3d.publish_2d(self, s, self._cutoff_state)
         self.mass_slug = s.m_slug
         self.weight_lb = float(model.weight_lb(s.m_slug, d))
         self.stage = int(s.stage)
@@ -244,12 +266,15 @@ class Vehicle(UnitSlave):
                 raise ValueError(f"currentCommunicationPoint = {t!r} s but the vehicle is at "
                                  f"t = {self._state.t_s!r} s (no rollback)")
             alpha = math.radians(alpha_deg)
-            start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
-                               self._state.theta_rad, self._state.m_slug, self._state.stage,
-                               self._state.burning, self._state.cutoff_time_s)
-            r = step(start, dt, alpha, self._data, substeps=int(self.substeps),
-                     cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
-                     max_below_ground_ft=float(self.max_below_ground_ft))
+            if isinstance(self._state, fmu3d.PlantState3D):
+                r = fmu3d.step(self, fmu3d.restart_at(self._state, t), dt, alpha, self._data, t_cut)
+            else:
+                start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
+                                   self._state.theta_rad, self._state.m_slug, self._state.stage,
+                                   self._state.burning, self._state.cutoff_time_s)
+                r = step(start, dt, alpha, self._data, substeps=int(self.substeps),
+                         cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
+                         max_below_ground_ft=float(self.max_below_ground_ft))
         except ValueError as exc:
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) refused: {exc}")
         except Exception as exc:  # noqa: BLE001 (anything else would be fmi2Fatal)
