@@ -172,3 +172,21 @@ def test_round_trip_inertial_cartesian():
     y = np.array([2e5, 0.4, -1.2, 15000.0, 0.1, 2.0])
     R, v = model3d.to_inertial_cartesian(123.0, y, D, W)
     np.testing.assert_allclose(model3d.from_inertial_cartesian(123.0, R, v, D, W), y, rtol=1e-13, atol=1e-13)
+
+
+def test_orbit_quantities_equal_the_arctan2_forms_and_take_complex_steps():
+    y = (3e5, math.radians(20.0), 24000.0, math.radians(0.5), math.radians(70.0))
+    V_I, g_I, chi_I = model3d.inertial_velocity(*y, D, W)
+    q = model3d.orbit_quantities(*y, D, W)
+    assert q[0] == pytest.approx(V_I, rel=1e-15)
+    assert q[1] == pytest.approx(g_I, abs=1e-15)
+    assert q[2] == pytest.approx(model3d.inclination_rad(y[1], chi_I), abs=1e-14)
+    # d(inclination)/d(heading) by complex step against a central difference
+    yc = list(y)
+    yc[4] = y[4] + 1e-30j
+    cs = np.imag(model3d.orbit_quantities(*yc, D, W)[2]) / 1e-30
+    hp, hm = list(y), list(y)
+    hp[4] += 1e-6
+    hm[4] -= 1e-6
+    fd = (model3d.orbit_quantities(*hp, D, W)[2] - model3d.orbit_quantities(*hm, D, W)[2]) / 2e-6
+    assert cs == pytest.approx(fd, rel=1e-7)

@@ -177,12 +177,29 @@ def inertial_velocity(h_ft, lat_rad, V_ft_s, gamma_rad, chi_rad, data: VehicleDa
                       omega_rad_s=EARTH_RATE_RAD_S):
     """Inertial speed (ft/s), flight-path angle (rad) and azimuth from north (rad).
 
-    With omega = 0 these are (V, gamma, chi) up to rounding.
+    With omega = 0 these are (V, gamma, chi) up to rounding. Not complex-step
+    safe (arctan2); :func:`orbit_quantities` is.
     """
     e, n, u = local_inertial_velocity_ft_s(h_ft, lat_rad, V_ft_s, gamma_rad, chi_rad, data, omega_rad_s)
     horiz = np.sqrt(e * e + n * n)
     V_I = np.sqrt(horiz * horiz + u * u)
     return V_I, np.arctan2(u, horiz), np.arctan2(e, n)
+
+
+def orbit_quantities(h_ft, lat_rad, V_ft_s, gamma_rad, chi_rad, data: VehicleData,
+                     omega_rad_s=EARTH_RATE_RAD_S):
+    """(inertial speed ft/s, inertial flight-path angle rad, inclination rad): complex-step safe.
+
+    The same numbers as :func:`inertial_velocity` and :func:`inclination_rad`
+    (up to rounding) but with arcsin/arccos instead of arctan2 (numpy's
+    arctan2 does not take complex arguments): gamma_I = arcsin(up / V_I),
+    cos i = cos(lat) east / sqrt(east^2 + north^2). These are the terminal
+    targets of the 3-D optimum (fmus/openloop/shooting3d.py).
+    """
+    e, n, u = local_inertial_velocity_ft_s(h_ft, lat_rad, V_ft_s, gamma_rad, chi_rad, data, omega_rad_s)
+    horiz = np.sqrt(e * e + n * n)
+    V_I = np.sqrt(horiz * horiz + u * u)
+    return V_I, np.arcsin(u / V_I), np.arccos(np.cos(lat_rad) * e / horiz)
 
 
 def inclination_rad(lat_rad, chi_inertial_rad):
