@@ -36,6 +36,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.fmi import UnitSlave, register_vehicle_parameters, vehicle_data_from
+from fmus.openloop import openloop3d
 
 #: Parameters of the case: (name, unit, description, default).
 CASE_PARAMETERS: tuple[tuple[str, str, str, float], ...] = (
@@ -70,6 +71,7 @@ class OpenLoop(UnitSlave):
         self.add_string("cache_dir", "parameter",
                         "folder of cached solutions ('' = no cache); used only on an exact match of all parameters")
         register_vehicle_parameters(self)
+        openloop3d.register(self)  # the 3-D option: model_3d, its parameters, output bank_deg
         # Outputs (start values before initialization).
         self.alpha_deg = 0.0
         self.t_f_pred_s = 0.0
@@ -122,6 +124,9 @@ class OpenLoop(UnitSlave):
             a = r.alpha_mean(t_s, t_end_s)
         lam = r.costates_at(t_s)
         self.alpha_deg = math.degrees(a)
+        if len(lam) == 5:  # 3-D: (h, lat, V, gamma, chi)
+            lam = (lam[0], lam[2], lam[3])
+            self.bank_deg = math.degrees(r.bank(t_s) if t_end_s is None else r.bank_mean(t_s, t_end_s))
         self.lambda_h, self.lambda_V, self.lambda_gamma = (float(v) for v in lam)
         self.t_f_pred_s = float(r.t_f_s)
         self.weight_f_pred_lb = float(r.weight_f_lb)
@@ -149,6 +154,17 @@ class OpenLoop(UnitSlave):
         except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
             self._mark_failed(f"shooting solve raised {type(exc).__name__}: {exc} (case: {self._case_text()})")
             return
+        if result.success and bool(self.model_3d):
+            try:
+                p3 = openloop3d.problem_3d(self, problem)
+                result, cached = openloop3d.solve_cached(p3, result, Path(cache) if cache else None)
+            except ValueError as exc:
+                self._mark_failed(f"initialization failed: {exc}")
+                return
+            except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
+                self._mark_failed(f"3-D shooting solve raised {type(exc).__name__}: {exc} "
+                                  f"(case: {self._case_text()})")
+                return
         self.iterations = int(result.iterations)
         if not result.success:
             self._mark_failed(f"shooting failed for the case {self._case_text()}: {result.message} "

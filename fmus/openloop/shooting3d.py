@@ -465,13 +465,25 @@ class Result3D:
         return self.status == STATUS_OK
 
     def terminal(self) -> dict:
-        """Terminal orbit quantities of the sampled solution (h ft, V_I ft/s, gamma_I deg, incl deg, lat, lon deg)."""
+        """Terminal orbit quantities of the sampled solution.
+
+        h ft, inertial V ft/s and gamma deg, inclination deg, latitude,
+        longitude and heading deg, Earth-relative V ft/s, and the ascending
+        node: inertial (frame of :func:`fmus.vehicle.model3d.to_inertial_cartesian`
+        aligned with the Earth-fixed frame at t0, ``t_ref_s = t0_s``) and the
+        Earth-fixed longitude of the node at cut-off, deg.
+        """
         y = self.states[-1]
         p = self.problem
         V_I, g_I, inc = model3d.orbit_quantities(y[0], y[1], y[2], y[3], y[4], p.data, p.omega_rad_s)
+        yy = (y[0], y[1], y[5], y[2], y[3], y[4])
+        node = float(model3d.ascending_node_rad(self.t_f_s, yy, p.data, p.omega_rad_s, t_ref_s=p.t0_s))
         return dict(h_ft=float(y[0]), V_inertial_ft_s=float(V_I), gamma_inertial_deg=math.degrees(float(g_I)),
                     inclination_deg=math.degrees(float(inc)), latitude_deg=math.degrees(y[1]),
-                    longitude_deg=math.degrees(y[5]), heading_deg=math.degrees(y[4]), V_ft_s=float(y[2]))
+                    longitude_deg=math.degrees(y[5]), heading_deg=math.degrees(y[4]), V_ft_s=float(y[2]),
+                    ascending_node_inertial_deg=math.degrees(node),
+                    ascending_node_earth_fixed_at_cutoff_deg=math.degrees(
+                        node - p.omega_rad_s * (self.t_f_s - p.t0_s)))
 
     def _arcs(self) -> dict:
         if self._splines is None:
@@ -479,7 +491,7 @@ class Result3D:
             for st in np.unique(self.stage):
                 k = self.stage == st
                 t = self.t_s[k]
-                vals = np.column_stack((self.alpha_rad[k], self.bank_rad[k], self.states[k]))
+                vals = np.column_stack((self.alpha_rad[k], self.bank_rad[k], self.states[k], self.costates[k]))
                 arcs[int(st)] = (float(t[0]), float(t[-1]), CubicSpline(t, vals, axis=0))
             self._splines = arcs
         return self._splines
@@ -507,6 +519,10 @@ class Result3D:
     def states_at(self, t_s):
         """(h, lat, V, gamma, chi, lon) at ``t_s``."""
         return self._eval(t_s, slice(2, 8))
+
+    def costates_at(self, t_s):
+        """(lambda_h, lambda_lat, lambda_V, lambda_gamma, lambda_chi) at ``t_s`` (s/ft, s/rad, s^2/ft, s/rad, s/rad)."""
+        return self._eval(t_s, slice(8, 13))
 
     def _integral(self, t_a: float, t_b: float, col: int) -> float:
         arcs = self._arcs()
@@ -686,3 +702,59 @@ def _sample(result: Result3D, options: Options3D) -> int:
     result.H_alpha_alpha = np.array(Haa)
     result._splines = None
     return ext.nfev
+
+
+# ----------------------------------------------------------------------
+# Re-fly: the optimum played back open loop through the RK4 plant
+
+def fly_open_loop(result: Result3D, steps_per_stage: int = 400, substeps: int = 1) -> dict:
+    """Fly the optimum's step-mean alpha and bank through :func:`fmus.vehicle.integrate3d.step`.
+
+    The report's schedule: ``steps_per_stage`` equal steps from t0 to staging
+    and from staging to the optimum's t_f (plus steps of the same length
+    until the inertial-speed cut-off at V_f, at most 50), each holding the
+    mean of the optimal alpha and bank over the step (as the OpenLoop FMU
+    outputs them).
+
+    Returns
+    -------
+    dict
+        t_f_s, weight_f_lb and the terminal state at the cut-off (h_ft,
+        V_inertial_ft_s, gamma_inertial_deg, inclination_deg, latitude_deg,
+        longitude_deg, heading_deg) and its errors (dh_ft, dV_inertial_ft_s,
+        dgamma_inertial_deg, dincl_deg); ``cutoff`` False if V_f was not
+        reached.
+    """
+    from fmus.vehicle import integrate3d
+
+    p = result.problem
+    d = p.data
+    m0 = model.mass_from_weight_slug(p.weight0_lb, d)
+    s = integrate3d.initial_state(p.t0_s, p.h0_ft, p.lat0_rad, p.lon0_rad, p.V0_ft_s, p.gamma0_rad, p.chi0_rad,
+                                  m0, d)
+    ts = d.t_stage_s
+    grid = list(np.linspace(p.t0_s, ts, steps_per_stage + 1)) if p.t0_s < ts else [p.t0_s]
+    t_a = max(p.t0_s, ts)
+    grid += list(np.linspace(t_a, result.t_f_s, steps_per_stage + 1)[1:])
+    dt_last = grid[-1] - grid[-2]
+    grid += [grid[-1] + dt_last * k for k in range(1, 51)]
+    cut = None
+    for a, b in zip(grid[:-1], grid[1:]):
+        al, bk = result.alpha_mean(a, b), result.bank_mean(a, b)
+        r = integrate3d.step(s, b - a, al, bk, d, omega_rad_s=p.omega_rad_s, substeps=substeps,
+                             cutoff_velocity_ft_s=p.V_f_ft_s)
+        s = r.state
+        if r.cutoff_state is not None:
+            cut = r.cutoff_state
+            break
+    if cut is None:
+        return dict(cutoff=False, t_f_s=math.nan, weight_f_lb=math.nan)
+    V_I, g_I, inc = model3d.orbit_quantities(cut.h_ft, cut.lat_rad, cut.V_ft_s, cut.gamma_rad, cut.chi_rad, d,
+                                             p.omega_rad_s)
+    return dict(cutoff=True, t_f_s=cut.t_s, weight_f_lb=float(model.weight_lb(cut.m_slug, d)), h_ft=cut.h_ft,
+                V_inertial_ft_s=float(V_I), gamma_inertial_deg=math.degrees(float(g_I)),
+                inclination_deg=math.degrees(float(inc)), latitude_deg=math.degrees(cut.lat_rad),
+                longitude_deg=math.degrees(cut.lon_rad), heading_deg=math.degrees(cut.chi_rad),
+                dh_ft=cut.h_ft - p.h_f_ft, dV_inertial_ft_s=float(V_I) - p.V_f_ft_s,
+                dgamma_inertial_deg=math.degrees(float(g_I) - p.gamma_f_rad),
+                dincl_deg=math.degrees(float(inc) - p.incl_f_rad))
