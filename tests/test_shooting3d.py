@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from fmus.openloop import direct3d, shooting3d
+from fmus.openloop import direct3d, openloop3d, shooting3d
 from fmus.openloop.hamiltonian import Dynamics
 from fmus.openloop.io import load_or_solve
 from fmus.openloop.shooting import STATUS_OK, ShootingProblem
@@ -33,8 +33,9 @@ def optimum_2d(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def east(optimum_2d):
-    r = solve_shooting_3d(EAST, two_d=optimum_2d)
+def east(optimum_2d, tmp_path_factory):
+    # Solved once per session (from the 2-D embedding, or warm from the cache of another module).
+    r, _ = openloop3d.solve_cached(EAST, optimum_2d, tmp_path_factory.getbasetemp() / "openloop_cache")
     assert r.success, r.message
     return r
 
