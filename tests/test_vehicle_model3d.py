@@ -62,7 +62,7 @@ def test_equatorial_trajectory_reproduces_the_2d_rk4_plant_to_1e_9():
         cut3 = r3.cutoff_state or cut3
         two = np.array([s2.h_ft, s2.V_ft_s, s2.gamma_rad, s2.theta_rad, s2.m_slug])
         three = np.array([s3.h_ft, s3.V_ft_s, s3.gamma_rad, s3.lon_rad, s3.m_slug])
-        np.testing.assert_allclose(three, two, rtol=1e-9, atol=0.0)
+        np.testing.assert_allclose(three, two, rtol=1e-9, atol=0.0)  # (measured: equal bit for bit)
         assert abs(s3.lat_rad) < 1e-12 and s3.chi_rad == pytest.approx(math.pi / 2, abs=1e-12)
     assert cut2 is not None and cut3 is not None  # reached V_f: the cut-off path is exercised
     assert cut3.t_s == pytest.approx(cut2.t_s, rel=1e-12)
