@@ -190,3 +190,24 @@ def test_orbit_quantities_equal_the_arctan2_forms_and_take_complex_steps():
     hm[4] -= 1e-6
     fd = (model3d.orbit_quantities(*hp, D, W)[2] - model3d.orbit_quantities(*hm, D, W)[2]) / 2e-6
     assert cs == pytest.approx(fd, rel=1e-7)
+
+
+def test_non_rotating_rates_are_the_reports_3d_equations_3_1_to_3_7():
+    # CR-4568 (3.1)-(3.7) with beta = 0 (Q = 0), mu = bank, heading chi_R from east positive toward
+    # the south, phi the latitude: chi (from north, clockwise) = pi/2 + chi_R.
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        h, phi, V, g, chiR, m = rng.uniform([1e4, -1.2, 800, -0.3, -3.0, 3e4], [4e5, 1.2, 25000, 1.2, 3.0, 1e5])
+        a, mu = rng.uniform(-0.2, 0.2), rng.uniform(-3.0, 3.0)
+        T = model.thrust_lbf(h, 3, D)
+        L, Dr = model.aero_forces_lbf(h, V, a, D)
+        gr, r = model.gravity_ft_s2(h, D), D.r_e_ft + h
+        report = (V * math.sin(g),  # (3.1)
+                  -V * math.cos(g) * math.sin(chiR) / r,  # (3.6) phi
+                  V * math.cos(g) * math.cos(chiR) / (r * math.cos(phi)),  # (3.5) theta
+                  (T * math.cos(a) - Dr) / m - gr * math.sin(g),  # (3.2)
+                  (T * math.sin(a) + L) * math.cos(mu) / (m * V) + (V / r - gr / V) * math.cos(g),  # (3.3)
+                  (T * math.sin(a) + L) * math.sin(mu) / (m * V * math.cos(g))
+                  + V * math.tan(phi) * math.cos(g) * math.cos(chiR) / r)  # (3.4)
+        ours = model3d.equations_of_motion_3d(h, phi, 0.3, V, g, math.pi / 2 + chiR, m, a, mu, 3, D, 0.0)
+        np.testing.assert_allclose(ours[:6], report, rtol=1e-12, atol=1e-15)

@@ -44,10 +44,12 @@ Equations (omega = Earth rate, r = r_e + h, g = g_s (r_e/r)^2, F = T sin(alpha) 
                 + omega^2 r sin(lat) cos(lat) sin(chi) / (V cos(gamma))
     m_dot     = -sigma T_vac                                                     # Eq. (3.7)
 
-The report's (3.4)-(3.6) measure chi from east with latitude positive toward
-the south of its Fig. 3.2; here chi is the usual azimuth (from north,
-clockwise), so the equatorial eastward flight of the report is lat = 0,
-chi = pi/2, and with omega = 0 the (h, V, gamma, lon, m) rates are *the same
+The report's (3.4)-(3.6) measure its heading from east, positive toward the
+south (clockwise seen from above; its phi is the latitude, north positive):
+chi here = pi/2 + chi_report, and with omega = 0 the equations agree term by
+term (tests/test_vehicle_model3d.py). Here chi is the usual azimuth (from
+north, clockwise), so the equatorial eastward flight of the report is
+lat = 0, chi = pi/2, and with omega = 0 the (h, V, gamma, lon, m) rates are *the same
 floating-point numbers* as :func:`fmus.vehicle.model.equations_of_motion`
 (the extra terms are exact zeros, sin(pi/2) = 1 and cos(0) = 1 exactly):
 tests/test_vehicle_model3d.py checks that and, independently, the rotating
