@@ -5,6 +5,7 @@ tests/test_shooting3d.py) and its re-flight through the in-process RK4 plant (fl
 the FMUs are thin adapters, so the cut-off must agree to round-off of the same arithmetic.
 """
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,3 +67,32 @@ def test_3d_open_loop_refuses_an_impossible_plane_by_name(built_fmus, fmu_instan
     ol.initialize(P.t0_s, dict(LAUNCH, inclination_f_deg=0.0, cache_dir=str(cached_optimum[0])))
     assert ol.get("status") == 2
     assert any("incl_f_rad" in m and "3-D case" in m for _, _, m in ol.messages), ol.messages
+
+
+def test_run_summary_of_the_3d_open_loop_scenario_has_inertial_errors_and_the_plane(tmp_path, built_fmus,
+                                                                                    cached_optimum):
+    """ssp/open_loop_3d.ssd through the CLI: summary.json's V and gamma errors are inertial, plus inclination."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest_master import REPO
+
+    cache, res = cached_optimum
+    out = tmp_path / "ol3d"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(REPO / "ssp" / "open_loop_3d.ssd"),
+                        "--fmu-dir", str(Path(built_fmus["Vehicle"]).parent), "--out", str(out), "--no-plot",
+                        "--set", f"openloop.cache_dir={cache}"], cwd=tmp_path, capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"), timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "inclination" in p.stdout
+    s = json.loads((out / "summary.json").read_text())
+    flown = fly_open_loop(res)  # the same 400 + 400 steps in-process
+    assert s["final_time_s"] == pytest.approx(flown["t_f_s"], abs=1e-9)
+    te = s["terminal_error"]
+    assert te["V_ft_s"] == pytest.approx(0.0, abs=1e-6)  # inertial: the plant cuts off on it
+    assert te["gamma_deg"] == pytest.approx(flown["dgamma_inertial_deg"], abs=1e-9)
+    assert te["inclination_deg"] == pytest.approx(flown["dincl_deg"], abs=1e-9)
+    assert s["targets"]["inclination_deg"] == 28.5
+    assert any("3-D plant" in n for n in s["notes"])
