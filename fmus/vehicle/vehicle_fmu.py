@@ -68,7 +68,8 @@ class Vehicle(UnitSlave):
     """ALS two-stage vehicle of NASA CR-4568 (point mass, equatorial plane, RK4 with alpha held)."""
 
     description = ("ALS vehicle of NASA CR-4568 ch. 3: point mass over a spherical non-rotating Earth, "
-                   "RK4 with alpha held over each step, exact staging and velocity cut-off inside the step")
+                   "RK4 with alpha held over each step, exact staging and velocity cut-off inside the step; "
+                   "option model_3d: 3-D flight over a rotating Earth with bank angle")
     author = "als-hjb-guidance"
     default_experiment = DefaultExperiment(start_time=35.0, stop_time=370.0, step_size=0.5)
 
