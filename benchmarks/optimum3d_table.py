@@ -3,12 +3,13 @@
 Interim, until ``python -m orchestrator compare`` gains the 3-D scenario (the orchestrator is being
 reorganised; this script touches none of it). Usage::
 
-    python benchmarks/optimum3d_table.py results/optimum3d [--direct]
+    python benchmarks/optimum3d_table.py results/optimum3d [--direct] [--more]
 
 Per case of :mod:`fmus.openloop.cases3d`: the rotating 3-D shooting optimum, the non-rotating one
 (the 2-D optimum: a great-circle launch is the 2-D problem), the payload gain of Earth rotation,
 the optimum re-flown through the 3-D RK4 plant (400 steps per stage) and, with ``--direct``, the
-independent direct method (SLSQP on alpha and bank nodes). Writes optimum3d.md, optimum3d.csv,
+independent direct method (SLSQP on alpha and bank nodes); ``--more`` adds the cases near the equator
+and into a polar orbit. Writes optimum3d.md, optimum3d.csv,
 optimum3d.json, ground_track_3d.png, altitude_3d.png and controls_3d.png into the folder.
 """
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fmus.openloop import direct3d
-from fmus.openloop.cases3d import solve_cases
+from fmus.openloop.cases3d import CASES, MAIN_CASES, solve_cases
 from fmus.openloop.shooting3d import solve_shooting_3d
 
 
@@ -37,10 +38,10 @@ def _direct(r):
                                     direct3d.Direct3DOptions(intervals_per_stage=10, substeps=8, maxiter=80))
 
 
-def main(out: Path, with_direct: bool = False) -> None:
+def main(out: Path, with_direct: bool = False, more: bool = False) -> None:
     out.mkdir(parents=True, exist_ok=True)
     print("solving the 2-D optimum and the 3-D cases ...", flush=True)
-    cases = solve_cases()
+    cases = solve_cases(tuple(CASES) if more else MAIN_CASES)
     rows = []
     for name, c in cases.items():
         row = c.row()
@@ -64,9 +65,9 @@ def main(out: Path, with_direct: bool = False) -> None:
              "| re-flown dh [ft] | re-flown d i [deg] |" + (" direct - shooting [s] |" if with_direct else ""),
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if with_direct else "")]
     for r in rows:
-        lines.append(f"| {r['case']} | {r['latitude0_deg']:.1f} | {r['heading0_deg']:.1f} | {r['inclination_f_deg']:.1f} "
+        lines.append(f"| {r['case']} | {r['latitude0_deg']:.1f} | {r['heading0_deg']:.2f} | {r['inclination_f_deg']:.1f} "
                      f"| {r['t_f_s']:.2f} | {r['weight_f_lb']:,.0f} | {r['t_f_non_rotating_s']:.2f} "
-                     f"| {r['weight_f_non_rotating_lb']:,.0f} | +{r['payload_gain_lb']:,.0f} (+{r['payload_gain_pct']:.2f} %) "
+                     f"| {r['weight_f_non_rotating_lb']:,.0f} | {r['payload_gain_lb']:+,.0f} ({r['payload_gain_pct']:+.2f} %) "
                      f"| {r['flown_t_f_s']:.2f} | {r['flown_dh_ft']:.2f} | {r['flown_dincl_deg']:.1e} |"
                      + (f" {r['direct_minus_shooting_s']:+.4f} |" if with_direct else ""))
     (out / "optimum3d.md").write_text("\n".join(lines) + "\n")
@@ -118,4 +119,5 @@ def _figures(out: Path, cases) -> None:
 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    main(Path(args[0]) if args else Path("results/optimum3d"), with_direct="--direct" in sys.argv)
+    main(Path(args[0]) if args else Path("results/optimum3d"), with_direct="--direct" in sys.argv,
+         more="--more" in sys.argv)

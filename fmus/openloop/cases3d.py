@@ -8,7 +8,9 @@ i_f (node free):
 * ``east``: heading 90 deg (due east) into i_f = 28.5 deg;
 * ``northeast``: heading 42.8 deg into i_f = 51.6 deg (42.8 deg is the
   Earth-relative azimuth of the 51.6-deg plane at orbital speed:
-  :func:`azimuth_for_inclination_deg`).
+  :func:`azimuth_for_inclination_deg`, 42.73 deg, rounded);
+* more: ``kourou_east`` (5.2 deg N, 52.8 deg W, due east into 5.2 deg) and
+  ``polar`` (from 28.5 deg N into 90 deg).
 
 With no Earth rate each case is the 2-D problem in its great circle
 (tests/test_shooting3d.py), so the non-rotating optimum is the 2-D one and
@@ -47,7 +49,12 @@ def azimuth_for_inclination_deg(lat_deg: float, incl_deg: float, problem: Proble
 CASES: dict[str, Problem3D] = {
     "east": Problem3D(),
     "northeast": Problem3D(chi0_rad=math.radians(42.8), incl_f_rad=math.radians(51.6)),
+    # more (``benchmarks/optimum3d_table.py --more``): near the equator, and a polar orbit.
+    "kourou_east": Problem3D(lat0_rad=math.radians(5.2), lon0_rad=math.radians(-52.8), incl_f_rad=math.radians(5.2)),
+    "polar": Problem3D(chi0_rad=math.radians(azimuth_for_inclination_deg(28.5, 90.0)), incl_f_rad=math.radians(90.0)),
 }
+#: The two cases of the issue's table.
+MAIN_CASES = ("east", "northeast")
 
 
 @dataclass
@@ -83,7 +90,7 @@ class CaseResult:
                     iterations=r.iterations, wall_time_s=r.wall_time_s)
 
 
-def solve_cases(names=tuple(CASES), two_d: Optional[ShootingResult] = None) -> dict[str, CaseResult]:
+def solve_cases(names=MAIN_CASES, two_d: Optional[ShootingResult] = None) -> dict[str, CaseResult]:
     """Solve the named cases (and the 2-D optimum once, if not given); raise ``RuntimeError`` on failure."""
     if two_d is None:
         two_d = solve_shooting()
