@@ -36,6 +36,9 @@ PARAMETERS_3D: tuple[tuple[str, float, str, str], ...] = (
 
 #: The 3-D outputs: (name, unit, description, function of (state, data, omega) -> value).
 def _inertial(s: PlantState3D, d, w):
+    """(V_I, gamma_I, chi_I); without Earth rate exactly (V, gamma, chi) (no rounding of a recomputation)."""
+    if w == 0.0:
+        return s.V_ft_s, s.gamma_rad, s.chi_rad
     return model3d.inertial_velocity(s.h_ft, s.lat_rad, s.V_ft_s, s.gamma_rad, s.chi_rad, d, w)
 
 

@@ -127,7 +127,8 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
     pv = plant.variables.get(s.three_d_parameter)
     if pv is not None and pv.causality == "parameter" and pv.type == "Boolean" and plant.get(s.three_d_parameter):
         cut.update(dict(s.cutoff_state_outputs_3d))
-        target_roles += [t for t in s.targets_3d if t[0] not in dict(target_roles)]
+        target_roles += [t for t in s.targets_3d if t[0] not in dict(target_roles)
+                         and t[1] in session.controller.variables]  # (a 2-D controller has no plane target)
         result.notes.append(f"3-D plant ({plant.name}.{s.three_d_parameter} = true): terminal "
                             + ", ".join(f"{v} from {c}" for v, c in s.cutoff_state_outputs_3d if c in after)
                             + " (orbit targets are inertial)")
