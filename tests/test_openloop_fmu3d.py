@@ -69,9 +69,10 @@ def test_3d_open_loop_refuses_an_impossible_plane_by_name(built_fmus, fmu_instan
     assert any("incl_f_rad" in m and "3-D case" in m for _, _, m in ol.messages), ol.messages
 
 
-def test_run_summary_of_the_3d_open_loop_scenario_has_inertial_errors_and_the_plane(tmp_path, built_fmus,
-                                                                                    cached_optimum):
-    """ssp/open_loop_3d.ssd through the CLI: summary.json's V and gamma errors are inertial, plus inclination."""
+def test_3d_open_loop_scenario_through_the_cli_equals_the_in_process_re_flight(tmp_path, built_fmus,
+                                                                               cached_optimum):
+    """ssp/open_loop_3d.ssd through the CLI: cut-off time, weight and the plant's cut-off orbit outputs."""
+    import csv
     import json
     import os
     import subprocess
@@ -86,13 +87,13 @@ def test_run_summary_of_the_3d_open_loop_scenario_has_inertial_errors_and_the_pl
                         "--set", f"openloop.cache_dir={cache}"], cwd=tmp_path, capture_output=True, text=True,
                        env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"), timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
-    assert "inclination" in p.stdout
     s = json.loads((out / "summary.json").read_text())
     flown = fly_open_loop(res)  # the same 400 + 400 steps in-process
     assert s["final_time_s"] == pytest.approx(flown["t_f_s"], abs=1e-9)
-    te = s["terminal_error"]
-    assert te["V_ft_s"] == pytest.approx(0.0, abs=1e-6)  # inertial: the plant cuts off on it
-    assert te["gamma_deg"] == pytest.approx(flown["dgamma_inertial_deg"], abs=1e-9)
-    assert te["inclination_deg"] == pytest.approx(flown["dincl_deg"], abs=1e-9)
-    assert s["targets"]["inclination_deg"] == 28.5
-    assert any("3-D plant" in n for n in s["notes"])
+    assert s["final_weight_lb"] == pytest.approx(flown["weight_f_lb"], abs=1e-6)
+    with open(out / "trajectory.csv") as fh:
+        last = list(csv.DictReader(fh))[-1]
+    assert float(last["vehicle.inclination_at_cutoff_deg [deg]"]) == pytest.approx(flown["inclination_deg"], abs=1e-9)
+    assert float(last["vehicle.V_inertial_at_cutoff_ft_s [ft/s]"]) == pytest.approx(P.V_f_ft_s, abs=1e-6)
+    assert float(last["vehicle.gamma_inertial_at_cutoff_deg [deg]"]) == pytest.approx(
+        flown["dgamma_inertial_deg"], abs=1e-9)

@@ -123,18 +123,9 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
         t_c = t_after
     result.final_time_s = float(t_c)
     cut = dict(s.cutoff_state_outputs)
-    target_roles = list(s.targets)
-    pv = plant.variables.get(s.three_d_parameter)
-    if pv is not None and pv.causality == "parameter" and pv.type == "Boolean" and plant.get(s.three_d_parameter):
-        cut.update(dict(s.cutoff_state_outputs_3d))
-        target_roles += [t for t in s.targets_3d if t[0] not in dict(target_roles)
-                         and t[1] in session.controller.variables]  # (a 2-D controller has no plane target)
-        result.notes.append(f"3-D plant ({plant.name}.{s.three_d_parameter} = true): terminal "
-                            + ", ".join(f"{v} from {c}" for v, c in s.cutoff_state_outputs_3d if c in after)
-                            + " (orbit targets are inertial)")
     state, sources = {}, set()
     coast = t_after - float(t_c)
-    for var in [v for v, _ in target_roles] + [s.weight_output]:
+    for var in [v for v, _ in s.targets] + [s.weight_output]:
         if var not in after:
             continue
         cv = cut.get(var)
@@ -150,12 +141,12 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
     result.terminal_state = state
     result.terminal_state_source = "; ".join(sorted(sources))
     targets = {}
-    for var, param in target_roles:
+    for var, param in s.targets:
         v = session.controller.variables.get(param)
         targets[var] = session.controller.get(param) if v is not None and v.type == "Real" else None
     result.targets = targets
     result.terminal_error = {var: (state[var] - targets[var]) if targets.get(var) is not None and var in state
-                             else None for var, _ in target_roles}
+                             else None for var, _ in s.targets}
 
 
 def _status_counts(session: Session, counts: dict) -> None:

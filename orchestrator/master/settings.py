@@ -78,14 +78,6 @@ class MasterSettings:
     #: plant output -> controller parameter holding its target (terminal error).
     targets: tuple[tuple[str, str], ...] = (("h_ft", "h_f_ft"), ("V_ft_s", "V_f_ft_s"),
                                             ("gamma_deg", "gamma_f_deg"))
-    #: 3-D plants (Boolean plant parameter ``three_d_parameter`` true, issue 14): the orbit targets are
-    #: inertial, so these cut-off outputs replace / extend ``cutoff_state_outputs`` ...
-    three_d_parameter: str = "model_3d"
-    cutoff_state_outputs_3d: tuple[tuple[str, str], ...] = (("V_ft_s", "V_inertial_at_cutoff_ft_s"),
-                                                            ("gamma_deg", "gamma_inertial_at_cutoff_deg"),
-                                                            ("inclination_deg", "inclination_at_cutoff_deg"))
-    #: ... and these targets extend ``targets`` (the orbit plane; the node is free).
-    targets_3d: tuple[tuple[str, str], ...] = (("inclination_deg", "inclination_f_deg"),)
     #: Scenario events (``Event`` children of MasterSettings), by time.
     events: tuple[Event, ...] = ()
 
