@@ -41,6 +41,7 @@ from orchestrator.comparison.case import scenario_case, solve_shooting_timed
 from orchestrator.comparison.multipliers import open_loop_multipliers
 from orchestrator.comparison.orders import CHAPTER_8_ORDERS, ORDERS, REPORT_ORDERS
 from orchestrator.comparison.rundata import GUIDANCE, RunData, end_game, load_run, method_result, run_traces
+from orchestrator.ssp.resolve import default_build_dir
 from orchestrator.comparison.runs import (CLOSED_LOOP_SSD, OPEN_LOOP_SSD, REPO_ROOT, Progress, RunSpec, _default_jobs, _num,
                                          prepare_scenarios, run_all)
 
@@ -115,7 +116,7 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
     steps_stage1, steps_stage2 : int, optional
         Communication steps per stage (default: the scenarios', 400 each).
     build_dir : Path, optional
-        FMUs and .ssp archives (default ``<repo>/build``).
+        FMUs and .ssp archives (default :func:`orchestrator.ssp.default_build_dir`).
     jobs : int, optional
         Worker processes for the runs (default: min(2, cores)).
     multipliers : bool
@@ -132,7 +133,7 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    build_dir = Path(build_dir) if build_dir is not None else REPO_ROOT / "build"
+    build_dir = Path(build_dir) if build_dir is not None else default_build_dir()
     jobs = _default_jobs() if jobs is None else int(jobs)
     cr = CompareResult(out_dir)
     progress(f"compare: building FMUs and packing scenarios into {build_dir}")
@@ -275,7 +276,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-shooting", action="store_true", help="skip the open loop and the shooting solve")
     parser.add_argument("--steps-per-stage", type=int, default=None,
                         help="communication steps per stage (default: the scenarios', 400)")
-    parser.add_argument("--build-dir", type=Path, default=None, help="FMUs and .ssp archives (default: <repo>/build)")
+    parser.add_argument("--build-dir", type=Path, default=None, help="FMUs and .ssp archives (default: <repo>/build in a checkout, else ./build)")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes for the runs (default: min(2, cores))")
     parser.add_argument("--no-multipliers", action="store_true", help="skip Table 8.1 and Figs. 8.2-8.3")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
