@@ -293,3 +293,16 @@ def test_fmi3_binary_variable_is_refused_naming_it(cfmus, tmp_path):
     path = scenario(tmp_path / "c", {"Osc3": bad}, ssd(component("osc", "Osc3", connectors="")))
     with pytest.raises(ssp.SSPError, match='<Binary name="blob">: output of type Binary is not supported'):
         master.load_scenario(path, tmp_path / "w", [])
+
+
+def test_event_on_the_fixed_schedule(cfmus, tmp_path):
+    """An Event in the annotation sets gain.k (tunable) at the first point t_k >= 0.5 s, before the steps at t_k."""
+    ann = ('<m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1" schedule="fixed" stepSize="0.25">'
+           '<m:Event time="0.5" component="gain" variable="k" value="4"/></m:MasterSettings>')
+    conn = OSC_TO_GAIN.format(extra="", inner="")
+    path = scenario(tmp_path / "c", {"Osc": cfmus["Osc"], "Gain": cfmus["Gain"]},
+                    ssd(component("osc", "Osc") + component("gain", "Gain"), conn, stop=1.0, annotation=ann))
+    r, cols = run(path, tmp_path)
+    k = np.where(cols["time [s]"] > 0.5 + 1e-12, 4.0, 1.0)  # rows after the step that starts at 0.5 s
+    np.testing.assert_allclose(cols["gain.y [deg]"], k * np.degrees(cols["osc.theta [rad]"]), rtol=1e-13)
+    assert any("event applied at t = 0.5 s" in n for n in r.notes)
