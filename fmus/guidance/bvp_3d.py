@@ -7,13 +7,14 @@ state (X, Y, h, u, v, w) with X = 0 at the current time.
 Terminal conditions at t_f (agreed with the shooting optimum, issue 14): altitude
 h_f, inertial speed V_f and flight-path angle gamma_f, inclination i_f with the
 ascending node **free** (the launch time within the window sets it). A plane of
-the family is Omega; moving it by dOmega moves the terminal cross-plane
-position and velocity of a given trajectory by
-(dY_f, dv_f) = sin(i) dOmega (r_e cos(theta'_f), v_f.P1), v_f.P1 = -u_f sin(theta'_f) - w_f cos(theta'_f),
-so the terminal set in the frame of the current Omega is
+the family is Omega; a point on the plane of node Omega + dOmega has, in the
+frame of Omega, the cross-plane position and velocity
+(Y, v) = -sin(i) dOmega (r_e cos(theta'), v.P1), v.P1 = -u sin(theta') - w cos(theta')
+(n moves by dOmega z x n = dOmega sin(i) P1), so with s = -sin(i) dOmega the
+terminal set in the frame of the current Omega is
 
     h_f = h_T, u_f = V_f cos(gamma_f), w_f = -V_f sin(gamma_f),
-    Y_f = s r_e cos(theta'_f),  v_f = s (v_f.P1)          (s = sin(i) dOmega free)
+    Y_f = s r_e cos(theta'_f),  v_f = s (v_f.P1)          (s free)
 
 and the free-node transversality condition (lambda_X = 0: X_f free)
 
@@ -22,7 +23,7 @@ and the free-node transversality condition (lambda_X = 0: X_f free)
 Unknowns z = (lambda_Y, lambda_h, C_u, C_v, C_w, t_f, s), equations
 (h, Y, u, v, w, H_f + 1, transversality): seven, the report's "seven unknown
 constants" with lambda_X = 0 and s in place of the fixed terminal X, Y of its
-point-in-space problem. The guidance moves the frame's node by s/sin(i) after
+point-in-space problem. The guidance moves the frame's node by -s/sin(i) after
 each solve, so s -> 0 along a flight. At i = 0 (the equator) the family is one
 plane and s is dropped (six unknowns): the 2-D problem of chapter 4 is then
 the exact special case (lambda_Y = C_v = 0 for a state in the plane).
