@@ -110,6 +110,8 @@ class BVP3DResult:
     cold_start: bool = False
     path: Optional[ZerothOrderPath3D] = field(default=None, repr=False)
     jacobian: Optional[np.ndarray] = field(default=None, repr=False)
+    targets: Optional[Targets3D] = None
+    pulses: Optional[PulseSchedule3D] = field(default=None, repr=False)
 
     @property
     def converged(self) -> bool:
@@ -377,7 +379,7 @@ def solve_3d(st: BVP3DState, targets: Targets3D, data: VehicleData = VehicleData
             messages.append(("cold" if cold else "warm") + f" start: {msg}")
             if ok:
                 return _result(st, data, z, r, J, path, "converged", "; ".join(messages), iterations, counters,
-                               wall0, tol, cold)
+                               wall0, tol, cold, targets, pulses)
             if r is not None and np.all(np.isfinite(r)):
                 n = len(r)
                 if best is None or np.max(np.abs(r) / tol.vector(n)) < np.max(np.abs(best[1]) / tol.vector(n)):
@@ -386,7 +388,8 @@ def solve_3d(st: BVP3DState, targets: Targets3D, data: VehicleData = VehicleData
         return BVP3DResult(np.full(7, math.nan), "failed", "; ".join(messages) or "no attempt", iterations,
                            np.full(7, math.nan), math.nan, counters["nfev"], time.perf_counter() - wall0, st)
     z, r, J, path, cold = best
-    return _result(st, data, z, r, J, path, "failed", "; ".join(messages), iterations, counters, wall0, tol, cold)
+    return _result(st, data, z, r, J, path, "failed", "; ".join(messages), iterations, counters, wall0, tol, cold,
+                   targets, pulses)
 
 
 def _continuation(z0, st, targets, data, pulses, tol, max_iter, counters, steps: int = 8):
@@ -407,9 +410,11 @@ def _continuation(z0, st, targets, data, pulses, tol, max_iter, counters, steps:
     return z, r, J, path, True, f"converged by continuation in {its} iterations", its
 
 
-def _result(st, data, z, r, J, path, status, message, iterations, counters, wall0, tol, cold) -> BVP3DResult:
+def _result(st, data, z, r, J, path, status, message, iterations, counters, wall0, tol, cold, targets=None,
+            pulses=None) -> BVP3DResult:
     zz = np.append(np.asarray(z, dtype=float)[:6], z[6] if len(z) == 7 else 0.0)
     m_f = path.m_f_slug
     return BVP3DResult(zz, status, message, iterations, np.asarray(r, float),
                        float(np.max(np.abs(r) / tol.vector(len(r)))), counters["nfev"],
-                       time.perf_counter() - wall0, st, m_f, float(weight_lb(m_f, data)), cold, path, J)
+                       time.perf_counter() - wall0, st, m_f, float(weight_lb(m_f, data)), cold, path, J, targets,
+                       pulses)

@@ -28,12 +28,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import numpy as np
 
 from fmus.guidance.bvp_3d import BVP3DResult, BVP3DState, Targets3D, Tolerances3D, solve_3d
+from fmus.guidance.first_order_3d import Frame3D, average_pulses_3d, first_order_3d, minimize_hamiltonian_3d
+from fmus.guidance.zeroth_order_3d import PulseSchedule3D
 from fmus.guidance.frames_3d import alpha_bank_from_thrust, flat_to_inertial, inertial_state, plane_state
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S, STATUS_CODES
 from fmus.guidance.zeroth_order_3d import thrust_direction
@@ -42,8 +44,15 @@ from fmus.vehicle.model import VehicleData
 
 __all__ = ["GuidanceLaw3D", "GuidanceOutput3D", "ORDERS_3D", "initial_node_rad"]
 
-#: Orders of the 3-D law.
-ORDERS_3D = ("zeroth",)
+#: Orders of the 3-D law: zeroth (Appendix A), first (chapter 5 quadratures with rotation, sphericity and
+#: aerodynamics as perturbations, full-Hamiltonian control), first_pulse (plus one aerodynamic pulse per
+#: remaining stage, chapter 6).
+ORDERS_3D = ("zeroth", "first", "first_pulse")
+
+#: Gauss-Legendre nodes per interval for the pulse averages and per arc for the first-order quadrature
+#: (the 2-D defaults, fmus.guidance.pulses / first_order).
+PULSE_NODES = 48
+FIRST_ORDER_NODES = 24
 
 #: Below this sin(i) the plane is taken as the equator (node not a variable).
 _EQUATORIAL = 1e-12
@@ -148,6 +157,11 @@ class GuidanceLaw3D:
         self.max_iter = int(max_iter)
         self._last: Optional[BVP3DResult] = None
         self._node: Optional[float] = None
+        self._vacuum: Optional[BVP3DResult] = None
+        self._first = None  # (solution id, FirstOrder3DResult, Frame3D)
+        self._d_prev: Optional[np.ndarray] = None
+        self.last_pulses: Optional[PulseSchedule3D] = None
+        self.last_control_message = ""
 
     @property
     def last_solution(self) -> Optional[BVP3DResult]:
@@ -167,6 +181,9 @@ class GuidanceLaw3D:
     def reset(self) -> None:
         self._last = None
         self._node = None
+        self._vacuum = None
+        self._first = None
+        self._d_prev = None
 
     def update(self, t_s: float, h_ft: float, lat_rad: float, lon_rad: float, V_ft_s: float, gamma_rad: float,
                chi_rad: float, m_slug: float, stage: Optional[int] = None) -> GuidanceOutput3D:
@@ -181,6 +198,7 @@ class GuidanceLaw3D:
             raise ValueError(f"m_slug = {m_slug!r} [slug]: expected > 0")
         if not V_ft_s > 0.0:
             raise ValueError(f"V_ft_s = {V_ft_s!r} [ft/s]: expected > 0")
+        self._m_now = float(m_slug)
         R, vI, v_rel = inertial_state(t_s, h_ft, lat_rad, lon_rad, V_ft_s, gamma_rad, chi_rad, self.data,
                                       self.omega_rad_s)
         inc = self.targets.inclination_rad
@@ -195,7 +213,8 @@ class GuidanceLaw3D:
                                 f"= {self.freeze_time_to_go_s:.6g} s", wall0)
         st = BVP3DState(float(t_s), float(m_slug), ps.theta_rad, ps.y_ft, ps.h_ft, tuple(ps.vel_ft_s), stage,
                         node_free=not equatorial)
-        sol = solve_3d(st, self.targets, self.data, guess=last, tol=self.tol, max_iter=self.max_iter)
+        frame = Frame3D(inc, self._node, ps.theta_rad, self.omega_rad_s)
+        sol = self._solve(st, frame, last)
         if sol.converged:
             self._last = sol
             out = self._output(sol, t_s, ps, R, v_rel, "converged", sol.iterations, sol.message, wall0)
@@ -209,11 +228,52 @@ class GuidanceLaw3D:
                                 "failed", sol.iterations, f"failed, no solution to fall back on (alpha = 0): "
                                 f"{sol.message}", time.perf_counter() - wall0, None)
 
+    def _solve(self, st: BVP3DState, frame: Frame3D, last: Optional[BVP3DResult]) -> BVP3DResult:
+        if self.order == "zeroth":
+            return solve_3d(st, self.targets, self.data, guess=last, tol=self.tol, max_iter=self.max_iter)
+        vac = solve_3d(st, self.targets, self.data, guess=self._vacuum if self._vacuum is not None else last,
+                       tol=self.tol, max_iter=self.max_iter)
+        if not vac.converged:
+            return vac
+        self._vacuum = vac
+        pulses = None
+        sol = vac
+        if self.order == "first_pulse":
+            pulses = average_pulses_3d(vac, frame, self.data, PULSE_NODES)
+            sol = solve_3d(st, self.targets, self.data, guess=[g for g in (last, vac) if g is not None],
+                           pulses=pulses, tol=self.tol, max_iter=self.max_iter)
+            if not sol.converged:
+                return sol
+        try:
+            fo = first_order_3d(sol, frame, self.data, pulses, FIRST_ORDER_NODES)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            return replace(sol, status="failed", message=f"first-order correction: {exc}")
+        if fo.status != "ok":
+            return replace(sol, status="failed", message=f"first-order correction: {fo.message}")
+        self._first = (id(sol), fo, frame)
+        self.last_pulses = pulses
+        return sol
+
     def _output(self, sol: BVP3DResult, t_s, ps, R, v_rel, status, iterations, message, wall0) -> GuidanceOutput3D:
         lam = sol.lam_vel(t_s)
-        d_flat = thrust_direction(lam)
-        d_inertial = flat_to_inertial(d_flat, ps.basis)
-        alpha, bank = alpha_bank_from_thrust(d_inertial, R, v_rel)
+        if self.order == "zeroth" or self._first is None:
+            d_flat = thrust_direction(lam)
+            d_inertial = flat_to_inertial(d_flat, ps.basis)
+            alpha, bank = alpha_bank_from_thrust(d_inertial, R, v_rel)
+        else:
+            sid, fo, frame = self._first
+            lam_c = fo.lam_corrected_vel if (sid == id(sol) and sol.t0_s == t_s) else lam + fo.P1_vel
+            frame_now = Frame3D(self.targets.inclination_rad, frame.node_rad, ps.theta_rad, self.omega_rad_s)
+            x0 = np.array([0.0, ps.y_ft, ps.h_ft, *ps.vel_ft_s])
+            d, alpha, bank, ok, msg = minimize_hamiltonian_3d(t_s, x0, lam_c, sol.state.m0_slug if sol.t0_s == t_s
+                                                              else self._m_now, frame_now, self.data, self._d_prev)
+            if not ok:
+                d = thrust_direction(lam_c)
+                d_inertial = flat_to_inertial(d, ps.basis)
+                alpha, bank = alpha_bank_from_thrust(d_inertial, R, v_rel)
+                msg = f"Hamiltonian minimisation: {msg}; vacuum law of the corrected multipliers used"
+            self._d_prev = d
+            self.last_control_message = msg
         theta_p = math.atan2(float(lam[2]), math.hypot(float(lam[0]), float(lam[1])))  # Eq. (A.14)
         psi = math.atan2(-float(lam[1]), -float(lam[0]))  # Eq. (A.13)
         return GuidanceOutput3D(alpha, bank, theta_p, psi, sol.t_f_s, sol.weight_f_lb, float(self._node),
