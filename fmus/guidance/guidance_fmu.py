@@ -35,6 +35,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.fmi import UnitSlave, register_vehicle_parameters, vehicle_data_from
+from fmus.guidance import guidance_fmu3d
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
 
 #: |currentCommunicationPoint - own time| accepted by doStep, s.
@@ -81,6 +82,7 @@ class Guidance(UnitSlave):
                       f"its open-loop law (default {DEFAULT_FREEZE_TIME_TO_GO_S} s: only a step starting closer "
                       "than that to cut-off; 0: re-solve at every step)")
         register_vehicle_parameters(self)
+        guidance_fmu3d.register(self)  # the 3-D option (Appendix A): off by default
         # Outputs.
         self.alpha_deg = 0.0
         self.theta_p_deg = 0.0
@@ -128,10 +130,13 @@ class Guidance(UnitSlave):
             if not (math.isfinite(freeze) and freeze >= 0.0):
                 raise ValueError(f"parameter freeze_time_to_go_s = {freeze!r} [s]: expected a finite number >= 0")
             order = self.order.decode() if isinstance(self.order, bytes) else str(self.order)
-            try:
-                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze)
-            except ValueError as exc:
-                raise ValueError(f"parameter {exc}") from None
+            if guidance_fmu3d.enabled(self):
+                law = guidance_fmu3d.make_law(self, order, targets, data, freeze)
+            else:
+                try:
+                    law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze)
+                except ValueError as exc:
+                    raise ValueError(f"parameter {exc}") from None
         except (ValueError, TypeError, OverflowError) as exc:
             self._error = f"initialization failed: {exc}"
             self._law = None
@@ -183,6 +188,10 @@ class Guidance(UnitSlave):
         non-finite target or V_f_ft_s <= 0 (the step is then refused, targets unchanged).
         """
         new = self._targets()
+        if guidance_fmu3d.enabled(self):
+            if guidance_fmu3d.retarget(self, new):
+                self.log(f"t = {t_s!r} s: new 3-D targets {self._law.targets!r}", Fmi2Status.ok)
+            return
         if new != self._law.targets:
             self._law.targets = new
             self.log(f"t = {t_s!r} s: new targets h_f_ft = {float(self.h_f_ft)!r}, "
@@ -196,6 +205,12 @@ class Guidance(UnitSlave):
         """
         h, V, gamma, m = self._inputs()
         wall0 = time.perf_counter()
+        if guidance_fmu3d.enabled(self):
+            out = guidance_fmu3d.update(self, t_s, h, V, gamma, m)
+            self.update_time_s = time.perf_counter() - wall0
+            if out.status in (1, 2):
+                self.log(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}", Fmi2Status.warning)
+            return
         out = self._law.update(t_s, h, V, gamma, m)
         self.alpha_deg = math.degrees(out.alpha_rad)
         self.theta_p_deg = math.degrees(out.theta_p_rad)

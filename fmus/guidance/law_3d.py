@@ -94,6 +94,9 @@ class GuidanceOutput3D:
         Predicted cut-off time (s) and weight (lb).
     node_rad : float
         Node of the target-plane frame after the update, rad (inertial).
+    lambda_h, lambda_V, lambda_gamma : float
+        Multipliers at the current state (s/ft, s^2/ft, s/rad; first orders: corrected), (A.41)-(A.42)
+        with the inertial speed and flight-path angle of the target-plane frame.
     status : int
     status_name : str
     iterations : int
@@ -109,6 +112,9 @@ class GuidanceOutput3D:
     t_f_pred_s: float
     weight_f_pred_lb: float
     node_rad: float
+    lambda_h: float
+    lambda_V: float
+    lambda_gamma: float
     status: int
     status_name: str
     iterations: int
@@ -224,7 +230,8 @@ class GuidanceLaw3D:
         if last is not None:
             return self._output(last, t_s, ps, R, v_rel, "fallback", sol.iterations,
                                 f"fallback to the solution of t = {last.t0_s:.6g} s: {sol.message}", wall0)
-        return GuidanceOutput3D(0.0, 0.0, math.nan, math.nan, math.nan, math.nan, self._node, STATUS_CODES["failed"],
+        return GuidanceOutput3D(0.0, 0.0, math.nan, math.nan, math.nan, math.nan, self._node, math.nan, math.nan,
+                                math.nan, STATUS_CODES["failed"],
                                 "failed", sol.iterations, f"failed, no solution to fall back on (alpha = 0): "
                                 f"{sol.message}", time.perf_counter() - wall0, None)
 
@@ -256,6 +263,7 @@ class GuidanceLaw3D:
 
     def _output(self, sol: BVP3DResult, t_s, ps, R, v_rel, status, iterations, message, wall0) -> GuidanceOutput3D:
         lam = sol.lam_vel(t_s)
+        lam_out = lam
         if self.order == "zeroth" or self._first is None:
             d_flat = thrust_direction(lam)
             d_inertial = flat_to_inertial(d_flat, ps.basis)
@@ -274,7 +282,14 @@ class GuidanceLaw3D:
                 msg = f"Hamiltonian minimisation: {msg}; vacuum law of the corrected multipliers used"
             self._d_prev = d
             self.last_control_message = msg
+            lam_out = lam_c
         theta_p = math.atan2(float(lam[2]), math.hypot(float(lam[0]), float(lam[1])))  # Eq. (A.14)
         psi = math.atan2(-float(lam[1]), -float(lam[0]))  # Eq. (A.13)
+        u, v, w = (float(c) for c in ps.vel_ft_s)
+        V = math.sqrt(u * u + v * v + w * w)
+        sg, cg = -w / V, math.hypot(u, v) / V
+        cx, sx = (u / math.hypot(u, v), v / math.hypot(u, v)) if math.hypot(u, v) > 0 else (1.0, 0.0)
+        lV = float(lam_out[0] * cg * cx + lam_out[1] * cg * sx - lam_out[2] * sg)  # Eq. (A.41)
+        lg = float(-V * (lam_out[0] * sg * cx + lam_out[1] * sg * sx + lam_out[2] * cg))  # Eq. (A.42)
         return GuidanceOutput3D(alpha, bank, theta_p, psi, sol.t_f_s, sol.weight_f_lb, float(self._node),
-                                STATUS_CODES[status], status, iterations, message, time.perf_counter() - wall0, sol)
+                                float(sol.z[1]), lV, lg, STATUS_CODES[status], status, iterations, message, time.perf_counter() - wall0, sol)
