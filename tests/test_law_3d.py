@@ -110,3 +110,16 @@ def test_guidance_fmu_3d_option_equals_the_law_and_leaves_2d_unchanged():
     two.exit_initialization_mode()
     ref2 = GuidanceLaw("zeroth", data=D).update(35.0, 9406.0, 660.0, math.radians(58.0), M0)
     assert two.alpha_deg == pytest.approx(math.degrees(ref2.alpha_rad), abs=1e-12) and two.bank_deg == 0.0
+
+
+def test_a_first_update_far_from_the_flight_does_not_poison_the_node():
+    """An FMU initialised with default inputs (equator) before the plant's state arrives: the next update,
+    from 28.5 deg N, starts afresh (node through the current position) and converges."""
+    law = GuidanceLaw3D("zeroth", Targets3D(inclination_rad=math.radians(28.5)), D, W)
+    law.update(35.0, 9406.0, 0.0, 0.0, 660.0, math.radians(58.0), math.radians(90.0), M0)
+    out = law.update(35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0, math.radians(58.0),
+                     math.radians(90.0), M0)
+    fresh = GuidanceLaw3D("zeroth", Targets3D(inclination_rad=math.radians(28.5)), D, W).update(
+        35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0, math.radians(58.0), math.radians(90.0), M0)
+    assert out.status == 0
+    assert out.alpha_rad == pytest.approx(fresh.alpha_rad, abs=1e-9) and out.node_rad == pytest.approx(fresh.node_rad)

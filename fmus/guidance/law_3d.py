@@ -56,6 +56,9 @@ FIRST_ORDER_NODES = 24
 
 #: Below this sin(i) the plane is taken as the equator (node not a variable).
 _EQUATORIAL = 1e-12
+#: A current state farther than this (in Earth radii) from the frame's plane resets the law (new node,
+#: cold start): 0.02 r_e = 1.15 deg, far beyond any plane offset of a flight (< 0.01 deg measured).
+_FAR_FROM_PLANE = 0.02
 
 
 def initial_node_rad(R_ft: np.ndarray, v_ft_s: np.ndarray, inclination_rad: float) -> float:
@@ -211,8 +214,14 @@ class GuidanceLaw3D:
         equatorial = math.sin(inc) < _EQUATORIAL
         if self._node is None:
             self._node = initial_node_rad(R, vI, inc)
-        last = self._last
         ps = plane_state(R, vI, inc, self._node, self.data)
+        if not equatorial and abs(ps.y_ft) > _FAR_FROM_PLANE * self.data.r_e_ft:
+            # the state is nowhere near the frame's plane (e.g. an FMU initialised with default inputs before
+            # the plant's): start afresh from the plane through the current position
+            self.reset()
+            self._node = initial_node_rad(R, vI, inc)
+            ps = plane_state(R, vI, inc, self._node, self.data)
+        last = self._last
         if last is not None and self.freeze_time_to_go_s > 0.0 and last.t_f_s - t_s < self.freeze_time_to_go_s:
             return self._output(last, t_s, ps, R, v_rel, "frozen", 0,
                                 f"frozen: predicted time-to-go {last.t_f_s - t_s:.6g} s < freeze_time_to_go_s "

@@ -11,8 +11,14 @@ role names of the few variables the master must know: ``tfPredOutput``
 (controller, s), ``burningOutput``, ``velocityOutput`` (ft/s),
 ``weightOutput`` (lb), ``cutoffTimeOutput`` (s), ``stageTimeParameter`` (s),
 ``startTimeParameter`` (s) of the plant, ``statusOutput`` of the controller
-(counted per value in the summary). ``Event`` children change a variable at a
-time (:class:`Event`). Example::
+(counted per value in the summary), and two lists of ``name:name`` pairs
+separated by commas: ``targets`` (plant output : controller parameter holding
+its target, for the terminal errors; default
+``h_ft:h_f_ft,V_ft_s:V_f_ft_s,gamma_deg:gamma_f_deg``) and
+``cutoffStateOutputs`` (plant output : plant output holding its value at the
+cut-off). A 3-D scenario names the inertial speed and path angle and the
+inclination there (``ssp/closed_loop_3d.ssd``). ``Event`` children change a
+variable at a time (:class:`Event`). Example::
 
     <ssc:Annotation type="org.als-hjb-guidance.master">
       <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1"
@@ -96,7 +102,20 @@ _MASTER_ATTRS: dict[str, tuple[str, type]] = {
     "stageTimeParameter": ("stage_time_parameter", str),
     "startTimeParameter": ("start_time_parameter", str),
     "statusOutput": ("status_output", str),
+    "targets": ("targets", "pairs"),
+    "cutoffStateOutputs": ("cutoff_state_outputs", "pairs"),
 }
+
+
+def _pairs(raw: str) -> Optional[tuple[tuple[str, str], ...]]:
+    """``"a:b, c:d"`` -> (("a", "b"), ("c", "d")); None if malformed or empty."""
+    out = []
+    for item in raw.split(","):
+        parts = [x.strip() for x in item.split(":")]
+        if len(parts) != 2 or not all(parts):
+            return None
+        out.append((parts[0], parts[1]))
+    return tuple(out) or None
 
 
 def parse_settings(structure: SystemStructure) -> MasterSettings:
@@ -142,6 +161,12 @@ def parse_settings(structure: SystemStructure) -> MasterSettings:
             if v < (0 if attr == "maxExtraSteps" else 1):
                 raise SSPError(display, _describe(el, attr), f"{attr} = {v} is out of range")
             changes[fname] = v
+        elif typ == "pairs":
+            pairs = _pairs(raw)
+            if pairs is None:
+                raise SSPError(display, _describe(el, attr),
+                               f"{attr} must be comma-separated name:name pairs, got {raw!r}")
+            changes[fname] = pairs
         else:
             changes[fname] = raw
     events = []
