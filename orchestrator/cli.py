@@ -86,9 +86,13 @@ def _print_result(result: Any, out: Path) -> None:
     if s.status == "ok":
         te = s.terminal_error
         fmt = lambda v, f: "n/a" if v is None else format(v, f)  # noqa: E731
-        print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error "
-              f"h {fmt(te.get('h_ft'), '.3f')} ft, V {fmt(te.get('V_ft_s'), '.4f')} ft/s, "
-              f"gamma {fmt(te.get('gamma_deg'), '.5f')} deg")
+        if set(te) <= {"h_ft", "V_ft_s", "gamma_deg"}:
+            print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error "
+                  f"h {fmt(te.get('h_ft'), '.3f')} ft, V {fmt(te.get('V_ft_s'), '.4f')} ft/s, "
+                  f"gamma {fmt(te.get('gamma_deg'), '.5f')} deg")
+        else:  # the scenario names its own targets (e.g. the 3-D inertial speed and the inclination)
+            print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error "
+                  + ", ".join(f"{k} {fmt(v, '.6g')}" for k, v in te.items()))
     steps = s.steps
     print(f"  steps: stage 1 {steps['stage1']}, stage 2 {steps['stage2']}, extra {steps['extra']}; "
           f"{s.rows} rows; wall {s.wall_time_s:.2f} s (controller {s.guidance_time_s:.2f} s, "
