@@ -123,3 +123,17 @@ def test_a_first_update_far_from_the_flight_does_not_poison_the_node():
         35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0, math.radians(58.0), math.radians(90.0), M0)
     assert out.status == 0
     assert out.alpha_rad == pytest.approx(fresh.alpha_rad, abs=1e-9) and out.node_rad == pytest.approx(fresh.node_rad)
+
+
+def test_campaign_tolerances_read_the_3d_terminal_errors():
+    """A 3-D run's terminal errors (inertial V and gamma, inclination) are checked against the campaign's
+    tolerances (1 ft, 0.1 ft/s, 0.001 deg, plane 0.001 deg); a 2-D run is checked as before."""
+    from orchestrator.campaign.summary import _checked, _terminal
+
+    three = {"terminal_error": {"h_ft": -0.01, "V_inertial_ft_s": 0.0, "gamma_inertial_deg": -7e-5,
+                                "inclination_deg": 2e-8}}
+    two = {"terminal_error": {"h_ft": -0.01, "V_ft_s": 0.0, "gamma_deg": 1e-4}}
+    assert _checked(three) == ["h_ft", "V_ft_s", "gamma_deg", "inclination_deg"]
+    assert _checked(two) == ["h_ft", "V_ft_s", "gamma_deg"]
+    assert _terminal(three, "gamma_deg") == -7e-5 and _terminal(three, "inclination_deg") == 2e-8
+    assert _terminal(two, "inclination_deg") is None

@@ -12,7 +12,11 @@ DEFAULT_DISPERSIONS = Path(__file__).resolve().parents[2] / "ssp" / "dispersions
 
 
 #: Terminal tolerances of the acceptance criterion (issue #7).
-TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001}
+TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001, "inclination_deg": 0.001}
+#: Terminal-error names of a 3-D scenario (ssp/closed_loop_3d.ssd) standing for the tolerance keys.
+TERMINAL_ALIASES = {"V_ft_s": "V_inertial_ft_s", "gamma_deg": "gamma_inertial_deg"}
+#: Tolerance keys checked only when the scenario reports them (the plane of a 3-D scenario).
+OPTIONAL_TOLERANCES = ("inclination_deg",)
 
 
 Runner = Callable[[dict], dict]

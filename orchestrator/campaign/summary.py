@@ -9,7 +9,8 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from orchestrator.campaign.config import TOLERANCES, CampaignConfig, CampaignResult
+from orchestrator.campaign.config import (OPTIONAL_TOLERANCES, TERMINAL_ALIASES, TOLERANCES, CampaignConfig,
+                                          CampaignResult)
 from orchestrator.campaign.store import RunStore
 
 
@@ -25,8 +26,14 @@ def _stats(values: Sequence[float]) -> dict:
 
 def _terminal(outputs: Mapping, key: str) -> Optional[float]:
     te = outputs.get("terminal_error") or {}
-    v = te.get(key)
+    v = te.get(key, te.get(TERMINAL_ALIASES.get(key, key)))  # 3-D: inertial speed and path angle
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def _checked(outputs: Mapping) -> list[str]:
+    """Tolerance keys of a run: the 2-D three, and the optional ones its scenario reports."""
+    te = outputs.get("terminal_error") or {}
+    return [k for k in TOLERANCES if k not in OPTIONAL_TOLERANCES or k in te]
 
 
 def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -> dict:
@@ -35,9 +42,10 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
     for c in config.controllers:
         rows = list(store.rows(c))
         ok = [r for r in rows if r.status == "ok"]
-        errs = {k: [_terminal(r.outputs, k) for r in ok] for k in TOLERANCES}
+        keys = [k for k in TOLERANCES if k not in OPTIONAL_TOLERANCES or any(k in _checked(r.outputs) for r in ok)]
+        errs = {k: [_terminal(r.outputs, k) for r in ok] for k in keys}
         within = [all(v is not None and abs(v) <= TOLERANCES[k] for k, v in
-                      ((k, _terminal(r.outputs, k)) for k in TOLERANCES)) for r in ok]
+                      ((k, _terminal(r.outputs, k)) for k in _checked(r.outputs))) for r in ok]
         per[c] = {
             "runs": len(rows), "ok": len(ok), "failed": len(rows) - len(ok),
             "failures": [{"run_id": r.run_id, "error": r.error.splitlines()[0] if r.error else ""}
