@@ -1,6 +1,9 @@
-"""Closed loop of the Vehicle and Guidance FMUs in their 3-D options (fmpy, a Gauss-Seidel loop with the
-master's schedule), against the same loop run in-process (fmus.guidance.simulate_3d.fly_3d)."""
+"""The 3-D scenario ssp/closed_loop_3d.ssd through the orchestrator's master (Vehicle and Guidance FMUs in
+their 3-D options), against the same closed loop run in-process (fmus.guidance.simulate_3d.fly_3d), and
+in-flight retargeting of the inclination by a scenario event."""
+import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -9,50 +12,47 @@ from fmus.guidance.law_3d import GuidanceLaw3D
 from fmus.guidance.simulate_3d import fly_3d
 from fmus.vehicle import integrate3d, model3d
 from fmus.vehicle.model import VehicleData
+from orchestrator import master, ssp
 
+REPO = Path(__file__).resolve().parents[1]
 W = model3d.EARTH_RATE_RAD_S
-LAUNCH = {"model_3d": True, "launch_latitude_deg": 28.5, "launch_longitude_deg": -80.6, "heading0_deg": 90.0,
-          "earth_rate_rad_s": W}
-IN = ("h_ft", "V_ft_s", "gamma_deg", "weight_lb", "latitude_deg", "longitude_deg", "heading_deg")
 
 
-def test_due_east_closed_loop_through_the_fmus_equals_the_in_process_loop(built_fmus, fmu_instance):
-    veh = fmu_instance(built_fmus["Vehicle"], "vehicle")
-    gui = fmu_instance(built_fmus["Guidance"], "guidance")
-    veh.initialize(35.0, {**LAUNCH, "cutoff_velocity_ft_s": 25770.0})
-    gui.initialize(35.0, {"model_3d": True, "inclination_f_deg": 28.5, "earth_rate_rad_s": W,
-                          **{n: veh.get(n) for n in IN}})
-    t, ts, n = 35.0, VehicleData().t_stage_s, 400
+def _run(built_fmus, tmp_path, ssd: Path):
+    structure, mds = ssp.read_scenario(ssd, tmp_path / "work", [Path(built_fmus["Guidance"]).parent])
+    return master.run_gauss_seidel(structure, mds, tmp_path / "out", plot=False)
 
-    def step(dt):
-        nonlocal t
-        gui.set(**{k: veh.get(k) for k in IN})
-        gui.do_step(t, dt)
-        veh.set(alpha_deg=gui.get("alpha_deg"), bank_deg=gui.get("bank_deg"))
-        veh.do_step(t, dt)
-        t += dt
-        return not veh.get("burning")
 
-    done = False
-    for k in range(1, n + 1):
-        if step((ts if k == n else 35.0 + k * (ts - 35.0) / n) - t):
-            done = True
-            break
-    for j in range(n):
-        if done:
-            break
-        done = step((gui.get("t_f_pred_s") - t) / (n - j))
-    for _ in range(50):
-        if done:
-            break
-        done = step(0.5)
-    assert done
+def test_closed_loop_3d_scenario_equals_the_in_process_loop(built_fmus, tmp_path):
+    r = _run(built_fmus, tmp_path, REPO / "ssp" / "closed_loop_3d.ssd")
+    assert r.status == "ok", r.message
     d = VehicleData()
     law = GuidanceLaw3D("zeroth", Targets3D(inclination_rad=math.radians(28.5)), d, W)
     st = integrate3d.initial_state(35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0, math.radians(58.0),
                                    math.radians(90.0), 3021107.44 / d.g_s_ft_s2, d)
     ref = fly_3d(law, st, d, W)
-    assert veh.get("cutoff_time_out_s") == pytest.approx(ref.t_f_s, abs=1e-6)
-    assert veh.get("weight_at_cutoff_lb") == pytest.approx(ref.weight_f_lb, abs=1e-3)
-    assert veh.get("inclination_at_cutoff_deg") == pytest.approx(28.5, abs=1e-5)
-    assert gui.get("status") in (0, 3)
+    assert r.final_time_s == pytest.approx(ref.t_f_s, abs=1e-6)
+    assert r.final_weight_lb == pytest.approx(ref.weight_f_lb, abs=1e-3)
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["terminal_state"]["inclination_deg"] == pytest.approx(28.5, abs=1e-5)
+    assert s["terminal_error"]["inclination_deg"] == pytest.approx(ref.errors["inclination_err_deg"], abs=1e-7)
+    assert s["terminal_error"]["V_inertial_ft_s"] == pytest.approx(0.0, abs=1e-6)
+    assert s["terminal_error"]["gamma_inertial_deg"] == pytest.approx(ref.errors["gamma_err_deg"], abs=1e-6)
+    assert s["terminal_error"]["h_ft"] == pytest.approx(ref.errors["h_err_ft"], abs=1e-4)
+
+
+def test_inclination_retargeted_by_a_scenario_event(built_fmus, tmp_path):
+    """<m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>: the plane moves."""
+    text = (REPO / "ssp" / "closed_loop_3d.ssd").read_text()
+    text = text.replace('weight_lb:weight_at_cutoff_lb"/>', 'weight_lb:weight_at_cutoff_lb">\n'
+                        '          <m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>\n'
+                        '        </m:MasterSettings>')
+    ssd = tmp_path / "closed_loop_3d_retarget.ssd"
+    ssd.write_text(text)
+    for f in (REPO / "ssp").glob("*.ssv"):
+        (tmp_path / f.name).write_text(f.read_text())
+    r = _run(built_fmus, tmp_path, ssd)
+    assert r.status == "ok", r.message
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["targets"]["inclination_deg"] == pytest.approx(29.0)
+    assert s["terminal_state"]["inclination_deg"] == pytest.approx(29.0, abs=1e-4)
