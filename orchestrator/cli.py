@@ -36,6 +36,8 @@ from typing import Any, Optional, Sequence
 OPTIONAL_COMMANDS = {
     "compare": ("orchestrator.comparison", "the report's comparison (Tables 7.1, 7.2, 8.1, 8.2)"),
     "campaign": ("orchestrator.campaign", "dispersion campaigns"),
+    "compare3d": ("orchestrator.comparison.compare_3d",
+                  "3-D flight over the rotating Earth (issue 14): closed loops and the optimum through the FMUs"),
 }
 
 
