@@ -83,7 +83,8 @@ def test_model_description_units_descriptions_and_no_feedthrough(guidance_fmu):
                 "V_f_ft_s": "ft/s", "gamma_f_deg": "deg", "freeze_time_to_go_s": "s"}
     for name, unit in expected.items():
         assert v[name].unit == unit, name
-    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"h_ft", "V_ft_s", "gamma_deg", "weight_lb"}
+    assert {x.name for x in md.modelVariables if x.causality == "input"} == {
+        "h_ft", "V_ft_s", "gamma_deg", "weight_lb", "latitude_deg", "longitude_deg", "heading_deg"}  # + 3-D option
     assert v["order"].type == "String" and v["order"].start == "zeroth"
     assert v["status"].type == "Integer" and "0 converged" in v["status"].description \
         and "1 fallback" in v["status"].description and "2 failed" in v["status"].description
