@@ -36,15 +36,15 @@ def test_closed_loop_3d_scenario_equals_the_in_process_loop(built_fmus, tmp_path
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["terminal_state"]["inclination_deg"] == pytest.approx(28.5, abs=1e-5)
     assert s["terminal_error"]["inclination_deg"] == pytest.approx(ref.errors["inclination_err_deg"], abs=1e-7)
-    assert s["terminal_error"]["V_inertial_ft_s"] == pytest.approx(0.0, abs=1e-6)
-    assert s["terminal_error"]["gamma_inertial_deg"] == pytest.approx(ref.errors["gamma_err_deg"], abs=1e-6)
+    assert s["terminal_error"]["V_ft_s"] == pytest.approx(0.0, abs=1e-6)
+    assert s["terminal_error"]["gamma_deg"] == pytest.approx(ref.errors["gamma_err_deg"], abs=1e-6)
     assert s["terminal_error"]["h_ft"] == pytest.approx(ref.errors["h_err_ft"], abs=1e-4)
 
 
 def test_inclination_retargeted_by_a_scenario_event(built_fmus, tmp_path):
     """<m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>: the plane moves."""
     text = (REPO / "ssp" / "closed_loop_3d.ssd").read_text()
-    text = text.replace('weight_lb:weight_at_cutoff_lb"/>', 'weight_lb:weight_at_cutoff_lb">\n'
+    text = text.replace('controller="guidance"/>', 'controller="guidance">\n'
                         '          <m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>\n'
                         '        </m:MasterSettings>')
     ssd = tmp_path / "closed_loop_3d_retarget.ssd"

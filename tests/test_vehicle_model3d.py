@@ -62,7 +62,7 @@ def test_equatorial_trajectory_reproduces_the_2d_rk4_plant_to_1e_9():
         cut3 = r3.cutoff_state or cut3
         two = np.array([s2.h_ft, s2.V_ft_s, s2.gamma_rad, s2.theta_rad, s2.m_slug])
         three = np.array([s3.h_ft, s3.V_ft_s, s3.gamma_rad, s3.lon_rad, s3.m_slug])
-        np.testing.assert_allclose(three, two, rtol=1e-9, atol=0.0)
+        np.testing.assert_allclose(three, two, rtol=1e-9, atol=0.0)  # (measured: equal bit for bit)
         assert abs(s3.lat_rad) < 1e-12 and s3.chi_rad == pytest.approx(math.pi / 2, abs=1e-12)
     assert cut2 is not None and cut3 is not None  # reached V_f: the cut-off path is exercised
     assert cut3.t_s == pytest.approx(cut2.t_s, rel=1e-12)
@@ -190,3 +190,24 @@ def test_orbit_quantities_equal_the_arctan2_forms_and_take_complex_steps():
     hm[4] -= 1e-6
     fd = (model3d.orbit_quantities(*hp, D, W)[2] - model3d.orbit_quantities(*hm, D, W)[2]) / 2e-6
     assert cs == pytest.approx(fd, rel=1e-7)
+
+
+def test_non_rotating_rates_are_the_reports_3d_equations_3_1_to_3_7():
+    # CR-4568 (3.1)-(3.7) with beta = 0 (Q = 0), mu = bank, heading chi_R from east positive toward
+    # the south, phi the latitude: chi (from north, clockwise) = pi/2 + chi_R.
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        h, phi, V, g, chiR, m = rng.uniform([1e4, -1.2, 800, -0.3, -3.0, 3e4], [4e5, 1.2, 25000, 1.2, 3.0, 1e5])
+        a, mu = rng.uniform(-0.2, 0.2), rng.uniform(-3.0, 3.0)
+        T = model.thrust_lbf(h, 3, D)
+        L, Dr = model.aero_forces_lbf(h, V, a, D)
+        gr, r = model.gravity_ft_s2(h, D), D.r_e_ft + h
+        report = (V * math.sin(g),  # (3.1)
+                  -V * math.cos(g) * math.sin(chiR) / r,  # (3.6) phi
+                  V * math.cos(g) * math.cos(chiR) / (r * math.cos(phi)),  # (3.5) theta
+                  (T * math.cos(a) - Dr) / m - gr * math.sin(g),  # (3.2)
+                  (T * math.sin(a) + L) * math.cos(mu) / (m * V) + (V / r - gr / V) * math.cos(g),  # (3.3)
+                  (T * math.sin(a) + L) * math.sin(mu) / (m * V * math.cos(g))
+                  + V * math.tan(phi) * math.cos(g) * math.cos(chiR) / r)  # (3.4)
+        ours = model3d.equations_of_motion_3d(h, phi, 0.3, V, g, math.pi / 2 + chiR, m, a, mu, 3, D, 0.0)
+        np.testing.assert_allclose(ours[:6], report, rtol=1e-12, atol=1e-15)

@@ -9,8 +9,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from orchestrator.campaign.config import (OPTIONAL_TOLERANCES, TERMINAL_ALIASES, TOLERANCES, CampaignConfig,
-                                          CampaignResult)
+from orchestrator.campaign.config import OPTIONAL_TOLERANCES, TOLERANCES, CampaignConfig, CampaignResult
 from orchestrator.campaign.store import RunStore
 
 
@@ -26,7 +25,7 @@ def _stats(values: Sequence[float]) -> dict:
 
 def _terminal(outputs: Mapping, key: str) -> Optional[float]:
     te = outputs.get("terminal_error") or {}
-    v = te.get(key, te.get(TERMINAL_ALIASES.get(key, key)))  # 3-D: inertial speed and path angle
+    v = te.get(key)
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 

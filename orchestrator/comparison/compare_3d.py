@@ -106,7 +106,7 @@ def _finish(out: Path, rows: list[dict], cases) -> dict:
     summary = {"cases": [dict(zip(("case", "latitude_deg", "heading0_deg", "inclination_f_deg"), c)) for c in cases],
                "rows": rows}
     (out / "summary_3d.json").write_text(json.dumps(summary, indent=2, default=str))
-    keys = ("h_ft", "V_inertial_ft_s", "gamma_inertial_deg", "inclination_deg")
+    keys = ("h_ft", "V_ft_s", "gamma_deg", "inclination_deg")  # 3-D plant: V, gamma inertial (master roles)
     lines = ["| case | method | t_f [s] | weight_f [lb] | gap [lb] | gap [%] | h err [ft] | V err [ft/s] | "
              "gamma err [deg] | inclination [deg] | incl. err [deg] |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -125,7 +125,7 @@ def _finish(out: Path, rows: list[dict], cases) -> dict:
             g = lambda k, f: "-" if te.get(k) is None else format(te[k], f)  # noqa: E731
             lines.append(f"| {r['case']} | {r['method']} | {r['t_f_s']:.2f} | {r['weight_f_lb']:,.0f} | "
                          f"{r.get('gap_lb', math.nan):,.0f} | {r.get('gap_percent', math.nan):.3f} | {g('h_ft', '.3f')} | "
-                         f"{g('V_inertial_ft_s', '.2g')} | {g('gamma_inertial_deg', '.2g')} | "
+                         f"{g('V_ft_s', '.2g')} | {g('gamma_deg', '.2g')} | "
                          f"{ts.get('inclination_deg', math.nan):.6f} | {g('inclination_deg', '.2g')} |")
     (out / "table_3d.md").write_text("\n".join(lines) + "\n")
     return summary
