@@ -13,7 +13,9 @@ DEFAULT_DISPERSIONS = SSP_DIR / "dispersions" / "default.json"
 
 
 #: Terminal tolerances of the acceptance criterion (issue #7).
-TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001}
+TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001, "inclination_deg": 0.001}
+#: Tolerance keys checked only when the scenario reports them (the plane of a 3-D scenario).
+OPTIONAL_TOLERANCES = ("inclination_deg",)
 
 
 Runner = Callable[[dict], dict]

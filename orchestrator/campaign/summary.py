@@ -9,7 +9,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from orchestrator.campaign.config import TOLERANCES, CampaignConfig, CampaignResult
+from orchestrator.campaign.config import OPTIONAL_TOLERANCES, TOLERANCES, CampaignConfig, CampaignResult
 from orchestrator.campaign.store import RunStore
 
 
@@ -29,15 +29,22 @@ def _terminal(outputs: Mapping, key: str) -> Optional[float]:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 
+def _checked(outputs: Mapping) -> list[str]:
+    """Tolerance keys of a run: the 2-D three, and the optional ones its scenario reports."""
+    te = outputs.get("terminal_error") or {}
+    return [k for k in TOLERANCES if k not in OPTIONAL_TOLERANCES or k in te]
+
+
 def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -> dict:
     """The campaign summary (JSON-ready) from every stored run (all invocations)."""
     per: dict[str, Any] = {}
     for c in config.controllers:
         rows = list(store.rows(c))
         ok = [r for r in rows if r.status == "ok"]
-        errs = {k: [_terminal(r.outputs, k) for r in ok] for k in TOLERANCES}
+        keys = [k for k in TOLERANCES if k not in OPTIONAL_TOLERANCES or any(k in _checked(r.outputs) for r in ok)]
+        errs = {k: [_terminal(r.outputs, k) for r in ok] for k in keys}
         within = [all(v is not None and abs(v) <= TOLERANCES[k] for k, v in
-                      ((k, _terminal(r.outputs, k)) for k in TOLERANCES)) for r in ok]
+                      ((k, _terminal(r.outputs, k)) for k in _checked(r.outputs))) for r in ok]
         per[c] = {
             "runs": len(rows), "ok": len(ok), "failed": len(rows) - len(ok),
             "failures": [{"run_id": r.run_id, "error": r.error.splitlines()[0] if r.error else ""}
