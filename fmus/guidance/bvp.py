@@ -321,33 +321,28 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
     """
     zz = z.at(state.t0_s).vector() if isinstance(z, Unknowns) else np.asarray(z, dtype=float)
     path = _path(zz, state, data, pulses)
-    tf = np.array(path.t_f_s)
     lh, cu = path.lambda_h, path.c_u
     s, du, dw, dh = path.terminal()
     u_f, w_f, h_f = float(s.u_ft_s), float(s.w_ft_s), float(s.h_ft)
-    H_f = float(path.hamiltonian(tf, w_f))  # Eq. (5.29)
+    H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29)
     r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
     if not jacobian:
         return r, None, path
     last = path.arcs[-1]
     m_f = path.m_f_slug
-    lw_f = float(path.lambda_w(tf))
+    lw_f = path.c_w + lh * (path.t_f_s - path.t0_s)
     rho_f = math.hypot(cu, lw_f)
     ttg = path.t_f_s - path.t0_s
     dH_dlw = -last.thrust_lbf * lw_f / (rho_f * m_f) + last.az_lbf / m_f + data.g_s_ft_s2
     dH_dcu = -last.thrust_lbf * cu / (rho_f * m_f) + last.ax_lbf / m_f
     du_dt, dw_dt, dh_dt, _ = path.terminal_rates()
-    J = np.empty((4, 4))
-    J[0, :3] = dh
-    J[1, :3] = du
-    J[2, :3] = dw
-    J[3, 0] = -w_f - lh * dw[0] + ttg * dH_dlw  # (5.32) plus -lambda_h dw_f/dlambda_h
-    J[3, 1] = -lh * dw[1] + dH_dcu  # (5.33)
-    J[3, 2] = -lh * dw[2] + dH_dlw  # (5.34)
-    J[0, 3] = float(dh_dt)
-    J[1, 3] = float(du_dt)
-    J[2, 3] = float(dw_dt)
-    J[3, 3] = float(path.hamiltonian_rate(tf))  # dH/dt = -q dH/dm along the extremal
+    J = np.array([[dh[0], dh[1], dh[2], dh_dt],
+                  [du[0], du[1], du[2], du_dt],
+                  [dw[0], dw[1], dw[2], dw_dt],
+                  [-w_f - lh * dw[0] + ttg * dH_dlw,  # (5.32) plus -lambda_h dw_f/dlambda_h
+                   -lh * dw[1] + dH_dcu,  # (5.33)
+                   -lh * dw[2] + dH_dlw,  # (5.34)
+                   path.terminal_hamiltonian_rate()]])  # dH/dt = -q dH/dm along the extremal
     return r, J, path
 
 
@@ -417,7 +412,7 @@ def _project_scale(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrde
     z[:3] *= kappa
     r = r.copy()
     new = path.rescaled(kappa)
-    r[3] = float(new.hamiltonian(np.array(new.t_f_s), w_f_ft_s)) + 1.0  # Eq. (5.29)
+    r[3] = new.terminal_hamiltonian(float(w_f_ft_s)) + 1.0  # Eq. (5.29)
     J = J.copy()
     J[:3, :3] /= kappa
     J[3, 3] *= kappa

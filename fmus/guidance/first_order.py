@@ -154,11 +154,11 @@ def _integrand_gradient(t, h, u, w, lu, lw, m, data, pulses):
     """F and dF/d(h, u, w, lambda_u, lambda_w) at arrays of nodes, by complex step."""
     args = [np.asarray(a, dtype=float) for a in (h, u, w, lu, lw)]
     F = integrand_cartesian(t, *args, m, data, pulses)
-    grad = np.empty((5,) + np.shape(F))
-    for j in range(5):
-        z = [a.astype(complex) for a in args]
-        z[j] = z[j] + 1j * _CS
-        grad[j] = np.imag(integrand_cartesian(t, *z, m, data, pulses)) / _CS
+    # The five complex-step directions in one vectorised evaluation: row j perturbs argument j.
+    shape = (5,) + np.shape(F)
+    eye = 1j * _CS * np.eye(5).reshape((5, 5) + (1,) * len(np.shape(F)))
+    z = [np.broadcast_to(a, shape) + eye[:, j] for j, a in enumerate(args)]
+    grad = np.imag(integrand_cartesian(t, *z, m, data, pulses)) / _CS
     return np.real(F), grad
 
 

@@ -118,16 +118,17 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
     """
     t_start = time.perf_counter()
     nfev = 0
+    offsets = np.array([0.0, _FD_STEP, -_FD_STEP])
 
-    def h_alpha(a: float) -> float:
+    def h_alpha3(a: float) -> tuple[float, float]:
+        """H_alpha at a (complex step) and H_alpha_alpha at a (central difference of complex-step
+        H_alpha at a +- _FD_STEP), the three evaluations in one vectorised call."""
         nonlocal nfev
-        nfev += 1
-        z = hamiltonian_alpha_part(a + 1j * _CS_STEP, lambda_V, lambda_gamma, h_ft, V_ft_s, gamma_rad,
-                                   m_slug, n_engines, data)
-        return float(np.imag(z)) / _CS_STEP
-
-    def h_alpha_alpha(a: float) -> float:
-        return (h_alpha(a + _FD_STEP) - h_alpha(a - _FD_STEP)) / (2.0 * _FD_STEP)
+        nfev += 3
+        z = hamiltonian_alpha_part((a + offsets) + 1j * _CS_STEP, lambda_V, lambda_gamma, h_ft, V_ft_s,
+                                   gamma_rad, m_slug, n_engines, data)
+        d = np.imag(z) / _CS_STEP
+        return float(d[0]), (float(d[1]) - float(d[2])) / (2.0 * _FD_STEP)
 
     if alpha_start_rad is None:
         alpha = vacuum_alpha_rad(lambda_V, lambda_gamma, V_ft_s)
@@ -137,10 +138,10 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
     thrust = float(model.thrust_lbf(h_ft, n_engines, data))
     scale = (abs(lambda_V) + abs(lambda_gamma) / V_ft_s) * thrust / m_slug
     status, message, it = "max_iterations", f"no convergence in {max_iterations} iterations", 0
-    g = h_alpha(alpha)
+    g, haa_here = h_alpha3(alpha)
     haa = float("nan")
     for it in range(1, max_iterations + 1):
-        haa = h_alpha_alpha(alpha)
+        haa = haa_here
         if haa > 0.0:
             step = -g / haa
         else:  # concave here: go downhill by the cap
@@ -152,9 +153,9 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
             message = (f"alpha left the window |alpha - start| <= {max_excursion_rad:.4f} rad "
                        f"(start {alpha_first:.6f} rad) after {it} iterations: no local minimum of H nearby")
             break
-        g = h_alpha(alpha)
+        g, haa_here = h_alpha3(alpha)
         if abs(g) <= tol * scale and abs(step) < 1e-6:
-            haa = h_alpha_alpha(alpha)
+            haa = haa_here
             if haa > 0.0:
                 status, message = "converged", f"|H_alpha| = {abs(g):.3e} after {it} iterations"
             else:

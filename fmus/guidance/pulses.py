@@ -121,9 +121,27 @@ def default_edges(t0_s: float, t_f_s: float, data: VehicleData, pulses_per_stage
     return tuple(edges)
 
 
+def _reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x, w = np.polynomial.legendre.leggauss(int(n))
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
+#: Gauss-Legendre rules on [-1, 1] of the orders the guidance uses, computed once at import
+#: (``leggauss`` costs about 1 ms per call; read-only arrays, so no mutable module state).
+_RULES = {n: _reference_rule(n) for n in (4, 6, 8, 12, 16, 24, 32, 48)}
+
+
+def reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights of order ``n`` on [-1, 1] (read-only arrays)."""
+    rule = _RULES.get(int(n))
+    return rule if rule is not None else _reference_rule(n)
+
+
 def gauss_legendre(a: float, b: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights of order ``n`` on [a, b]."""
-    x, w = np.polynomial.legendre.leggauss(int(n))
+    x, w = reference_rule(n)
     half = 0.5 * (b - a)
     return a + half * (x + 1.0), half * w
 
@@ -135,8 +153,10 @@ def arc_nodes(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
     :class:`~fmus.guidance.zeroth_order.ZerothOrderPath`): the quadrature is split
     where the integrand is not smooth (staging, pulse edges).
     """
-    nodes = [gauss_legendre(arc.t_start_s, arc.t_end_s, n) for arc in arcs]
-    return np.concatenate([t for t, _ in nodes]), np.concatenate([w for _, w in nodes])
+    x, w = reference_rule(n)
+    a = np.array([arc.t_start_s for arc in arcs])
+    half = 0.5 * (np.array([arc.t_end_s for arc in arcs]) - a)
+    return (a[:, None] + half[:, None] * (x + 1.0)[None, :]).ravel(), (half[:, None] * w[None, :]).ravel()
 
 
 #: Averaging weights: the report's time average (6.6), or averages of the accelerations
@@ -182,14 +202,21 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
         raise ValueError("weighting = 'multiplier' is defined for local-horizon pulses only")
     k1, k2 = ("A_x_lbf", "A_z_lbf") if frame == "local" else ("A_A_lbf", "A_N_lbf")
     a1, a2 = [], []
-    for a, b in zip(t_edges_s[:-1], t_edges_s[1:]):
-        t, w = gauss_legendre(a, b, n_nodes)
-        p = path(t)
-        f = aerodynamic_force_components(p["h_ft"], p["V_ft_s"], p["gamma_rad"], p["alpha_rad"], data)
+    # Every node of every interval in one evaluation of the path and of the forces.
+    spans = list(zip(t_edges_s[:-1], t_edges_s[1:]))
+    rules = [gauss_legendre(a, b, n_nodes) for a, b in spans]
+    n = len(rules[0][0])
+    p_all = path(np.concatenate([t for t, _ in rules]))
+    f_all = aerodynamic_force_components(p_all["h_ft"], p_all["V_ft_s"], p_all["gamma_rad"], p_all["alpha_rad"],
+                                         data)
+    for i, ((a, b), (t, w)) in enumerate(zip(spans, rules)):
+        sl = slice(i * n, (i + 1) * n)
+        f = {k1: f_all[k1][sl], k2: f_all[k2][sl]}
         if weighting == "time":
             a1.append(float(np.sum(w * f[k1]) / (b - a)))  # Eq. (6.6), ERRATA 9
             a2.append(float(np.sum(w * f[k2]) / (b - a)))
             continue
+        p = {k: p_all[k][sl] for k in ("m_slug", "lambda_u", "lambda_w")}
         w1 = w / p["m_slug"]
         w2 = w1
         if weighting == "multiplier":

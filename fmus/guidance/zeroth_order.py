@@ -282,6 +282,106 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     return ArcPartials(state, d_u, d_w, d_h, np.asarray(tau, dtype=float))
 
 
+_ARITH_ERRORS = (ValueError, ZeroDivisionError, OverflowError)
+
+
+def _arc_increment_scalar(m, m0, T, q, lh, cu, l1, g, ax, az):
+    """:func:`_arc` with ``partials=True`` from a zero start state, for one arc, in plain floats.
+
+    The same expressions in the same order as :func:`_arc` (and :func:`_wn`, :func:`_log_n`,
+    :func:`_asinh_over`, :func:`_log_ratio_and_l`), on Python floats with :mod:`math`:
+    about ten times cheaper than numpy on the two to four arcs of a path. Raises
+    ``ValueError``/``ZeroDivisionError``/``OverflowError`` where numpy would return a
+    non-finite value; :meth:`ZerothOrderPath._chain` then falls back to the vectorised code.
+    Returns (u, w, h, x, d_u, d_w, d_h) with d_* tuples in (lambda_h, C_u, lambda_w0).
+    """
+    sqrt, log, log1p = math.sqrt, math.log, math.log1p
+    tau = (m0 - m) / q
+    l2 = l1 + lh * tau
+    cu2 = cu * cu
+    r1 = sqrt(cu2 + l1 * l1)
+    r2 = sqrt(cu2 + l2 * l2)
+    k = lh / q
+    cbar = l1 + k * m0
+    rhob = sqrt(cu2 + cbar * cbar)
+    if l1 * l2 > 0.0:  # _wn
+        wn = (l1 + l2) / (l2 * r1 + l1 * r2)
+    elif l1 == 0.0 and l2 == 0.0:
+        wn = 1.0 / sqrt(cu2)
+    else:
+        wn = (l2 * r1 - l1 * r2) / ((l2 - l1) * cu2)
+    z = lh * tau * wn  # _asinh_over
+    if abs(z) < 1e-4:
+        z2 = z * z
+        aso = 1.0 - z2 / 6.0 + 0.075 * z2 * z2
+    else:
+        aso = math.asinh(z) / z
+    g0 = tau * wn * aso
+    g1 = tau * (l1 + l2) / (r1 + r2)
+    ln1, d1_cu, d1_cb, d1_l = _log_n_scalar(cu, cbar, rhob, l1, r1)
+    ln2, d2_cu, d2_cb, d2_l = _log_n_scalar(cu, cbar, rhob, l2, r2)
+    e = (m0 - m) / m0  # _log_ratio_and_l
+    lnr = -log1p(-e)
+    if abs(e) < 1e-2:
+        series = 0.0
+        p = e * e
+        for n in range(2, 12):
+            series = series + p / (n * (n - 1))
+            p = p * e
+        big_l = m0 * series
+    else:
+        big_l = m0 * ((1.0 - e) * log1p(-e) + e)
+    if cu2 + cbar * l1 >= 0.0 and cu2 + cbar * l2 >= 0.0:
+        n1 = rhob * r1 + cu2 + cbar * l1
+        dln = log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1)
+    else:
+        dln = ln2 - ln1
+    lam = lnr + dln
+    f1 = lam / (q * rhob)
+    f2 = cbar * f1 - k * g0
+    zero = 0.0
+    u = zero - T * cu * f1 + (ax / q) * lnr  # Eqs. (4.41), (6.10)
+    w = zero - T * f2 + (az / q) * lnr + g * tau  # Eqs. (4.42), (6.10)
+    h = zero - zero * tau + (T / q) * (g1 - m * f2) - (az / (q * q)) * big_l - 0.5 * g * tau * tau  # (4.43)
+    x = zero + zero * tau - (T * cu / q) * (g0 - m * f1) + (ax / (q * q)) * big_l  # Eq. (4.43), X
+    dcb_dlh = m0 / q
+    dlam_cu = d2_cu - d1_cu
+    dlam_l0 = (d2_cb - d1_cb) + d2_l - d1_l
+    dlam_lh = (d2_cb - d1_cb) * dcb_dlh + d2_l * tau
+    qr = q * rhob
+    df1_cu = -(cu / (rhob * rhob)) * f1 + dlam_cu / qr
+    df1_l0 = -(cbar / (rhob * rhob)) * f1 + dlam_l0 / qr
+    df1_lh = -(cbar / (rhob * rhob)) * dcb_dlh * f1 + dlam_lh / qr
+    p0 = tau * wn / (r1 * r2)
+    q0 = tau * (l1 + l2) / ((r1 + r2) * r1 * r2)
+    df2_cu = cbar * df1_cu + k * cu * p0
+    df2_l0 = f1 + cbar * df1_l0 + k * q0
+    df2_lh = dcb_dlh * f1 + cbar * df1_lh - tau / (q * r2)
+    dg1_cu = -cu * q0
+    dg1_l0 = cu2 * p0
+    dg1_lh = tau * tau * cu2 * wn / (r2 * (r1 + r2))
+    d_u = (-T * cu * df1_lh, -T * f1 - T * cu * df1_cu, -T * cu * df1_l0)
+    d_w = (-T * df2_lh, -T * df2_cu, -T * df2_l0)
+    d_h = ((T / q) * (dg1_lh - m * df2_lh), (T / q) * (dg1_cu - m * df2_cu), (T / q) * (dg1_l0 - m * df2_l0))
+    return u, w, h, x, d_u, d_w, d_h
+
+
+def _log_n_scalar(cu, cbar, rhob, lam, rho):
+    """:func:`_log_n` with partials for floats: (ln N, d/dC_u, d/dCbar, d/dlambda)."""
+    cu2 = cu * cu
+    dot = cu2 + cbar * lam
+    a = cu * rho / rhob + rhob * cu / rho
+    b = cbar * rho / rhob
+    c = rhob * lam / rho
+    if dot >= 0.0:
+        n_std = rhob * rho + dot
+        return math.log(n_std), (a + 2.0 * cu) / n_std, (b + lam) / n_std, (c + cbar) / n_std
+    m_alt = rhob * rho - dot
+    dl = cbar - lam
+    ln = math.log(cu2) + 2.0 * math.log(abs(dl)) - math.log(m_alt)
+    return ln, 2.0 / cu - (a - 2.0 * cu) / m_alt, 2.0 / dl - (b - lam) / m_alt, -2.0 / dl - (c - cbar) / m_alt
+
+
 def burn_arc(m_slug: ArrayLike, *, m0_slug: ArrayLike, thrust_lbf: ArrayLike, mass_flow_slug_s: ArrayLike,
              lambda_h: ArrayLike, c_u: ArrayLike, lambda_w0: ArrayLike, u0_ft_s: ArrayLike,
              w0_ft_s: ArrayLike, h0_ft: ArrayLike, x0_ft: ArrayLike = 0.0, g_s_ft_s2: float,
@@ -629,19 +729,76 @@ class ZerothOrderPath:
         self.lambda_h, self.c_u, self.c_w = float(lambda_h), float(c_u), float(c_w)
         self.g_s_ft_s2 = float(g_s_ft_s2)
         a = self.arcs
-        self._t_start = np.array([x.t_start_s for x in a])
+        t_start = [x.t_start_s for x in a]
+        m_start = [x.m_start_slug for x in a]
+        flow = [x.mass_flow_slug_s for x in a]
+        tau = [x.t_end_s - x.t_start_s for x in a]
+        self._t_start = np.array(t_start)
         self._t_end = np.array([x.t_end_s for x in a])
-        self._m_start = np.array([x.m_start_slug for x in a])
+        self._m_start = np.array(m_start)
         self._thrust = np.array([x.thrust_lbf for x in a])
-        self._flow = np.array([x.mass_flow_slug_s for x in a])
+        self._flow = np.array(flow)
         self._ax = np.array([x.ax_lbf for x in a])
         self._az = np.array([x.az_lbf for x in a])
-        self._tau = self._t_end - self._t_start
-        self._m_end = self._m_start - self._flow * self._tau
-        self._l0 = self.c_w + self.lambda_h * (self._t_start - self.t0_s)  # Eqs. (4.45), (4.49)-(4.50)
-        self._chain()
+        self._tau = np.array(tau)
+        m_end = [ms - q * ta for ms, q, ta in zip(m_start, flow, tau)]
+        self._m_end = np.array(m_end)
+        t0, lh, cw = self.t0_s, self.lambda_h, self.c_w
+        l0 = [cw + lh * (ts - t0) for ts in t_start]  # Eqs. (4.45), (4.49)-(4.50)
+        self._l0 = np.array(l0)
+        try:
+            self._chain_scalar(m_end, m_start, flow, tau, l0)
+        except _ARITH_ERRORS:
+            self._chain()
 
     # ------------------------------------------------------------------
+    def _chain_scalar(self, m_end, m_start, flow, tau, l0) -> None:
+        """:meth:`_chain` in plain floats (:func:`_arc_increment_scalar`), the same sums in the same order."""
+        u_s, w_s, h_s, x_s = [], [], [], []
+        pu_s, pw_s, ph_s = [], [], []
+        su = sw = sh = sx = 0.0
+        pu = [0.0, 0.0, 0.0]
+        pw = [0.0, 0.0, 0.0]
+        ph = [0.0, 0.0, 0.0]
+        t0, lh, cu, g = self.t0_s, self.lambda_h, self.c_u, self.g_s_ft_s2
+        u0, w0, h0, x0 = self.u0_ft_s, self.w0_ft_s, self.h0_ft, self.x0_ft
+        n = len(self.arcs)
+        for i, arc in enumerate(self.arcs):
+            du, dw, dh, dx, d_u, d_w, d_h = _arc_increment_scalar(
+                m_end[i], m_start[i], arc.thrust_lbf, flow[i], lh, cu, l0[i], g, arc.ax_lbf, arc.az_lbf)
+            ui, wi = u0 + su, w0 + sw
+            ta = tau[i]
+            u_s.append(ui)
+            w_s.append(wi)
+            h_s.append(h0 + sh)
+            x_s.append(x0 + sx)
+            dt = arc.t_start_s - t0
+            gu = (d_u[0] + dt * d_u[2], d_u[1], d_u[2])
+            gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
+            gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
+            pu_s.append(tuple(pu))
+            pw_s.append(tuple(pw))
+            ph_s.append(tuple(ph))
+            if i == n - 1:
+                self._terminal = (ArcState(np.asarray(ui + du), np.asarray(wi + dw),
+                                           np.asarray(h_s[-1] + dh - wi * ta), np.asarray(x_s[-1] + dx + ui * ta)),
+                                  np.array([pu[j] + gu[j] for j in range(3)]),
+                                  np.array([pw[j] + gw[j] for j in range(3)]),
+                                  np.array([ph[j] + gh[j] - ta * pw[j] for j in range(3)]))
+                break
+            su, sw = su + du, sw + dw
+            sh, sx = sh + (dh - wi * ta), sx + (dx + ui * ta)
+            ph = [ph[j] + (gh[j] - pw[j] * ta) for j in range(3)]
+            pu = [pu[j] + gu[j] for j in range(3)]
+            pw = [pw[j] + gw[j] for j in range(3)]
+        vals = (*u_s, *w_s, *h_s, *x_s)
+        if not all(math.isfinite(v) for v in vals) or not all(
+                math.isfinite(v) for v in self._terminal[1]) or not all(math.isfinite(v) for v in self._terminal[2]):
+            raise ValueError("non-finite arc value")
+        self._u_s, self._w_s, self._h_s, self._x_s = np.array(u_s), np.array(w_s), np.array(h_s), np.array(x_s)
+        self._pu_s, self._pw_s, self._ph_s = np.array(pu_s), np.array(pw_s), np.array(ph_s)
+        self.n_arcs = n
+
     def _chain(self) -> None:
         """Arc-start states and their partials in (lambda_h, C_u, C_w), vectorised over arcs."""
         inc = burn_arc_partials(self._m_end, m0_slug=self._m_start, thrust_lbf=self._thrust,
@@ -677,13 +834,32 @@ class ZerothOrderPath:
         return self._terminal
 
     def terminal_rates(self) -> tuple[float, float, float, float]:
-        """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s."""
+        """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s (:func:`burn_arc_rates`, in floats)."""
         s = self._terminal[0]
         last = self.arcs[-1]
-        r = burn_arc_rates(self.m_f_slug, thrust_lbf=last.thrust_lbf, c_u=self.c_u,
-                           lambda_w=self.c_w + self.lambda_h * (self.t_f_s - self.t0_s), w_ft_s=s.w_ft_s,
-                           u_ft_s=s.u_ft_s, g_s_ft_s2=self.g_s_ft_s2, ax_lbf=last.ax_lbf, az_lbf=last.az_lbf)
-        return tuple(float(x) for x in r)
+        lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
+        m = self.m_f_slug
+        rho = math.hypot(self.c_u, lw)
+        u_dot = (-last.thrust_lbf * self.c_u / rho + last.ax_lbf) / m  # Eq. (4.20)
+        w_dot = (-last.thrust_lbf * lw / rho + last.az_lbf) / m + self.g_s_ft_s2  # Eq. (4.21)
+        return u_dot, w_dot, -float(s.w_ft_s), float(s.u_ft_s)  # (4.19), (4.18)
+
+    def terminal_hamiltonian(self, w_ft_s: float) -> float:
+        """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29)."""
+        last = self.arcs[-1]
+        lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
+        m = float(self._m_start[-1]) - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
+        rho = math.hypot(self.c_u, lw)
+        return (-self.lambda_h * w_ft_s - last.thrust_lbf * rho / m + (self.c_u * last.ax_lbf + lw * last.az_lbf) / m
+                + lw * self.g_s_ft_s2)
+
+    def terminal_hamiltonian_rate(self) -> float:
+        """:meth:`hamiltonian_rate` at t_f, in floats, 1/s."""
+        last = self.arcs[-1]
+        lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
+        m = float(self._m_start[-1]) - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
+        rho = math.hypot(self.c_u, lw)
+        return last.mass_flow_slug_s * (-last.thrust_lbf * rho + self.c_u * last.ax_lbf + lw * last.az_lbf) / (m * m)
 
     def rescaled(self, kappa: float) -> "ZerothOrderPath":
         """The same path with the multipliers times ``kappa`` > 0 (the states do not change).
