@@ -59,6 +59,7 @@ import numpy as np
 from fmus.guidance.perturbation import engines_at, first_order_integrand
 from fmus.guidance.pulses import PulseSchedule, arc_nodes
 from fmus.guidance.bvp import BVPResult
+from fmus.guidance.frames import cartesian_to_wind_multipliers, cartesian_to_wind_state
 from fmus.guidance.zeroth_order import ZerothOrderPath
 from fmus.vehicle.model import VehicleData
 
@@ -224,12 +225,19 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
     t0 = path.t0_s
     t, wq = arc_nodes(path.arcs, n_nodes)
-    st, d_u, d_w, d_h = path.partials(t)
-    lw = path.lambda_w(t)
+    nq = len(t)
+    # The quadrature nodes, t_f and t0 in one evaluation of the path (the closed form per element).
+    t_all = np.concatenate((t, [path.t_f_s, t0]))
+    st_all, d_u, d_w, d_h = path.partials(t_all)
+    h_all, u_all, w_all = st_all.h_ft, st_all.u_ft_s, st_all.w_ft_s
+    lw_all = path.lambda_w(t_all)
+    m_all = path.mass_slug(t_all)
+    q = slice(0, nq)
+    d_u, d_w, d_h = d_u[q], d_w[q], d_h[q]
+    lw = lw_all[q]
     lu = np.full_like(t, path.c_u)
-    m = path.mass_slug(t)
-    _check_path(st.u_ft_s, lu, "quadrature nodes")
-    F, grad = _integrand_gradient(t, st.h_ft, st.u_ft_s, st.w_ft_s, lu, lw, m, data, pulses)
+    _check_path(u_all[q], lu, "quadrature nodes")
+    F, grad = _integrand_gradient(t, h_all[q], u_all[q], w_all[q], lu, lw, m_all[q], data, pulses)
     dp3 = dp_dx[:3]  # (3, 2)
     s = (t - t0)[:, None]
     du = dx0[0][None, :] + d_u @ dp3
@@ -241,14 +249,15 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
           + grad[3][:, None] * dlu + grad[4][:, None] * dlw)  # (N, 2)
     P1 = float(np.sum(wq * F))  # Eq. (2.26), ERRATA 17
     integral = np.sum(wq[:, None] * dF, axis=0)  # Eq. (2.39)
-    tf = np.array([path.t_f_s])
-    sf = path.states(tf)
-    Ff = float(np.real(integrand_cartesian(tf, sf.h_ft, sf.u_ft_s, sf.w_ft_s, np.array([path.c_u]),
-                                           path.lambda_w(tf), path.mass_slug(tf), data, pulses))[0])
+    f = slice(nq, nq + 1)
+    tf = t_all[f]
+    Ff = float(np.real(integrand_cartesian(tf, h_all[f], u_all[f], w_all[f], np.array([path.c_u]),
+                                           lw_all[f], m_all[f], data, pulses))[0])
     terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
     P1x = integral + terminal  # Eq. (6.13)
-    s0 = path.evaluate(np.array([t0]))
-    lam0 = np.array([float(s0.lambda_V[0]), float(s0.lambda_gamma[0])])
+    V0, g0 = cartesian_to_wind_state(u_all[nq + 1:], w_all[nq + 1:])  # the path at t0
+    lV0, lg0 = cartesian_to_wind_multipliers(np.array([path.c_u]), lw_all[nq + 1:], V0, g0)
+    lam0 = np.array([float(lV0[0]), float(lg0[0])])
     ok = bool(np.all(np.isfinite(P1x)) and math.isfinite(P1))
     return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),

@@ -345,27 +345,26 @@ def _body_residual(z, state, targets, data, schedule, jacobian=True):
     arcs = body_arcs(state.t0_s, state.m0_slug, float(z[3]), data, schedule, state.stage)
     path = ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
                            float(z[2]), data.g_s_ft_s2)
-    tf = np.array(path.t_f_s)
-    s, du, dw, dh = path.partials(tf)
+    s, du, dw, dh = path.terminal()  # the state at t_f and its partials from the chained arcs
     w_f = float(s.w_ft_s)
-    H_f = float(path.hamiltonian(tf, w_f))  # Eq. (5.29) with T~
+    H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29) with T~
     r = np.array([float(s.h_ft) - targets.h_f_ft, float(s.u_ft_s) - targets.u_f_ft_s,
                   w_f - targets.w_f_ft_s, H_f + 1.0])
     lh, cu = path.lambda_h, path.c_u
     last = path.arcs[-1]
     m_f = path.m_f_slug
-    lw = float(path.lambda_w(tf))
+    lw = path.c_w + lh * (path.t_f_s - path.t0_s)
     rho = math.hypot(cu, lw)
     dH_dlw = -last.thrust_lbf * lw / (rho * m_f) + data.g_s_ft_s2
     dH_dcu = -last.thrust_lbf * cu / (rho * m_f)
-    udot, wdot, hdot, _ = path.rates(tf)
-    J = np.empty((4, 4))
-    J[0, :3], J[1, :3], J[2, :3] = dh, du, dw
-    J[3, 0] = -w_f - lh * dw[0] + (path.t_f_s - path.t0_s) * dH_dlw  # (5.32)
-    J[3, 1] = -lh * dw[1] + dH_dcu  # (5.33)
-    J[3, 2] = -lh * dw[2] + dH_dlw  # (5.34)
-    J[:3, 3] = [float(hdot), float(udot), float(wdot)]
-    J[3, 3] = float(path.hamiltonian_rate(tf))  # (5.35)
+    udot, wdot, hdot, _ = path.terminal_rates()
+    J = np.array([[dh[0], dh[1], dh[2], hdot],
+                  [du[0], du[1], du[2], udot],
+                  [dw[0], dw[1], dw[2], wdot],
+                  [-w_f - lh * dw[0] + (path.t_f_s - path.t0_s) * dH_dlw,  # (5.32)
+                   -lh * dw[1] + dH_dcu,  # (5.33)
+                   -lh * dw[2] + dH_dlw,  # (5.34)
+                   path.terminal_hamiltonian_rate()]])  # (5.35)
     return r, J, path
 
 
