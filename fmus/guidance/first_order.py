@@ -52,13 +52,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from dataclasses import replace as dc_replace
 from typing import Optional
 
 import numpy as np
 
-from fmus.guidance.perturbation import engines_at, first_order_integrand
-from fmus.guidance.pulses import PulseSchedule, arc_nodes
+from fmus.guidance import bvp
 from fmus.guidance.bvp import BVPResult
+from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
+from fmus.guidance.perturbation import engines_at, first_order_integrand
+from fmus.guidance.pulses import PulseSchedule, arc_nodes, solve_with_body_pulses, solve_with_pulses
+from fmus.guidance.strategy import Control
 from fmus.guidance.frames import cartesian_to_wind_multipliers, cartesian_to_wind_state
 from fmus.guidance.zeroth_order import ZerothOrderPath
 from fmus.vehicle.model import VehicleData
@@ -337,8 +341,6 @@ class FirstOrderStrategy:
         return vacuum, None
 
     def solve(self, state, targets, data: VehicleData, guess, tol, max_iter: int):
-        from fmus.guidance import bvp
-
         vguess = self._vacuum if self._vacuum is not None else (guess if not self.uses_pulses else None)
         vac = bvp.solve(state, targets, data, guess=vguess, tol=tol, max_iter=max_iter)
         if not vac.converged:
@@ -350,10 +352,8 @@ class FirstOrderStrategy:
         try:
             res = self._first_order(sol, data, pulses)
         except ValueError as exc:  # e.g. u <= 0 on the path: report as a failed solve
-            from dataclasses import replace as dc_replace
             return dc_replace(sol, status="failed", message=f"first-order correction: {exc}")
         if res.status != "ok":
-            from dataclasses import replace as dc_replace
             return dc_replace(sol, status="failed", message=f"first-order correction: {res.message}")
         self._first = {id(sol): res}
         self.last_first_order, self.last_pulses = res, pulses
@@ -369,9 +369,6 @@ class FirstOrderStrategy:
     # -- the command
     def control(self, solution, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float, m_slug: float,
                 data: VehicleData):
-        from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
-        from fmus.guidance.law import Control
-
         res = self._first.get(id(solution), self.last_first_order)
         lw = solution.c_w + solution.lambda_h * (t_s - solution.t0_s)  # Eq. (4.28)
         sg, cg = math.sin(gamma_rad), math.cos(gamma_rad)
@@ -406,8 +403,6 @@ class FirstPulseStrategy(FirstOrderStrategy):
     uses_pulses = True
 
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
-        from fmus.guidance.pulses import solve_with_pulses
-
         return solve_with_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
                                  n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter,
                                  reaverage=self.reaverage, relaxation=self.relaxation,
@@ -424,7 +419,5 @@ class FirstPulseBodyStrategy(FirstOrderStrategy):
     uses_pulses = True
 
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
-        from fmus.guidance.pulses import solve_with_body_pulses
-
         return solve_with_body_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
                                       n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter)

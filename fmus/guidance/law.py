@@ -28,8 +28,9 @@ ERRATA 4): lambda_h s/ft, lambda_V s^2/ft, lambda_gamma s/rad.
 
 Orders
 ------
-``order`` selects an :class:`OrderStrategy` from :data:`ORDERS`: ``"zeroth"``
-(here) and the first-order orders ``"first"``, ``"first_pulse"``,
+``order`` selects an :class:`~fmus.guidance.strategy.OrderStrategy` from
+:data:`fmus.guidance.orders.ORDERS` (re-exported here): ``"zeroth"``
+(:mod:`fmus.guidance.strategy`) and the first-order orders ``"first"``, ``"first_pulse"``,
 ``"first_pulse_body"`` (:mod:`fmus.guidance.first_order`). A strategy owns how
 the boundary-value problem is solved (e.g. with pulse forces averaged along the
 vacuum path for ``"first_pulse"``) and how the control is formed from the
@@ -45,13 +46,12 @@ import math
 import time
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping, Optional, Protocol
+from typing import Mapping, Optional
 
 
-from fmus.guidance import bvp
 from fmus.guidance.bvp import BVPResult, BVPState, Targets, Tolerances
-from fmus.guidance.frames import cartesian_to_wind_multipliers
-from fmus.guidance.zeroth_order import angle_of_attack_rad, pitch_angle_rad
+from fmus.guidance.orders import ORDERS, PLANNED_ORDERS
+from fmus.guidance.strategy import Control, OrderStrategy, ZerothOrderStrategy
 from fmus.vehicle.model import VehicleData
 
 __all__ = ["GuidanceLaw", "GuidanceOutput", "Control", "OrderStrategy", "ZerothOrderStrategy", "ORDERS",
@@ -62,112 +62,6 @@ DEFAULT_FREEZE_TIME_TO_GO_S = 0.1
 
 #: Status name -> integer code (the Guidance FMU's ``status`` output).
 STATUS_CODES: Mapping[str, int] = MappingProxyType({"converged": 0, "fallback": 1, "failed": 2, "frozen": 3})
-
-#: Orders that are planned but not implemented yet (chapter 5-6; a colleague's work).
-PLANNED_ORDERS: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Control:
-    """The command at one time from one solution.
-
-    Attributes
-    ----------
-    alpha_rad, theta_p_rad : float
-        Angle of attack and thrust pitch, rad.
-    lambda_h, lambda_V, lambda_gamma : float
-        Multipliers at the current state: s/ft, s^2/ft, s/rad.
-    """
-
-    alpha_rad: float
-    theta_p_rad: float
-    lambda_h: float
-    lambda_V: float
-    lambda_gamma: float
-
-
-class OrderStrategy(Protocol):
-    """How one guidance order solves its problem and forms its command (the extension point)."""
-
-    name: str
-
-    def solve(self, state: BVPState, targets: Targets, data: VehicleData, guess: Optional[BVPResult],
-              tol: Tolerances, max_iter: int) -> BVPResult:
-        """Solve the order's boundary-value problem from ``state``.
-
-        ``guess``: the law's last good solution (the warm start), None at the
-        first update or after :meth:`GuidanceLaw.reset`. A strategy may keep
-        more (e.g. a history for a predictor) on its instance; the law calls
-        its ``reset()`` if it has one.
-        """
-        ...
-
-    def control(self, solution: BVPResult, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float,
-                m_slug: float, data: VehicleData) -> Control:
-        """The command at the current state from ``solution`` (solved at or before ``t_s``)."""
-        ...
-
-
-class ZerothOrderStrategy:
-    """The zeroth-order law: vacuum BVP, pitch (4.25) with atan2 (ERRATA 15), alpha = theta_p - gamma."""
-
-    name = "zeroth"
-
-    #: Converged solutions kept for the warm-start predictor.
-    HISTORY = 4
-
-    def __init__(self, predictor_degree: int = 3) -> None:
-        self.predictor_degree = int(predictor_degree)
-        self._history: tuple[BVPResult, ...] = ()
-
-    def reset(self) -> None:
-        """Forget the solution history."""
-        self._history = ()
-
-    def solve(self, state: BVPState, targets: Targets, data: VehicleData, guess: Optional[BVPResult],
-              tol: Tolerances, max_iter: int) -> BVPResult:
-        """Newton from the extrapolated solution (:func:`fmus.guidance.bvp.extrapolate` of this
-        strategy's last converged solutions), then from ``guess``, then the cold start."""
-        if guess is None:
-            self._history = ()
-        elif not self._history or self._history[-1] is not guess:
-            self._history = (guess,)
-        guesses: list = []
-        if guess is not None:
-            pred = bvp.extrapolate(self._history, state.t0_s, self.predictor_degree) if self.predictor_degree > 0 else None
-            if pred is not None and len(self._history) > 1:
-                guesses.append(pred)
-            guesses.append(guess)
-        sol = bvp.solve(state, targets, data, guess=guesses or None, tol=tol, max_iter=max_iter)
-        if sol.converged:
-            self._history = (self._history + (sol,))[-self.HISTORY:]
-        return sol
-
-    def control(self, solution: BVPResult, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float,
-                m_slug: float, data: VehicleData) -> Control:
-        lu = solution.c_u
-        lw = solution.c_w + solution.lambda_h * (t_s - solution.t0_s)  # Eq. (4.28)
-        theta = float(pitch_angle_rad(lu, lw))  # Eq. (4.25)
-        lV, lg = cartesian_to_wind_multipliers(lu, lw, V_ft_s, gamma_rad)  # Eqs. (4.12)-(4.13)
-        return Control(float(angle_of_attack_rad(theta, gamma_rad)), theta, solution.lambda_h, float(lV), float(lg))
-
-
-def _first_order_strategies() -> dict[str, type]:
-    """The first-order orders of fmus.guidance.first_order (chapters 5-7), chapter8_law (Table 8.2) and
-    the second-order extension of fmus.guidance.experimental (not the report's method)."""
-    from fmus.guidance.chapter8_law import FirstOrderCh8Strategy, FirstPulseCh8Strategy
-    from fmus.guidance.experimental import FirstPulsePlusStrategy
-    from fmus.guidance.first_order import FirstOrderStrategy, FirstPulseBodyStrategy, FirstPulseStrategy
-
-    return {"first": FirstOrderStrategy, "first_pulse": FirstPulseStrategy,
-            "first_pulse_body": FirstPulseBodyStrategy,
-            "first_ch8": FirstOrderCh8Strategy, "first_pulse_ch8": FirstPulseCh8Strategy,
-            "first_pulse_plus": FirstPulsePlusStrategy}
-
-
-#: Implemented orders: name -> strategy class (constructed without arguments).
-ORDERS: Mapping[str, type] = MappingProxyType({"zeroth": ZerothOrderStrategy, **_first_order_strategies()})
-
 
 @dataclass(frozen=True)
 class GuidanceOutput:

@@ -15,8 +15,9 @@ body-axes variant (section 6.3, Eqs. 6.14-6.21, ERRATA.md item 13) averages the
 axial and normal components A_A, A_N instead; its zeroth-order control law then
 depends on the pulses (Eq. 6.16).
 
-This module holds the pulse schedule (:class:`PulseSchedule`), the averaging
-(:func:`average_pulses`) by Gauss-Legendre quadrature per interval, and the
+This module holds the averaging
+(:func:`average_pulses`) by Gauss-Legendre quadrature per interval (into a
+:class:`fmus.guidance.pulse_schedule.PulseSchedule`, the one pulse-schedule type), and the
 default interval layout (one pulse per remaining part of each stage). Pulses are
 held fixed when the first-order term is differentiated with respect to the
 initial state (ERRATA.md, "What the report leaves open").
@@ -24,84 +25,21 @@ initial state (ERRATA.md, "What the report leaves open").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import replace as dc_replace
 from typing import Callable, Sequence
 
 import numpy as np
 
+from fmus.guidance import bvp
 from fmus.guidance.perturbation import aerodynamic_force_components
-from fmus.vehicle.model import VehicleData
+from fmus.guidance.pulse_schedule import FRAMES, PulseSchedule
+from fmus.guidance.zeroth_order import ZerothOrderPath, make_arcs
+from fmus.vehicle.model import VehicleData, weight_lb
 
-#: Pulse frames: local horizon (A_x east, A_z down) or body axes (A_A axial, A_N normal).
-FRAMES = ("local", "body")
-
-
-@dataclass(frozen=True)
-class PulseSchedule:
-    """Constant aerodynamic forces per time interval.
-
-    Attributes
-    ----------
-    frame : str
-        ``"local"`` (A_x, A_z of Eq. 6.5) or ``"body"`` (A_A, A_N of Eq. 6.14).
-    t_edges_s : tuple of float
-        Interval edges, s from lift-off, increasing; interval i is
-        [t_edges_s[i], t_edges_s[i+1]). Times before the first edge use the first
-        interval, times after the last the last interval.
-    A1_lbf : tuple of float
-        A_x (local) or A_A (body) per interval, lbf.
-    A2_lbf : tuple of float
-        A_z (local) or A_N (body) per interval, lbf.
-    """
-
-    frame: str
-    t_edges_s: tuple[float, ...]
-    A1_lbf: tuple[float, ...]
-    A2_lbf: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        if self.frame not in FRAMES:
-            raise ValueError(f"frame = {self.frame!r}: expected one of {FRAMES}")
-        n = len(self.t_edges_s) - 1
-        if n < 1 or len(self.A1_lbf) != n or len(self.A2_lbf) != n:
-            raise ValueError(f"PulseSchedule: {len(self.t_edges_s)} edges need {n} values of A1 and A2, "
-                             f"got {len(self.A1_lbf)} and {len(self.A2_lbf)}")
-        if np.any(np.diff(self.t_edges_s) <= 0.0) or not np.all(np.isfinite(self.t_edges_s)):
-            raise ValueError(f"t_edges_s = {self.t_edges_s!r} [s]: expected finite, increasing")
-        if not (np.all(np.isfinite(self.A1_lbf)) and np.all(np.isfinite(self.A2_lbf))):
-            raise ValueError(f"pulse forces A1 = {self.A1_lbf!r}, A2 = {self.A2_lbf!r} [lbf]: not finite")
-
-    @classmethod
-    def zero(cls, t0_s: float, t_f_s: float, frame: str = "local") -> "PulseSchedule":
-        """No pulses (the vacuum zeroth-order problem) on [t0, t_f]."""
-        return cls(frame, (float(t0_s), float(t_f_s)), (0.0,), (0.0,))
-
-    @property
-    def n_intervals(self) -> int:
-        """Number of pulse intervals."""
-        return len(self.t_edges_s) - 1
-
-    def index(self, t_s) -> np.ndarray:
-        """Interval index of each time (clipped to the first and last interval)."""
-        t = np.real(np.asarray(t_s))
-        i = np.searchsorted(np.asarray(self.t_edges_s), t, side="right") - 1
-        return np.clip(i, 0, self.n_intervals - 1)
-
-    def values(self, t_s) -> tuple[np.ndarray, np.ndarray]:
-        """(A1, A2) in lbf at each time."""
-        i = self.index(t_s)
-        return np.asarray(self.A1_lbf)[i], np.asarray(self.A2_lbf)[i]
-
-    def kwargs(self, t_s) -> dict[str, np.ndarray]:
-        """Keyword arguments for :mod:`fmus.guidance.perturbation` at each time."""
-        a1, a2 = self.values(t_s)
-        if self.frame == "local":
-            return {"A_x_lbf": a1, "A_z_lbf": a2}
-        return {"A_A_lbf": a1, "A_N_lbf": a2}
-
-    def breakpoints(self, t_start_s: float, t_end_s: float) -> list[float]:
-        """Interior edges strictly inside (t_start, t_end), s."""
-        return [t for t in self.t_edges_s if t_start_s < t < t_end_s]
+__all__ = ["FRAMES", "PulseSchedule", "WEIGHTINGS", "default_edges", "reference_rule", "gauss_legendre",
+           "arc_nodes", "average_pulses", "to_bvp_pulses", "vacuum_path_sampler", "solve_with_pulses",
+           "body_arcs", "solve_body_bvp", "solve_with_body_pulses"]
 
 
 def default_edges(t0_s: float, t_f_s: float, data: VehicleData, pulses_per_stage: int = 1) -> tuple[float, ...]:
@@ -229,15 +167,13 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
 # ----------------------------------------------------------------------
 # The zeroth-order problem re-solved with the pulses (6.10)-(6.11)
 
-def to_bvp_pulses(schedule: PulseSchedule):
-    """The same local-horizon forces as :class:`fmus.guidance.zeroth_order.PulseSchedule` (G0's arcs)."""
-    from fmus.guidance.zeroth_order import PulseSchedule as ArcPulses
-
+def to_bvp_pulses(schedule: PulseSchedule) -> PulseSchedule:
+    """The schedule as the closed-form arcs take it (local-horizon forces; the same object: one
+    pulse-schedule type, :class:`fmus.guidance.pulse_schedule.PulseSchedule`)."""
     if schedule.frame != "local":
         raise ValueError(f"to_bvp_pulses: frame {schedule.frame!r}; the closed-form arcs take local-horizon "
                          "A_x, A_z only")
-    return ArcPulses(tuple(float(t) for t in schedule.t_edges_s[1:-1]), tuple(schedule.A1_lbf),
-                     tuple(schedule.A2_lbf))
+    return schedule
 
 
 def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
@@ -286,8 +222,6 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
         The pulse problem's solution and the forces it carries (to be removed
         from the perturbation, Eq. 6.12).
     """
-    from fmus.guidance import bvp
-
     edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
     schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "local", n_nodes, weighting)
     kw = {} if tol is None else {"tol": tol}
@@ -319,15 +253,10 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
 def body_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData, schedule: PulseSchedule,
               stage=None):
     """Burn arcs with the effective force T~ of body-axes pulses (6.14)-(6.17), split at the pulse edges."""
-    from dataclasses import replace as dc_replace
-
-    from fmus.guidance.zeroth_order import PulseSchedule as ArcPulses
-    from fmus.guidance.zeroth_order import make_arcs
-
     if schedule.frame != "body":
         raise ValueError(f"body_arcs: frame {schedule.frame!r}, expected 'body'")
     n = schedule.n_intervals
-    edges = ArcPulses(tuple(float(t) for t in schedule.t_edges_s[1:-1]), (0.0,) * n, (0.0,) * n)
+    edges = PulseSchedule("local", schedule.t_edges_s, (0.0,) * n, (0.0,) * n)  # the edges only
     arcs = make_arcs(t0_s, m0_slug, t_f_s, data, edges, stage)
     out = []
     for a in arcs:
@@ -340,8 +269,6 @@ def body_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData, sche
 
 
 def _body_residual(z, state, targets, data, schedule, jacobian=True):
-    from fmus.guidance.zeroth_order import ZerothOrderPath
-
     arcs = body_arcs(state.t0_s, state.m0_slug, float(z[3]), data, schedule, state.stage)
     path = ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
                            float(z[2]), data.g_s_ft_s2)
@@ -377,12 +304,7 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     :class:`fmus.guidance.bvp.BVPResult` (so ``sensitivity()`` and the first-order
     quadratures work on it); failures are a status.
     """
-    import time as _time
-
-    from fmus.guidance import bvp
-    from fmus.vehicle.model import weight_lb
-
-    wall0 = _time.perf_counter()
+    wall0 = time.perf_counter()
     tolv = (tol or bvp.Tolerances()).vector()
     g = guess.unknowns() if isinstance(guess, bvp.BVPResult) else guess
     z = g.at(state.t0_s).vector()
@@ -393,7 +315,7 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     except ValueError as exc:
         return bvp.BVPResult(*(math.nan,) * 6, status="failed", message=f"body-axes BVP: {exc}", iterations=0,
                              residual=np.full(4, math.nan), residual_norm=math.nan, nfev=nfev,
-                             wall_time_s=_time.perf_counter() - wall0, t0_s=state.t0_s, state=state)
+                             wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, state=state)
     while True:
         if np.all(np.abs(r) < tolv):
             ok, msg = True, f"body-axes BVP converged in {it} iterations"
@@ -433,7 +355,7 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
                          status="converged" if ok else "failed", message=msg, iterations=it,
                          residual=np.asarray(r, dtype=float),
                          residual_norm=float(np.max(np.abs(r) / tolv)), nfev=nfev,
-                         wall_time_s=_time.perf_counter() - wall0, t0_s=state.t0_s, path=path, jacobian=J,
+                         wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, path=path, jacobian=J,
                          state=state)
 
 

@@ -49,7 +49,7 @@ Paths
 -----
 :func:`make_arcs` splits the flight from the current (t0, m0) to t_f into arcs
 (stage-1 remainder, the mass drop at ``data.t_stage_s``, stage 2 to t_f; and
-any pulse sub-arcs of a :class:`PulseSchedule`). :class:`ZerothOrderPath`
+any pulse sub-arcs of a :class:`~fmus.guidance.pulse_schedule.PulseSchedule`, local frame). :class:`ZerothOrderPath`
 chains :func:`burn_arc` over them with continuous multipliers
 (4.44)-(4.59), vectorised over arcs, and evaluates states, multipliers, pitch,
 Hamiltonian and partials at arrays of times.
@@ -69,6 +69,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fmus.guidance.frames import cartesian_to_wind_multipliers, cartesian_to_wind_state
+from fmus.guidance.pulse_schedule import PulseSchedule
 from fmus.vehicle.model import VehicleData
 
 __all__ = [
@@ -295,7 +296,7 @@ def _arc_increment_scalar(m, m0, T, q, lh, cu, l1, g, ax, az):
     non-finite value; :meth:`ZerothOrderPath._chain` then falls back to the vectorised code.
     Returns (u, w, h, x, d_u, d_w, d_h) with d_* tuples in (lambda_h, C_u, lambda_w0).
     """
-    sqrt, log, log1p = math.sqrt, math.log, math.log1p
+    sqrt, log1p = math.sqrt, math.log1p
     tau = (m0 - m) / q
     l2 = l1 + lh * tau
     cu2 = cu * cu
@@ -527,47 +528,6 @@ class BurnArc:
         return self.m_start_slug - self.mass_flow_slug_s * (self.t_end_s - self.t_start_s)
 
 
-@dataclass(frozen=True)
-class PulseSchedule:
-    """Piecewise-constant pulse forces A_x, A_z (lbf) in time, section 6.1 (Eqs. 6.5-6.6).
-
-    ``boundaries_s`` (increasing, n - 1 values) split the time axis into n
-    intervals (-inf, b0), [b0, b1), ..., [b_{n-2}, inf); ``ax_lbf[i]`` and
-    ``az_lbf[i]`` hold on interval i. A_x is along X (downrange), A_z along
-    Z (down): a drag D at flight-path angle gamma gives A_x = -D cos(gamma),
-    A_z = D sin(gamma) (6.6). The averaging itself (6.6, ERRATA 9) belongs to the
-    caller (the first-order guidance).
-    """
-
-    boundaries_s: tuple[float, ...] = ()
-    ax_lbf: tuple[float, ...] = (0.0,)
-    az_lbf: tuple[float, ...] = (0.0,)
-
-    def __post_init__(self) -> None:
-        n = len(self.boundaries_s) + 1
-        if len(self.ax_lbf) != n or len(self.az_lbf) != n:
-            raise ValueError(f"PulseSchedule: {len(self.boundaries_s)} boundaries need {n} values of ax_lbf "
-                             f"and az_lbf, got {len(self.ax_lbf)} and {len(self.az_lbf)}")
-        b = np.asarray(self.boundaries_s, dtype=float)
-        if b.size and (not np.all(np.isfinite(b)) or np.any(np.diff(b) <= 0.0)):
-            raise ValueError(f"PulseSchedule: boundaries_s = {self.boundaries_s!r} must be finite and increasing")
-        for name in ("ax_lbf", "az_lbf"):
-            v = np.asarray(getattr(self, name), dtype=float)
-            if not np.all(np.isfinite(v)):
-                raise ValueError(f"PulseSchedule: {name} = {getattr(self, name)!r} must be finite")
-
-    @classmethod
-    def one_per_stage(cls, ax1_lbf: float, az1_lbf: float, ax2_lbf: float, az2_lbf: float,
-                      data: VehicleData) -> "PulseSchedule":
-        """One pulse per stage (the report's best choice, section 6.2), switching at staging."""
-        return cls((float(data.t_stage_s),), (float(ax1_lbf), float(ax2_lbf)), (float(az1_lbf), float(az2_lbf)))
-
-    def forces_lbf(self, t_s: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """(A_x, A_z) at times ``t_s``, lbf."""
-        i = np.searchsorted(np.asarray(self.boundaries_s, dtype=float), np.asarray(t_s, dtype=float), side="right")
-        return np.asarray(self.ax_lbf, dtype=float)[i], np.asarray(self.az_lbf, dtype=float)[i]
-
-
 def stage_at(t_s: float, m_slug: float, data: VehicleData) -> int:
     """The stage at time ``t_s`` with mass ``m_slug`` (1 or 2).
 
@@ -631,6 +591,9 @@ def make_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData,
     if st == 1 and t0_s < data.t_stage_s < t_f_s:
         cuts.add(float(data.t_stage_s))
     if pulses is not None:
+        if pulses.frame != "local":
+            raise ValueError(f"make_arcs: pulse frame {pulses.frame!r}; the closed-form arcs take local-horizon "
+                             "A_x, A_z only (body axes: fmus.guidance.pulses.body_arcs)")
         cuts.update(float(b) for b in pulses.boundaries_s if t0_s < b < t_f_s)
     times = sorted(cuts)
     arcs = []
@@ -639,7 +602,11 @@ def make_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData,
             st, m = 2, m - data.staging_drop_mass_slug
         if not m > 0.0:
             raise ValueError(f"make_arcs: mass {m!r} slug at t = {a!r} s is not positive")
-        ax, az = (0.0, 0.0) if pulses is None else (float(v) for v in pulses.forces_lbf(0.5 * (a + b)))
+        if pulses is None:
+            ax, az = 0.0, 0.0
+        else:
+            k = pulses.interval_at(0.5 * (a + b))
+            ax, az = pulses.A1_lbf[k], pulses.A2_lbf[k]
         q = data.mass_flow_slug_s(st)
         arcs.append(BurnArc(st, a, b, m, data.thrust_vac_lbf(st), q, ax, az))
         m = m - q * (b - a)
