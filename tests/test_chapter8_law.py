@@ -85,7 +85,8 @@ def test_a_failed_chapter_8_solve_is_a_fallback_naming_it(monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("chapter 8 integration failed on [35.5, 153.54] s: step size too small")
 
-    monkeypatch.setattr(c8l, "first_order_multipliers_ch8", broken)
+    monkeypatch.setattr(c8l, "first_order_multipliers_ch8", broken)  # method "dop853"
+    monkeypatch.setattr(c8l, "first_order_multipliers_ch8_collocation", broken)  # method "collocation" (default)
     out = law.update(35.5, 9600.0, 665.0, math.radians(57.9), X35[4] - 0.5 * 13490.93 / 32.174)
     assert out.status_name == "fallback" and "chapter 8" in out.message and "step size" in out.message
     assert math.isfinite(out.alpha_rad)

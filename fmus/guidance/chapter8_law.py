@@ -42,12 +42,13 @@ import numpy as np
 
 from fmus.guidance.bvp import BVPResult
 from fmus.guidance.chapter8 import Chapter8Result, constants_from_bvp, first_order_multipliers_ch8
+from fmus.guidance.chapter8_collocation import first_order_multipliers_ch8_collocation
 from fmus.guidance.first_order import FirstOrderResult, FirstOrderStrategy, FirstPulseStrategy
 from fmus.guidance.pulses import PulseSchedule
 from fmus.vehicle.model import VehicleData
 
 __all__ = ["FirstOrderCh8Strategy", "FirstPulseCh8Strategy", "first_order_result_from_ch8",
-           "first_order_ch8_from_bvp", "DEFAULT_RTOL"]
+           "first_order_ch8_from_bvp", "DEFAULT_RTOL", "METHODS"]
 
 #: Relative tolerance of the chapter 8 integration in the closed loop. Measured (400 steps per stage
 #: from 35 s, chapter 5 on the same solution at every update): rtol 1e-8 gives lambda_V within 3e-9
@@ -55,6 +56,9 @@ __all__ = ["FirstOrderCh8Strategy", "FirstPulseCh8Strategy", "first_order_result
 #: the chapter 5 loops, for 2/3 of the cost of chapter 8's default 1e-11 (1196 against 1856
 #: right-hand sides per stage-1 update with the loose pass; ~650 with reused magnitudes).
 DEFAULT_RTOL = 1e-8
+
+#: Ways of solving chapter 8's linear boundary-value problem (:func:`first_order_ch8_from_bvp`).
+METHODS = ("collocation", "dop853")
 
 #: The magnitudes of the last chapter 8 solve set the absolute tolerances of the next one (skipping
 #: its loose pass) while the horizon t_f0 - t0 is within this factor of the one they were found for.
@@ -101,7 +105,8 @@ def _failed(t_f0_s: float, message: str, wall_time_s: float) -> FirstOrderResult
 
 
 def first_order_ch8_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional[PulseSchedule] = None,
-                             rtol: float = DEFAULT_RTOL, magnitude_scale: Optional[np.ndarray] = None
+                             rtol: float = DEFAULT_RTOL, magnitude_scale: Optional[np.ndarray] = None,
+                             method: str = "collocation"
                              ) -> tuple[FirstOrderResult, Optional[Chapter8Result]]:
     """Chapter 8 first-order multipliers on a converged zeroth-order BVP solution. Eqs. (8.19)-(8.30).
 
@@ -120,6 +125,12 @@ def first_order_ch8_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional
     magnitude_scale : ndarray (30,), optional
         Passed on to :func:`~fmus.guidance.chapter8.first_order_multipliers_ch8` (a nearby
         result's ``magnitude_scale``: skips the loose pass).
+    method : str
+        ``"collocation"`` (default): :func:`fmus.guidance.chapter8_collocation.first_order_multipliers_ch8_collocation`
+        (the closed-form zeroth-order path, the linear system by Gauss-Legendre collocation on fixed
+        steps: multipliers within ~1e-10 of DOP853 at rtol 1e-11, tens of times cheaper);
+        ``"dop853"``: :func:`fmus.guidance.chapter8.first_order_multipliers_ch8` with ``rtol``
+        (everything integrated by scipy, the zeroth-order path too).
 
     Returns
     -------
@@ -144,10 +155,16 @@ def first_order_ch8_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional
     if not np.all(np.asarray(u) > 0.0):
         return _failed(tf, "chapter 8: u <= 0 on the zeroth-order path (gamma = atan(-w/u) assumes u > 0)",
                        time.perf_counter() - wall0), None
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r}: expected one of {METHODS}")
     try:
         with np.errstate(all="ignore"):
-            r8 = first_order_multipliers_ch8(constants_from_bvp(bvp), data, pulses=pulses, rtol=rtol,
-                                             magnitude_scale=magnitude_scale)
+            if method == "collocation":
+                r8 = first_order_multipliers_ch8_collocation(constants_from_bvp(bvp), data, bvp.path,
+                                                             pulses=pulses)
+            else:
+                r8 = first_order_multipliers_ch8(constants_from_bvp(bvp), data, pulses=pulses, rtol=rtol,
+                                                 magnitude_scale=magnitude_scale)
     except (RuntimeError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
         return _failed(tf, f"chapter 8: {type(exc).__name__}: {exc}", time.perf_counter() - wall0), None
     return first_order_result_from_ch8(r8, tf), r8
@@ -162,20 +179,23 @@ class _Chapter8Correction:
     :data:`SCALE_REUSE_HORIZON_RATIO` of theirs.
     """
 
-    def __init__(self, *args, rtol: float = DEFAULT_RTOL, **kwargs) -> None:
+    def __init__(self, *args, rtol: float = DEFAULT_RTOL, method: str = "collocation", **kwargs) -> None:
         super().__init__(*args, **kwargs)
         r = float(rtol)
         if not (math.isfinite(r) and 0.0 < r < 1.0):
             raise ValueError(f"rtol = {rtol!r}: expected a number in (0, 1)")
+        if method not in METHODS:
+            raise ValueError(f"method = {method!r}: expected one of {METHODS}")
         self.rtol = r
+        self.method = method
         self.last_ch8: Optional[Chapter8Result] = None
         self._scale: Optional[tuple[float, np.ndarray]] = None  # (horizon s, magnitudes)
 
     def reset(self) -> None:
         """Forget the warm starts (``rtol`` kept)."""
-        rtol = self.rtol
+        rtol, method = self.rtol, self.method
         super().reset()  # re-runs __init__ with the base class's arguments
-        self.rtol = rtol
+        self.rtol, self.method = rtol, method
 
     def _first_order(self, sol, data: VehicleData, pulses: Optional[PulseSchedule]) -> FirstOrderResult:
         horizon = sol.t_f_s - sol.state.t0_s
@@ -184,7 +204,8 @@ class _Chapter8Correction:
             ratio = horizon / self._scale[0]
             if 1.0 / SCALE_REUSE_HORIZON_RATIO <= ratio <= SCALE_REUSE_HORIZON_RATIO:
                 scale = self._scale[1]
-        res, r8 = first_order_ch8_from_bvp(sol, data, pulses=pulses, rtol=self.rtol, magnitude_scale=scale)
+        res, r8 = first_order_ch8_from_bvp(sol, data, pulses=pulses, rtol=self.rtol, magnitude_scale=scale,
+                                           method=self.method)
         self.last_ch8 = r8
         if res.status == "ok" and r8 is not None and scale is None and r8.magnitude_scale is not None:
             self._scale = (horizon, r8.magnitude_scale)
@@ -199,7 +220,9 @@ class FirstOrderCh8Strategy(_Chapter8Correction, FirstOrderStrategy):
     *args, **kwargs
         Those of :class:`~fmus.guidance.first_order.FirstOrderStrategy`.
     rtol : float, optional
-        Relative tolerance of the chapter 8 integration (:data:`DEFAULT_RTOL`).
+        Relative tolerance of the chapter 8 integration with ``method="dop853"`` (:data:`DEFAULT_RTOL`).
+    method : str, optional
+        ``"collocation"`` (default) or ``"dop853"`` (:func:`first_order_ch8_from_bvp`).
     """
 
     name = "first_ch8"
@@ -215,7 +238,9 @@ class FirstPulseCh8Strategy(_Chapter8Correction, FirstPulseStrategy):
     *args, **kwargs
         Those of :class:`~fmus.guidance.first_order.FirstPulseStrategy`.
     rtol : float, optional
-        Relative tolerance of the chapter 8 integration (:data:`DEFAULT_RTOL`).
+        Relative tolerance of the chapter 8 integration with ``method="dop853"`` (:data:`DEFAULT_RTOL`).
+    method : str, optional
+        ``"collocation"`` (default) or ``"dop853"`` (:func:`first_order_ch8_from_bvp`).
     """
 
     name = "first_pulse_ch8"
