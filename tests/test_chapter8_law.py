@@ -100,13 +100,28 @@ def test_a_path_with_forward_thrust_reversed_is_reported_not_integrated():
 
 
 def test_reset_keeps_the_tolerance_and_forgets_the_magnitudes():
-    st = c8l.FirstPulseCh8Strategy(rtol=1e-9)
+    st = c8l.FirstPulseCh8Strategy(rtol=1e-9, method="dop853")
     GuidanceLaw(strategy=st).update(*XSTAGE)
     assert st._scale is not None
     st.reset()
-    assert st.rtol == 1e-9 and st._scale is None and st.last_ch8 is None
+    assert st.rtol == 1e-9 and st.method == "dop853" and st._scale is None and st.last_ch8 is None
     with pytest.raises(ValueError, match="rtol"):
         c8l.FirstOrderCh8Strategy(rtol=0.0)
+    with pytest.raises(ValueError, match="method"):
+        c8l.FirstOrderCh8Strategy(method="rk4")
+
+
+@pytest.mark.parametrize("order", ["first_ch8", "first_pulse_ch8"])
+def test_collocation_and_dop853_methods_give_the_same_update(order):
+    """The closed-loop default (collocation) against the integrated reference (DOP853, rtol 1e-11) on
+    one update at staging: the same command and multipliers."""
+    cls = c8l.FirstOrderCh8Strategy if order == "first_ch8" else c8l.FirstPulseCh8Strategy
+    a = GuidanceLaw(strategy=cls()).update(*XSTAGE)
+    b = GuidanceLaw(strategy=cls(rtol=1e-11, method="dop853")).update(*XSTAGE)
+    assert a.status_name == b.status_name == "converged"
+    assert a.lambda_V == pytest.approx(b.lambda_V, rel=1e-9)
+    assert a.lambda_gamma == pytest.approx(b.lambda_gamma, rel=1e-9)
+    assert a.alpha_rad == pytest.approx(b.alpha_rad, abs=1e-9)
 
 
 @pytest.mark.parametrize("new, hjb", PAIRS)
