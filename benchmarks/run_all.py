@@ -1,216 +1,411 @@
-"""The benchmark suite: guidance update cost, plant doStep cost, closed-loop speed, shooting solve times.
+"""The benchmark suite of issue 12: every speed figure beside its goal, optionally against a baseline revision.
 
-    python benchmarks/run_all.py [--quick] [--orders zeroth,first,first_pulse,first_pulse_body]
-                                 [--repeats N] [--steps-per-stage N] [--out results/benchmarks.json]
+    python benchmarks/run_all.py [--quick] [--baseline REV] [--repeats N] [--steps-per-stage N]
+                                 [--orders zeroth,first,...] [--compare] [--campaign]
+                                 [--out results/benchmarks.json]
 
-Measured in one process, one after the other (so that the ratios compare
-numbers measured on the same machine in the same state), medians over the
-repeats:
+What is measured (medians over ``--repeats``, each measurement in a fresh
+subprocess so that the two code trees never share a process):
 
-1. **guidance update** per order: wall time of one ``GuidanceLaw.update``
-   along the in-process closed loop of :func:`benchmarks.bench_first_order.fly`
-   (median and 90th percentile over every update of the flight);
-2. **plant doStep**: one ``fmi2DoStep`` of the Vehicle FMU through fmpy and
-   one ``advance()`` in-process on the report's 800-step grid
-   (:func:`benchmarks.bench_vehicle.time_fmu`, :func:`~benchmarks.bench_vehicle.time_in_process`);
-3. **closed loop through the FMUs and the master** per order (and the open
-   loop): wall time, real-time factor (flight seconds per wall second), time in
-   the controller's and the plant's doStep
-   (:func:`orchestrator.compare.run_scenario`, what ``run`` does);
-4. **shooting**: cold solve (zeroth-order start) and warm re-solve
-   (from a state on the optimum at ``--warm-time`` s, perturbed by
-   dh = 50 ft, dV = 2 ft/s, dgamma = 0.02 deg -- about what one closed-loop
-   step moves the state off the last prediction -- started from the optimum's
-   costates and t_f there);
-5. **ratio** of one guidance update (median) to one warm shooting re-solve (median).
+* ``guidance``: the in-process closed loop of each order (GuidanceLaw + the RK4
+  plant of :mod:`fmus.vehicle.integrate`, the report's schedule: 400 steps per
+  stage, stage-2 steps from the predicted cut-off, cut-off on velocity): median
+  and 90th percentile of one ``GuidanceLaw.update``, the whole flight's wall time;
+* ``plant``: one ``fmi2DoStep`` of Vehicle.fmu through fmpy (one ``setReal`` of
+  alpha included) and one in-process ``advance()``, on the report's 800-step grid;
+* ``shooting``: the cold solve (zeroth-order start) and a warm re-solve from a
+  perturbed state on the optimum at 100 s;
+* ``cosim``: ``python -m orchestrator run build/closed_loop.ssp --set
+  guidance.order=X --no-plot`` (the master through the FMUs); its summary gives
+  the loop's wall time and the final time and weight (the accuracy check: they
+  must be the same in both trees to the printed digits);
+* ``--compare``: the wall time of ``python -m orchestrator compare`` (minutes);
+* ``--campaign``: a first_pulse campaign (``--campaign-runs`` runs) on 1 and 2 workers.
 
-``--quick``: 1 repeat, 100 steps per stage for the flights, the plant on the
-full grid once; about a minute on 2 cores. Not part of the test run.
+``--baseline REV`` checks REV out into a temporary git worktree, builds its
+FMUs there and runs the same measurements on it, alternating with this tree
+(asv-style: ratios measured side by side in one run), then prints the ratios.
+This tree's code is measured from the directory this script is in; each
+subprocess gets ``PYTHONPATH`` = the tree it measures (which wins over the
+editable install). ``--quick``: 1 repeat, 100 steps per stage.
+Not part of the test run; numbers go to stdout and to ``--out`` (JSON).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
 
-import numpy as np  # noqa: E402
-
-import fmus  # noqa: E402,F401  (pin the package before any pythonfmu FMU is instantiated)
-
-ORDERS = ("zeroth", "first", "first_pulse", "first_pulse_body")
+ORDERS = ("zeroth", "first", "first_pulse", "first_pulse_body", "first_pulse_plus", "first_ch8", "first_pulse_ch8")
+COSIM_ORDERS = ("zeroth", "first", "first_pulse", "first_pulse_body")
 
 
-def _median(xs):
-    xs = [x for x in xs if x is not None and math.isfinite(x)]
-    return statistics.median(xs) if xs else math.nan
+# ----------------------------------------------------------------------
+# Sections: run inside a subprocess whose sys.path starts with the tree measured
+
+def section_guidance(order: str, steps_per_stage: int) -> dict:
+    """One in-process closed loop of ``order`` (the report's schedule), update times and flight wall time."""
+    import numpy as np
+
+    from fmus.guidance.bvp import Targets
+    from fmus.guidance.law import GuidanceLaw
+    from fmus.vehicle import integrate, model
+    from fmus.vehicle.model import VehicleData
+
+    data, targets = VehicleData(), Targets()
+    wall0 = time.perf_counter()
+    law = GuidanceLaw(order=order, targets=targets, data=data)
+    s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
+                                model.mass_from_weight_slug(3021107.44, data), data)
+    ts, dt1 = data.t_stage_s, (data.t_stage_s - 35.0) / steps_per_stage
+    times, k, left, extra, cut = [], 0, steps_per_stage, 0, None
+    while cut is None:
+        w = time.perf_counter()
+        out = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+        times.append(time.perf_counter() - w)
+        if s.stage == 1 and s.t_s < ts:
+            k += 1
+            dt = (35.0 + k * dt1 if k < steps_per_stage else ts) - s.t_s
+        else:
+            ttg = out.t_f_pred_s - s.t_s if math.isfinite(out.t_f_pred_s) else 1.0
+            if left > 0:
+                dt = max(ttg / left, 1e-3)
+                left -= 1
+            else:
+                dt = max(ttg, 0.05)
+                extra += 1
+                if extra > 200:
+                    raise RuntimeError("no cut-off")
+        r = integrate.step(s, dt, out.alpha_rad, data, cutoff_velocity_ft_s=targets.V_f_ft_s)
+        s = r.state
+        cut = r.cutoff_state
+    wall = time.perf_counter() - wall0
+    ut = np.asarray(times)
+    return {"update_median_s": float(np.median(ut)), "update_p90_s": float(np.percentile(ut, 90)),
+            "updates": len(times), "flight_wall_s": wall, "t_f_s": cut.t_s,
+            "weight_f_lb": float(model.weight_lb(cut.m_slug, data))}
 
 
-def bench_guidance_updates(orders, steps_per_stage: int, repeats: int) -> dict:
-    """Per-update cost of each order along its in-process closed loop (bench_first_order.fly)."""
-    from benchmarks.bench_first_order import fly
+def section_plant(build_dir: str) -> dict:
+    """Vehicle.fmu doStep through fmpy and advance() in-process, s per step (800-step grid)."""
+    from dataclasses import replace
 
-    out = {}
-    for order in orders:
-        try:
-            meds, p90s, walls, fl = [], [], [], None
-            for _ in range(repeats):
-                fl = fly(order, steps_per_stage=steps_per_stage)
-                ut = np.asarray(fl.update_times_s)
-                meds.append(float(np.median(ut)))
-                p90s.append(float(np.percentile(ut, 90)))
-                walls.append(fl.wall_time_s)
-            out[order] = {"status": "ok", "update_median_s": _median(meds), "update_p90_s": _median(p90s),
-                          "updates": fl.n_updates, "flight_wall_s": _median(walls),
-                          "real_time_factor": (fl.t_f_s - 35.0) / _median(walls), "t_f_s": fl.t_f_s,
-                          "weight_f_lb": fl.weight_f_lb, "statuses": fl.statuses}
-        except Exception as exc:  # noqa: BLE001 -- an order that is not there yet is reported, not fatal
-            out[order] = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
-    return out
+    import numpy as np
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
 
+    from fmus.vehicle import model
+    from fmus.vehicle.integrate import advance, initial_state
 
-def bench_plant(repeats: int) -> dict:
-    """Vehicle FMU doStep vs advance() in-process (bench_vehicle), s per step."""
-    from benchmarks.bench_vehicle import report_grid, time_fmu, time_in_process
-    from orchestrator import build
-    from tests.conftest import alpha_schedule_deg
-
-    grid = report_grid()
-    alphas = alpha_schedule_deg(grid[:-1])
-    with tempfile.TemporaryDirectory() as tmp:
-        fmu = build.build_fmu(build.REPO_ROOT / "fmus/vehicle/vehicle_fmu.py", Path(tmp))
-        py = [time_in_process(grid, alphas, 1) for _ in range(repeats)]
-        fm = [time_fmu(fmu, grid, alphas, 1) for _ in range(repeats)]
-    return {"steps": len(grid) - 1, "doStep_fmu_s": _median(fm), "advance_in_process_s": _median(py),
-            "ratio_fmu_to_in_process": _median(fm) / _median(py)}
-
-
-def bench_closed_loop(orders, steps_per_stage: int, repeats: int, build_dir: Path) -> dict:
-    """Closed loops (and the open loop) through the master and the FMUs, from the packed .ssp archives.
-
-    Each run is :func:`orchestrator.compare.run_scenario` (what ``python -m
-    orchestrator run`` does, no plot) with ``steps_per_stage`` steps per stage;
-    the numbers come from the master's summary (wall time, time in the
-    controller's and the plant's doStep).
-    """
-    from orchestrator import build, ssp
-    from orchestrator.compare import run_scenario
-
-    build.build_all(build_dir)
-    packed, _ = ssp.pack_all(build_dir)
-    names = {p.name: p for p in packed}
-    jobs = []
-    if "closed_loop.ssp" in names:
-        jobs += [(o, names["closed_loop.ssp"], {"guidance": {"order": o}}) for o in orders]
-    if "open_loop.ssp" in names:
-        jobs.append(("shooting (open loop)", names["open_loop.ssp"], {}))
-    out = {}
-    for name, path, ov in jobs:
-        rs = []
-        try:
-            for _ in range(repeats):
-                with tempfile.TemporaryDirectory(prefix="bench_") as tmp:
-                    w0 = time.perf_counter()
-                    s = run_scenario(path, Path(tmp), overrides=ov, steps_stage1=steps_per_stage,
-                                     steps_stage2=steps_per_stage)
-                    s["outer_wall_s"] = time.perf_counter() - w0
-                rs.append(s)
-        except Exception as exc:  # noqa: BLE001 -- e.g. an order the guidance FMU does not offer
-            out[name] = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
-            continue
-        r = rs[0]
-        steps = sum(r["steps"].values())
-        wall = _median([x["outer_wall_s"] for x in rs])
-        sim = r["final_time_s"] - 35.0 if r["status"] == "ok" else math.nan
-        out[name] = {"status": r["status"], "message": r["message"], "t_f_s": r["final_time_s"],
-                     "weight_f_lb": r["final_weight_lb"], "steps": steps, "wall_s": wall,
-                     "controller_doStep_s": _median([x["guidance_time_s"] for x in rs]),
-                     "plant_doStep_s": _median([x["plant_time_s"] for x in rs]),
-                     "real_time_factor": sim / wall,
-                     "controller_per_step_ms": 1e3 * _median([x["guidance_time_s"] for x in rs]) / max(steps, 1)}
-    return out
+    d = model.VehicleData()
+    grid = np.concatenate([np.linspace(35.0, d.t_stage_s, 401), np.linspace(d.t_stage_s, 369.6, 401)[1:]])
+    alphas = 6.0 - 3.0 * (grid[:-1] - 35.0) / 300.0 + 0.5 * np.sin(grid[:-1] / 7.0)  # deg
+    steps = [(float(a), float(b - a)) for a, b in zip(grid[:-1], grid[1:])]
+    s = initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
+                      model.mass_from_weight_slug(3021107.44, d), d)
+    t0 = time.perf_counter()
+    for (t, dt), a in zip(steps, alphas):
+        s = advance(replace(s, t_s=t), dt, math.radians(float(a)), d, cutoff_velocity_ft_s=25770.0)
+    adv = (time.perf_counter() - t0) / len(steps)
+    fmu = str(Path(build_dir) / "Vehicle.fmu")
+    md = read_model_description(fmu)
+    unz = extract(fmu)
+    try:
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        f = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="bench")
+        f.instantiate()
+        f.setupExperiment(startTime=35.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        va = [vr["alpha_deg"]]
+        t0 = time.perf_counter()
+        for (t, dt), a in zip(steps, alphas):
+            f.setReal(va, [float(a)])
+            f.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+        dos = (time.perf_counter() - t0) / len(steps)
+        f.terminate()
+        f.freeInstance()
+    finally:
+        shutil.rmtree(unz, ignore_errors=True)
+    return {"doStep_fmu_s": dos, "advance_in_process_s": adv, "steps": len(steps)}
 
 
-def bench_shooting(repeats: int, warm_time_s: float) -> dict:
-    """Shooting solve cold and warm re-solve from a perturbed state on the optimum, s."""
+def section_shooting(warm_time_s: float = 100.0) -> dict:
+    """Shooting cold solve and a warm re-solve from a perturbed state on the optimum."""
+    from dataclasses import replace
+
     from fmus.openloop import shooting
     from fmus.vehicle import model
 
     prob = shooting.ShootingProblem()
-    cold = [shooting.solve_shooting(prob) for _ in range(repeats)]
-    opt = cold[-1]
-    if not opt.success:
-        return {"status": "failed", "message": opt.message}
-    h, V, g = (float(x) for x in opt.states_at(warm_time_s))
+    cold = shooting.solve_shooting(prob)
+    if not cold.success:
+        return {"status": "failed", "message": cold.message}
+    h, V, g = (float(x) for x in cold.states_at(warm_time_s))
     d = prob.data
     m = model.mass_slug(warm_time_s, prob.t0_s, model.mass_from_weight_slug(prob.weight0_lb, d), d)
     wprob = replace(prob, t0_s=warm_time_s, h0_ft=h + 50.0, V0_ft_s=V + 2.0, gamma0_rad=g + math.radians(0.02),
                     weight0_lb=float(model.weight_lb(m, d)))
-    guess = shooting.ShootingGuess(tuple(float(v) for v in opt.costates_at(warm_time_s)), float(opt.t_f_s), "warm")
-    warm = [shooting.solve_shooting(wprob, guess) for _ in range(repeats)]
-    return {"status": "ok" if all(w.success for w in warm) else "failed",
-            "cold_s": _median([r.wall_time_s for r in cold]), "cold_iterations": opt.iterations,
-            "cold_nfev": opt.nfev, "warm_s": _median([r.wall_time_s for r in warm]),
-            "warm_iterations": warm[-1].iterations, "warm_nfev": warm[-1].nfev, "warm_time_s": warm_time_s,
-            "warm_message": warm[-1].message}
+    guess = shooting.ShootingGuess(tuple(float(v) for v in cold.costates_at(warm_time_s)), float(cold.t_f_s), "warm")
+    warm = shooting.solve_shooting(wprob, guess)
+    return {"status": "ok" if warm.success else "failed", "cold_s": cold.wall_time_s, "warm_s": warm.wall_time_s,
+            "cold_iterations": cold.iterations, "cold_nfev": cold.nfev, "t_f_s": float(cold.t_f_s),
+            "weight_f_lb": float(cold.weight_f_lb)}
+
+
+SECTIONS = {"guidance": section_guidance, "plant": section_plant, "shooting": section_shooting}
+
+
+# ----------------------------------------------------------------------
+# The driver
+
+def _env(root: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(root)
+    return env
+
+
+def _section(root: Path, name: str, *args) -> dict:
+    """Run one section in a fresh interpreter on the code of ``root``."""
+    with tempfile.NamedTemporaryFile("r", suffix=".json", delete=False) as tmp:
+        out = Path(tmp.name)
+    try:
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--section", name, "--section-out", str(out),
+               "--code-root", str(root), *[str(a) for a in args]]
+        p = subprocess.run(cmd, cwd=str(root), env=_env(root), capture_output=True, text=True)
+        if p.returncode != 0:
+            return {"status": "failed", "message": (p.stderr or p.stdout).strip().splitlines()[-1:]}
+        r = json.loads(out.read_text())
+        r.setdefault("status", "ok")
+        return r
+    finally:
+        out.unlink(missing_ok=True)
+
+
+def _cli(root: Path, *args, timeout: float = 3600.0) -> tuple[float, subprocess.CompletedProcess]:
+    w = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=str(root), env=_env(root),
+                       capture_output=True, text=True, timeout=timeout)
+    return time.perf_counter() - w, p
+
+
+def _cosim(root: Path, order: str, steps: int) -> dict:
+    with tempfile.TemporaryDirectory(prefix="bench_cosim_") as tmp:
+        wall, p = _cli(root, "run", str(root / "build" / "closed_loop.ssp"), "--set", f"guidance.order={order}",
+                       "--no-plot", "--steps-per-stage", str(steps), "--out", tmp)
+        sj = Path(tmp) / "summary.json"
+        if p.returncode != 0 or not sj.exists():
+            return {"status": "failed", "message": (p.stderr or p.stdout).strip().splitlines()[-1:]}
+        s = json.loads(sj.read_text())
+    return {"status": s.get("status", "?"), "process_wall_s": wall, "wall_s": s.get("wall_time_s"),
+            "loop_s": s.get("loop_time_s"), "setup_s": s.get("setup_time_s"),
+            "controller_s": s.get("guidance_time_s"), "plant_s": s.get("plant_time_s"),
+            "t_f_s": s.get("final_time_s"), "weight_f_lb": s.get("final_weight_lb")}
+
+
+def _median(rows: list, key: str) -> float:
+    xs = [r[key] for r in rows if isinstance(r, dict) and isinstance(r.get(key), (int, float))
+          and math.isfinite(r[key])]
+    return statistics.median(xs) if xs else math.nan
+
+
+def _fmt(x: float, unit: str = "") -> str:
+    if not isinstance(x, (int, float)) or not math.isfinite(x):
+        return "n/a"
+    return f"{x:.4g}{unit}"
+
+
+def _goal(value: float, goal: str) -> str:
+    op, lim = goal.split()
+    lim = float(lim)
+    if not math.isfinite(value):
+        return "n/a"
+    ok = value <= lim if op == "<=" else value >= lim
+    return "met" if ok else "NOT met"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1 repeat, 100 steps per stage")
+    ap.add_argument("--baseline", default=None, help="git revision to measure beside this tree (e.g. 05bb377)")
     ap.add_argument("--orders", default=",".join(ORDERS))
     ap.add_argument("--repeats", type=int, default=None, help="repeats (default 3, --quick 1)")
     ap.add_argument("--steps-per-stage", type=int, default=None, help="flights' steps per stage (default 400)")
-    ap.add_argument("--warm-time", type=float, default=100.0, help="time of the warm shooting re-solve, s")
-    ap.add_argument("--build", type=Path, default=REPO / "build")
+    ap.add_argument("--compare", action="store_true", help="also time `python -m orchestrator compare` (minutes)")
+    ap.add_argument("--campaign", action="store_true", help="also time a first_pulse campaign on 1 and 2 workers")
+    ap.add_argument("--campaign-runs", type=int, default=10)
+    ap.add_argument("--no-build", action="store_true", help="use the trees' existing build/ folders")
     ap.add_argument("--out", type=Path, default=None, help="also write the numbers as JSON here")
+    # internal: one section in a subprocess
+    ap.add_argument("--section", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--section-out", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--code-root", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("section_args", nargs="*", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+
+    if args.section:
+        sys.path.insert(0, str(args.code_root or REPO))
+        import fmus  # noqa: F401  (pin the package of the tree measured before any FMU loads)
+
+        fn = SECTIONS[args.section]
+        sargs = [int(a) if a.isdigit() else a for a in args.section_args]
+        Path(args.section_out).write_text(json.dumps(fn(*sargs), default=str))
+        return 0
+
     repeats = args.repeats or (1 if args.quick else 3)
     steps = args.steps_per_stage or (100 if args.quick else 400)
     orders = [o for o in args.orders.split(",") if o]
     t0 = time.perf_counter()
-    res: dict = {"repeats": repeats, "steps_per_stage": steps}
-    print(f"benchmarks: repeats {repeats}, {steps} steps per stage, orders {', '.join(orders)}", flush=True)
+    trees = {"this": REPO}
+    tmpdir = None
+    if args.baseline:
+        tmpdir = Path(tempfile.mkdtemp(prefix="bench_baseline_"))
+        wt = tmpdir / args.baseline
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(wt), args.baseline],
+                       check=True, capture_output=True)
+        trees["baseline"] = wt
+    res: dict = {"repeats": repeats, "steps_per_stage": steps, "baseline": args.baseline,
+                 "trees": {k: str(v) for k, v in trees.items()}, "raw": {k: {} for k in trees}}
+    print(f"benchmarks: repeats {repeats}, {steps} steps per stage, trees {', '.join(trees)}"
+          + (f" (baseline {args.baseline})" if args.baseline else ""), flush=True)
+    try:
+        for name, root in trees.items():
+            if not args.no_build or not (root / "build" / "closed_loop.ssp").exists():
+                w, p = _cli(root, "build")
+                print(f"[{time.perf_counter() - t0:6.1f} s] {name}: build {w:.1f} s "
+                      f"({'ok' if p.returncode == 0 else 'FAILED: ' + p.stderr[-300:]})", flush=True)
+        raw = res["raw"]
 
-    res["shooting"] = sh = bench_shooting(repeats, args.warm_time)
-    print(f"[{time.perf_counter() - t0:6.1f} s] shooting: cold {sh.get('cold_s', math.nan):.3f} s "
-          f"({sh.get('cold_iterations')} it), warm re-solve at {args.warm_time:g} s {sh.get('warm_s', math.nan):.3f} s "
-          f"({sh.get('warm_iterations')} it) [{sh['status']}]", flush=True)
-    res["guidance"] = gu = bench_guidance_updates(orders, steps, repeats)
-    for o, r in gu.items():
-        if r["status"] == "ok":
-            print(f"[{time.perf_counter() - t0:6.1f} s] guidance {o:17s} update median {1e3 * r['update_median_s']:7.2f} ms "
-                  f"(p90 {1e3 * r['update_p90_s']:7.2f} ms), {r['updates']} updates, in-process flight "
-                  f"{r['flight_wall_s']:6.2f} s, RTF {r['real_time_factor']:6.1f}", flush=True)
-        else:
-            print(f"[{time.perf_counter() - t0:6.1f} s] guidance {o:17s} {r['message']}", flush=True)
-    res["plant"] = pl = bench_plant(repeats)
-    print(f"[{time.perf_counter() - t0:6.1f} s] plant: fmi2DoStep {1e6 * pl['doStep_fmu_s']:.1f} us, advance() "
-          f"{1e6 * pl['advance_in_process_s']:.1f} us (ratio {pl['ratio_fmu_to_in_process']:.2f})", flush=True)
-    res["closed_loop"] = cl = bench_closed_loop(orders, steps, repeats, args.build)
-    for name, r in cl.items():
-        if r["status"] == "ok":
-            print(f"[{time.perf_counter() - t0:6.1f} s] co-simulation {name:20s} wall {r['wall_s']:6.2f} s, RTF "
-                  f"{r['real_time_factor']:6.1f}, controller {r['controller_doStep_s']:6.2f} s "
-                  f"({r['controller_per_step_ms']:.2f} ms/step), plant {r['plant_doStep_s']:.3f} s, "
-                  f"{r['steps']} steps", flush=True)
-        else:
-            print(f"[{time.perf_counter() - t0:6.1f} s] co-simulation {name:20s} {r['status']}: {r['message']}",
-                  flush=True)
-    warm = sh.get("warm_s", math.nan)
-    res["ratio_update_to_warm_shooting"] = {o: r["update_median_s"] / warm for o, r in gu.items()
-                                            if r["status"] == "ok"}
-    print("ratio of one guidance update (median) to one warm shooting re-solve (median):")
-    for o, x in res["ratio_update_to_warm_shooting"].items():
-        print(f"  {o:17s} {x:.4f}  ({1e3 * gu[o]['update_median_s']:.2f} ms / {1e3 * warm:.1f} ms)")
+        def measure(key, fn, *a):
+            for name, root in trees.items():
+                r = fn(root, *a)
+                raw[name].setdefault(key, []).append(r)
+                print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} {key:28s} "
+                      + ", ".join(f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in r.items()
+                                  if k != "message" or r.get("status") != "ok"), flush=True)
+
+        for _ in range(repeats):
+            for o in orders:
+                measure(f"guidance/{o}", _section, "guidance", o, steps)
+            measure("plant", lambda root: _section(root, "plant", str(root / "build")))
+            measure("shooting", _section, "shooting")
+            for o in COSIM_ORDERS:
+                if o in orders:
+                    measure(f"cosim/{o}", _cosim, o, steps)
+        if args.compare:
+            for name, root in trees.items():
+                with tempfile.TemporaryDirectory(prefix="bench_compare_") as tmp:
+                    w, p = _cli(root, "compare", "--out", tmp, timeout=7200)
+                raw[name]["compare"] = [{"wall_s": w, "status": "ok" if p.returncode == 0 else "failed"}]
+                print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} compare wall {w:.1f} s", flush=True)
+        if args.campaign:
+            for name, root in trees.items():
+                for workers in (1, 2):
+                    with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
+                        w, p = _cli(root, "campaign", str(root / "build" / "closed_loop.ssp"), "--runs",
+                                    str(args.campaign_runs), "--seed", "1", "--workers", str(workers),
+                                    "--controllers", "first_pulse", "--out", tmp, timeout=7200)
+                    raw[name][f"campaign/{workers}"] = [{"wall_s": w, "runs_per_min": 60.0 * args.campaign_runs / w,
+                                                         "status": "ok" if p.returncode == 0 else "failed"}]
+                    print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} campaign {workers} worker(s): "
+                          f"{60.0 * args.campaign_runs / w:.1f} runs/min", flush=True)
+    finally:
+        if tmpdir is not None:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(trees["baseline"])],
+                           capture_output=True)
+            shutil.rmtree(tmpdir, ignore_errors=True)
+
+    # ------------------------------------------------------------------ the table
+    def med(tree, key, field):
+        return _median(res["raw"].get(tree, {}).get(key, []), field)
+
+    rows = []  # (figure, this, baseline, goal, verdict)
+
+    def row(figure, this, base=math.nan, goal="", verdict=""):
+        rows.append({"figure": figure, "this": this, "baseline": base, "goal": goal, "verdict": verdict})
+
+    has_base = "baseline" in trees
+    B = "baseline"
+    for o in orders:
+        a, b = med("this", f"guidance/{o}", "update_median_s"), med(B, f"guidance/{o}", "update_median_s")
+        row(f"guidance update {o} [ms]", 1e3 * a, 1e3 * b, "speed-up", f"{b / a:.2f}x" if has_base else "")
+    dos, adv = med("this", "plant", "doStep_fmu_s"), med("this", "plant", "advance_in_process_s")
+    row("plant doStep through fmpy [us]", 1e6 * dos, 1e6 * med(B, "plant", "doStep_fmu_s"))
+    row("plant advance() in-process [us]", 1e6 * adv, 1e6 * med(B, "plant", "advance_in_process_s"))
+    g = {o: med("this", f"guidance/{o}", "update_median_s") for o in orders}
+    gb = {o: med(B, f"guidance/{o}", "update_median_s") for o in orders}
+    dosb = med(B, "plant", "doStep_fmu_s")
+
+    def ratio(figure, x, y, xb, yb, goal):
+        v = x / y
+        row(figure, v, xb / yb, goal, _goal(v, goal))
+
+    if "first_pulse" in g:
+        ratio("first_pulse update / plant doStep", g["first_pulse"], dos, gb.get("first_pulse", math.nan), dosb,
+              "<= 10")
+    if "zeroth" in g:
+        ratio("zeroth update / plant doStep", g["zeroth"], dos, gb.get("zeroth", math.nan), dosb, "<= 2")
+    for o in ("first_pulse_body", "first_pulse_plus"):
+        if o in g and "first_pulse" in g:
+            ratio(f"{o} / first_pulse update", g[o], g["first_pulse"], gb.get(o, math.nan),
+                  gb.get("first_pulse", math.nan), "<= 1.5")
+    for o8, o5 in (("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")):
+        if o8 in g and o5 in g:
+            ratio(f"{o8} / {o5} update", g[o8], g[o5], gb.get(o8, math.nan), gb.get(o5, math.nan), "<= 3")
+    warm, warmb = med("this", "shooting", "warm_s"), med(B, "shooting", "warm_s")
+    if "first_pulse" in g:
+        row("first_pulse update / warm shooting re-solve", g["first_pulse"] / warm, gb.get("first_pulse", math.nan) / warmb)
+    cold, coldb = med("this", "shooting", "cold_s"), med(B, "shooting", "cold_s")
+    row("shooting cold [s]", cold, coldb, ">= 3" if has_base else "", _goal(coldb / cold, ">= 3") if has_base else "")
+    row("shooting warm [s]", warm, warmb)
+    if "first_pulse" in orders:
+        loop, loopb = med("this", "cosim/first_pulse", "loop_s"), med(B, "cosim/first_pulse", "loop_s")
+        fl, flb = med("this", "guidance/first_pulse", "flight_wall_s"), med(B, "guidance/first_pulse", "flight_wall_s")
+        ratio("co-simulation (FMUs) / in-process flight, first_pulse", loop, fl, loopb, flb, "<= 1.05")
+        row("first_pulse closed loop through the FMUs [s]", loop, loopb, ">= 5" if has_base else "",
+            _goal(loopb / loop, ">= 5") if has_base else "")
+    if args.compare:
+        c, cb = med("this", "compare", "wall_s"), med(B, "compare", "wall_s")
+        row("compare (the main job) [s]", c, cb, ">= 4" if has_base else "", _goal(cb / c, ">= 4") if has_base else "")
+    if args.campaign:
+        r1, r2 = med("this", "campaign/1", "runs_per_min"), med("this", "campaign/2", "runs_per_min")
+        row("campaign first_pulse, 2 workers [runs/min]", r2, med(B, "campaign/2", "runs_per_min"),
+            ">= 4" if has_base else "", _goal(r2 / med(B, "campaign/2", "runs_per_min"), ">= 4") if has_base else "")
+        row("campaign 2 workers / 1 worker throughput", r2 / r1, math.nan, ">= 1.8", _goal(r2 / r1, ">= 1.8"))
+    print()
+    print(f"| figure | this tree | baseline {args.baseline or '-'} | goal | |")
+    print("|---|---:|---:|---|---|")
+    for r in rows:
+        print(f"| {r['figure']} | {_fmt(r['this'])} | {_fmt(r['baseline'])} | {r['goal']} | {r['verdict']} |")
+    # Accuracy: the co-simulations of both trees to the printed digits.
+    acc = []
+    for o in COSIM_ORDERS:
+        if o not in orders:
+            continue
+        vals = {}
+        for name in trees:
+            rr = [r for r in res["raw"][name].get(f"cosim/{o}", []) if r.get("status") == "ok"]
+            vals[name] = (f"{rr[0]['t_f_s']:.2f}", f"{rr[0]['weight_f_lb']:,.0f}") if rr else ("n/a", "n/a")
+        same = len(set(vals.values())) == 1
+        acc.append({"order": o, **{k: v for k, v in vals.items()}, "identical": same})
+    if acc:
+        print("\nclosed loops through the FMUs (t_f s, weight_f lb), to the printed digits:")
+        for a in acc:
+            print(f"  {a['order']:17s} " + "  ".join(f"{k}: {a[k][0]} s {a[k][1]} lb" for k in trees)
+                  + ("" if len(trees) == 1 else ("  identical" if a["identical"] else "  DIFFERENT")))
+    res["table"] = rows
+    res["accuracy"] = acc
     res["total_s"] = time.perf_counter() - t0
     print(f"total {res['total_s']:.1f} s")
     if args.out:

@@ -15,6 +15,8 @@ The time origin is lift-off: staging is at ``t_stage_s`` = 153.54 s.
 """
 from __future__ import annotations
 
+import cmath
+import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -22,6 +24,45 @@ import numpy as np
 
 #: Degrees per radian.
 DEG = 180.0 / np.pi
+
+
+# Elementary functions for floats, complex numbers (complex step) and numpy arrays alike: plain
+# Python numbers go through math/cmath (a numpy ufunc on a scalar costs about a microsecond and
+# turns every later operation into slower numpy-scalar arithmetic), everything else through numpy.
+def _exp(x):
+    t = type(x)
+    if t is float or t is int:
+        return math.exp(x)
+    if t is complex:
+        return cmath.exp(x)
+    return np.exp(x)
+
+
+def _sqrt(x):
+    t = type(x)
+    if (t is float or t is int) and x >= 0.0:
+        return math.sqrt(x)
+    if t is complex:
+        return cmath.sqrt(x)
+    return np.sqrt(x)
+
+
+def _sin(x):
+    t = type(x)
+    if t is float or t is int:
+        return math.sin(x)
+    if t is complex:
+        return cmath.sin(x)
+    return np.sin(x)
+
+
+def _cos(x):
+    t = type(x)
+    if t is float or t is int:
+        return math.cos(x)
+    if t is complex:
+        return cmath.cos(x)
+    return np.cos(x)
 
 
 def _f(default: Any, unit: str, description: str):
@@ -127,12 +168,12 @@ def density_slug_ft3(h_ft, data: VehicleData):
     Zero when ``data.atmosphere`` is off.
     """
     scale = 1.0 if data.atmosphere else 0.0
-    return scale * data.rho_s_slug_ft3 * np.exp(-h_ft / data.h_s_ft)
+    return scale * data.rho_s_slug_ft3 * _exp(-h_ft / data.h_s_ft)
 
 
 def pressure_lbf_ft2(h_ft, data: VehicleData):
     """Atmospheric pressure p = p_s exp(-h/h_p), lbf/ft^2. Eq. (3.16)."""
-    return data.p_s_lbf_ft2 * np.exp(-h_ft / data.h_p_ft)
+    return data.p_s_lbf_ft2 * _exp(-h_ft / data.h_p_ft)
 
 
 def speed_of_sound_ft_s(h_ft, data: VehicleData):
@@ -141,8 +182,8 @@ def speed_of_sound_ft_s(h_ft, data: VehicleData):
     Uses the atmosphere's own density even when ``data.atmosphere`` is off, so
     that the Mach number stays defined in the vacuum limit.
     """
-    rho = data.rho_s_slug_ft3 * np.exp(-h_ft / data.h_s_ft)
-    return np.sqrt(data.gamma_air * pressure_lbf_ft2(h_ft, data) / rho)
+    rho = data.rho_s_slug_ft3 * _exp(-h_ft / data.h_s_ft)
+    return _sqrt(data.gamma_air * pressure_lbf_ft2(h_ft, data) / rho)
 
 
 def gravity_ft_s2(h_ft, data: VehicleData):
@@ -226,11 +267,11 @@ def equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, d
     L, D = aero_forces_lbf(h_ft, V_ft_s, alpha_rad, data)
     g = gravity_ft_s2(h_ft, data)
     r = data.r_e_ft + h_ft
-    sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
+    sg, cg = _sin(gamma_rad), _cos(gamma_rad)
     curvature = 1.0 if data.spherical_earth else 0.0
     h_dot = V_ft_s * sg  # Eq. (3.1)
-    V_dot = (T * np.cos(alpha_rad) - D) / m_slug - g * sg  # Eq. (3.2)
-    gamma_dot = (T * np.sin(alpha_rad) + L) / (m_slug * V_ft_s) + (
+    V_dot = (T * _cos(alpha_rad) - D) / m_slug - g * sg  # Eq. (3.2)
+    gamma_dot = (T * _sin(alpha_rad) + L) / (m_slug * V_ft_s) + (
         curvature * V_ft_s / r - g / V_ft_s) * cg  # Eq. (3.3)
     theta_dot = V_ft_s * cg / (r if data.spherical_earth else data.r_e_ft)  # Eq. (3.5), (3.27)
     m_dot = -burning * data.sigma_s_per_ft * n_engines * data.thrust_vac_per_engine_lbf  # Eq. (3.7)
