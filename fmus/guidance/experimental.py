@@ -83,10 +83,14 @@ class SecondOrderResult:
 
 
 def _node_P1x(sol: BVPResult, t_s: float, targets: Targets, data: VehicleData,
-              schedule: Optional[PulseSchedule], n_nodes: int) -> np.ndarray:
-    """eps P1x at the point of sol's zeroth-order path at time t_s (the tail of the same solution)."""
-    s = sol.evaluate(np.array([t_s]))
-    h, V, g, m = (float(np.asarray(a).ravel()[0]) for a in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug))
+              schedule: Optional[PulseSchedule], n_nodes: int, at=None) -> np.ndarray:
+    """eps P1x at the point of sol's zeroth-order path at time t_s (the tail of the same solution).
+
+    ``at``: (h ft, V ft/s, gamma rad, m slug) of the path at t_s if already evaluated."""
+    if at is None:
+        s = sol.evaluate(np.array([t_s]))
+        at = tuple(float(np.asarray(a).ravel()[0]) for a in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug))
+    h, V, g, m = at
     stage = 1 if t_s < data.t_stage_s else 2
     st = BVPState(float(t_s), h, V, g, m, stage)
     z = sol.unknowns().at(float(t_s))
@@ -122,7 +126,8 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
     lV, lg = np.asarray(s.lambda_V, dtype=float), np.asarray(s.lambda_gamma, dtype=float)
     n = engines_at(t, data)
     kw = schedule.kwargs(t) if schedule is not None else {}
-    P1x = np.array([_node_P1x(sol, float(tk), targets, data, schedule, inner_nodes) for tk in t])  # (N, 2)
+    P1x = np.array([_node_P1x(sol, float(t[k]), targets, data, schedule, inner_nodes,
+                              at=(float(h[k]), float(V[k]), float(g[k]), float(m[k]))) for k in range(t.size)])  # (N, 2)
     gV, gg = perturbation_wind(h, V, g, m, a, n, data, **kw)  # eps g0, Eq. (6.12)
     T = n * data.thrust_vac_per_engine_lbf
     f_a = np.stack([-T * np.sin(a) / m, T * np.cos(a) / (m * V)], axis=1)  # d f0/d alpha (vacuum)

@@ -101,8 +101,8 @@ class PlantState:
 
     def with_y(self, t_s: float, y: np.ndarray) -> "PlantState":
         """A copy at time ``t_s`` with the integrated vector ``y``."""
-        return replace(self, t_s=float(t_s), h_ft=float(y[0]), V_ft_s=float(y[1]),
-                       gamma_rad=float(y[2]), theta_rad=float(y[3]), m_slug=float(y[4]))
+        return PlantState(float(t_s), float(y[0]), float(y[1]), float(y[2]), float(y[3]), float(y[4]),
+                          self.stage, self.burning, self.cutoff_time_s)
 
 
 @dataclass(frozen=True)
@@ -235,11 +235,34 @@ def rk4_step(y: np.ndarray, tau_s: float, alpha_rad: float, n_engines: int, burn
 
     Returns the state vector after the step (same layout as ``y``).
     """
-    k1 = derivatives(y, alpha_rad, n_engines, burning, data)
-    k2 = derivatives(y + 0.5 * tau_s * k1, alpha_rad, n_engines, burning, data)
-    k3 = derivatives(y + 0.5 * tau_s * k2, alpha_rad, n_engines, burning, data)
-    k4 = derivatives(y + tau_s * k3, alpha_rad, n_engines, burning, data)
-    return y + (tau_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    try:
+        return _rk4_step_floats(y, tau_s, alpha_rad, n_engines, burning, data)
+    except ArithmeticError:  # a float operation that numpy would turn into inf/nan: the array form
+        with np.errstate(all="ignore"):
+            k1 = derivatives(y, alpha_rad, n_engines, burning, data)
+            k2 = derivatives(y + 0.5 * tau_s * k1, alpha_rad, n_engines, burning, data)
+            k3 = derivatives(y + 0.5 * tau_s * k2, alpha_rad, n_engines, burning, data)
+            k4 = derivatives(y + tau_s * k3, alpha_rad, n_engines, burning, data)
+            return y + (tau_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _rk4_step_floats(y, tau_s, alpha_rad, n_engines, burning, data) -> np.ndarray:
+    """:func:`rk4_step` in plain floats (the model then runs on math, not on numpy scalars): the same
+    operations in the same order as the array form y + (tau/6) (k1 + 2 k2 + 2 k3 + k4)."""
+    eom = model.equations_of_motion
+    b = 1.0 if burning else 0.0
+    y0 = [float(v) for v in y]
+    tau = float(tau_s)
+    half = 0.5 * tau
+    k1 = eom(y0[0], y0[1], y0[2], y0[4], alpha_rad, n_engines, data, burning=b)
+    ya = [y0[i] + half * k1[i] for i in range(5)]
+    k2 = eom(ya[0], ya[1], ya[2], ya[4], alpha_rad, n_engines, data, burning=b)
+    yb = [y0[i] + half * k2[i] for i in range(5)]
+    k3 = eom(yb[0], yb[1], yb[2], yb[4], alpha_rad, n_engines, data, burning=b)
+    yc = [y0[i] + tau * k3[i] for i in range(5)]
+    k4 = eom(yc[0], yc[1], yc[2], yc[4], alpha_rad, n_engines, data, burning=b)
+    sixth = tau / 6.0
+    return np.array([y0[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(5)])
 
 
 def _apply_staging(state: PlantState, data: VehicleData) -> PlantState:
@@ -329,52 +352,52 @@ def step(state: PlantState, dt_s: float, alpha_rad: float, data: VehicleData, su
     breaks = sorted(p for p in points if p > t_start)
     breaks[-1] = t_end  # (t_end is the largest point)
 
-    with np.errstate(all="ignore"):
-        a = t_start
-        for b in breaks:
-            if b <= a:
-                continue
-            n = data.engines(s.stage)
-            y0 = s.y()
-            y1 = rk4_step(y0, b - a, alpha, n, s.burning, data)
-            nfev += 4
-            n_pieces += 1
-            if s.burning and y0[1] < v_cut <= y1[1]:
-                # Velocity cut-off inside the piece: root of V(RK4(y0, tau)) - V_cut.
-                def f(tau: float) -> float:
-                    return float(rk4_step(y0, tau, alpha, n, True, data)[1] - v_cut)
+    # (rk4_step handles floating-point trouble itself: no numpy error state needed here)
+    a = t_start
+    for b in breaks:
+        if b <= a:
+            continue
+        n = data.engines(s.stage)
+        y0 = s.y()
+        y1 = rk4_step(y0, b - a, alpha, n, s.burning, data)
+        nfev += 4
+        n_pieces += 1
+        if s.burning and y0[1] < v_cut <= y1[1]:
+            # Velocity cut-off inside the piece: root of V(RK4(y0, tau)) - V_cut.
+            def f(tau: float) -> float:
+                return float(rk4_step(y0, tau, alpha, n, True, data)[1] - v_cut)
 
-                tau, info = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S, full_output=True)
-                iterations += info.iterations
-                nfev += 4 * info.function_calls
-                yc = rk4_step(y0, tau, alpha, n, True, data)
+            tau, info = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S, full_output=True)
+            iterations += info.iterations
+            nfev += 4 * info.function_calls
+            yc = rk4_step(y0, tau, alpha, n, True, data)
+            nfev += 4
+            tc = a + tau
+            residual = abs(float(yc[1]) - v_cut)
+            s = replace(s.with_y(tc, yc), burning=False, cutoff_time_s=tc)
+            validate_state(s, limit, f"at the velocity cut-off at t = {tc!r} s")
+            cutoff_state = s
+            events.append(f"cut-off (cutoff_velocity_ft_s = {v_cut!r}) at t = {tc!r} s, "
+                          f"|V - V_cut| = {residual:.3g} ft/s, {info.iterations} Brent iterations")
+            if b - tc > 0.0:
+                y1 = rk4_step(yc, b - tc, alpha, n, False, data)
                 nfev += 4
-                tc = a + tau
-                residual = abs(float(yc[1]) - v_cut)
-                s = replace(s.with_y(tc, yc), burning=False, cutoff_time_s=tc)
-                validate_state(s, limit, f"at the velocity cut-off at t = {tc!r} s")
-                cutoff_state = s
-                events.append(f"cut-off (cutoff_velocity_ft_s = {v_cut!r}) at t = {tc!r} s, "
-                              f"|V - V_cut| = {residual:.3g} ft/s, {info.iterations} Brent iterations")
-                if b - tc > 0.0:
-                    y1 = rk4_step(yc, b - tc, alpha, n, False, data)
-                    nfev += 4
-                    n_pieces += 1
-                else:
-                    y1 = yc
-            s = s.with_y(b, y1)
-            validate_state(s, limit, f"after the RK4 piece ending at t = {b!r} s "
-                                     f"(step from t = {t_start!r} s, dt_s = {dt!r}, alpha_rad = {alpha!r})")
-            if s.stage == 1 and b == data.t_stage_s:
-                s = _apply_staging(s, data)
-                staged = True
-                events.append(f"staging at t = {b!r} s")
-                validate_state(s, limit, f"after staging at t = {b!r} s")
-            if s.burning and b >= t_cut:
-                s = replace(s, burning=False, cutoff_time_s=b)
-                cutoff_state = s
-                events.append(f"cut-off (cutoff_time_s = {t_cut!r}) at t = {b!r} s")
-            a = b
+                n_pieces += 1
+            else:
+                y1 = yc
+        s = s.with_y(b, y1)
+        validate_state(s, limit, f"after the RK4 piece ending at t = {b!r} s "
+                                 f"(step from t = {t_start!r} s, dt_s = {dt!r}, alpha_rad = {alpha!r})")
+        if s.stage == 1 and b == data.t_stage_s:
+            s = _apply_staging(s, data)
+            staged = True
+            events.append(f"staging at t = {b!r} s")
+            validate_state(s, limit, f"after staging at t = {b!r} s")
+        if s.burning and b >= t_cut:
+            s = replace(s, burning=False, cutoff_time_s=b)
+            cutoff_state = s
+            events.append(f"cut-off (cutoff_time_s = {t_cut!r}) at t = {b!r} s")
+        a = b
 
     s = replace(s, t_s=t_end)
     message = "; ".join(events) if events else "no event"
