@@ -138,7 +138,7 @@ class QLimitStrategy:
         return con
 
     def control(self, solution, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float, m_slug: float, data):
-        from fmus.guidance.law import Control
+        from fmus.guidance.strategy import Control
 
         if not isinstance(solution, QLimitSolution):
             return self.base.control(solution, t_s, h_ft, V_ft_s, gamma_rad, m_slug, data)
