@@ -113,3 +113,27 @@ def test_pulse_first_order_chapter5_against_chapter8(vacuum, frame):
     assert r5.lambda_V == pytest.approx(r8.lambda_V, rel=1e-6)
     assert r5.lambda_gamma == pytest.approx(r8.lambda_gamma, rel=1e-6)
     assert r5.P1_s == pytest.approx(r8.tau_1f_s, rel=1e-7)
+
+
+def test_one_pulse_schedule_type_for_the_arcs_and_the_averages():
+    """Issue 10: one pulse-schedule type. The zeroth-order form (boundaries, ax, az) is the same type
+    as the averaging's (frame, edges, A1, A2), and both give the same arcs."""
+    from fmus.guidance import pulse_schedule, zeroth_order
+    from fmus.guidance.pulses import to_bvp_pulses
+
+    assert zeroth_order.PulseSchedule is PulseSchedule is pulse_schedule.PulseSchedule
+    legacy = zeroth_order.PulseSchedule((153.54,), (-1e5, -4e3), (6e4, 2e3))
+    edges = PulseSchedule("local", (35.0, 153.54, 369.6), (-1e5, -4e3), (6e4, 2e3))
+    assert legacy == PulseSchedule.local((153.54,), (-1e5, -4e3), (6e4, 2e3))
+    assert legacy.boundaries_s == edges.boundaries_s == (153.54,) and legacy.ax_lbf == edges.A1_lbf
+    t = np.array([0.0, 100.0, 153.54, 200.0, 500.0])
+    for a, b in zip(legacy.forces_lbf(t), edges.forces_lbf(t)):
+        np.testing.assert_array_equal(a, b)
+    m0 = 3021107.44 / D.g_s_ft_s2
+    assert zeroth_order.make_arcs(35.0, m0, 369.6, D, legacy) == zeroth_order.make_arcs(35.0, m0, 369.6, D,
+                                                                                       to_bvp_pulses(edges))
+    body = PulseSchedule("body", (35.0, 369.6), (1.0,), (2.0,))
+    with pytest.raises(ValueError, match="local-horizon"):
+        zeroth_order.make_arcs(35.0, m0, 369.6, D, body)
+    with pytest.raises(ValueError, match="local-horizon"):
+        body.forces_lbf(100.0)
