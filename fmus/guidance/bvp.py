@@ -569,16 +569,18 @@ def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
     return out
 
 
-def _lagrange(x: np.ndarray, y: np.ndarray, x0: float) -> np.ndarray:
-    """The interpolation polynomial through (x_i, y_i) (rows of y) evaluated at x0."""
-    out = np.zeros(y.shape[1:])
-    for i in range(len(x)):
+def _lagrange(x, y, x0: float) -> np.ndarray:
+    """The interpolation polynomial through (x_i, y_i) (rows of y) evaluated at x0 (plain floats inside)."""
+    xs = [float(v) for v in x]
+    rows = [[float(v) for v in np.ravel(r)] for r in y]
+    out = [0.0] * len(rows[0])
+    for i in range(len(xs)):
         li = 1.0
-        for j in range(len(x)):
+        for j in range(len(xs)):
             if j != i:
-                li *= (x0 - x[j]) / (x[i] - x[j])
-        out = out + li * y[i]
-    return out
+                li *= (x0 - xs[j]) / (xs[i] - xs[j])
+        out = [o + li * r for o, r in zip(out, rows[i])]
+    return np.array(out).reshape(np.shape(y)[1:])
 
 
 def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> Optional[Unknowns]:
@@ -601,18 +603,21 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
         return None
     if len(hist) == 1:
         return hist[-1].unknowns().at(t0_s)
-    ts = np.array([h.t0_s for h in hist])
-    if np.any(np.diff(ts) <= 0.0) or not t0_s > ts[-1]:
+    ts = [h.t0_s for h in hist]
+    if any(b <= a for a, b in zip(ts[:-1], ts[1:])) or not t0_s > ts[-1]:
         return hist[-1].unknowns().at(t0_s)
-    zs = np.array([_to_angles(h.unknowns().vector(), h.t0_s) for h in hist])
-    t_f = float(_lagrange(ts, zs[:, 3:], t0_s)[0])
+    zs = [_to_angles((h.lambda_h, h.c_u, h.c_w, h.t_f_s), h.t0_s) for h in hist]
+    t_f = float(_lagrange(ts, [z[3:] for z in zs], t0_s)[0])
     if not (math.isfinite(t_f) and t_f > t0_s):
         return None
-    s_hist = np.log(zs[:, 3] - ts)
+    try:
+        s_hist = [math.log(z[3] - t) for z, t in zip(zs, ts)]
+    except ValueError:  # a history entry with t_f <= t0 (numpy: nan, then the checks below)
+        return None
     s_new = math.log(t_f - t0_s)
-    if np.any(np.diff(s_hist) == 0.0):
+    if any(b == a for a, b in zip(s_hist[:-1], s_hist[1:])):
         return hist[-1].unknowns().at(t0_s)
-    zeta = np.append(_lagrange(s_hist, zs[:, :3], s_new), t_f)
+    zeta = np.append(_lagrange(s_hist, [z[:3] for z in zs], s_new), t_f)
     if not np.all(np.isfinite(zeta)) or abs(zeta[2]) >= 0.5 * math.pi:
         return None
     try:

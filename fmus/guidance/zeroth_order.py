@@ -700,19 +700,15 @@ class ZerothOrderPath:
         m_start = [x.m_start_slug for x in a]
         flow = [x.mass_flow_slug_s for x in a]
         tau = [x.t_end_s - x.t_start_s for x in a]
-        self._t_start = np.array(t_start)
-        self._t_end = np.array([x.t_end_s for x in a])
-        self._m_start = np.array(m_start)
-        self._thrust = np.array([x.thrust_lbf for x in a])
-        self._flow = np.array(flow)
-        self._ax = np.array([x.ax_lbf for x in a])
-        self._az = np.array([x.az_lbf for x in a])
-        self._tau = np.array(tau)
         m_end = [ms - q * ta for ms, q, ta in zip(m_start, flow, tau)]
-        self._m_end = np.array(m_end)
         t0, lh, cw = self.t0_s, self.lambda_h, self.c_w
         l0 = [cw + lh * (ts - t0) for ts in t_start]  # Eqs. (4.45), (4.49)-(4.50)
-        self._l0 = np.array(l0)
+        # Per-arc data as plain lists; the numpy arrays of the vectorised evaluations are built on
+        # first use (:meth:`__getattr__`): a Newton iteration of the BVP needs none of them.
+        self._lists = {"_t_start": t_start, "_t_end": [x.t_end_s for x in a], "_m_start": m_start,
+                       "_thrust": [x.thrust_lbf for x in a], "_flow": flow, "_ax": [x.ax_lbf for x in a],
+                       "_az": [x.az_lbf for x in a], "_tau": tau, "_m_end": m_end, "_l0": l0}
+        self._m_f = m_end[-1]
         try:
             self._chain_scalar(m_end, m_start, flow, tau, l0)
         except _ARITH_ERRORS:
@@ -762,9 +758,18 @@ class ZerothOrderPath:
         if not all(math.isfinite(v) for v in vals) or not all(
                 math.isfinite(v) for v in self._terminal[1]) or not all(math.isfinite(v) for v in self._terminal[2]):
             raise ValueError("non-finite arc value")
-        self._u_s, self._w_s, self._h_s, self._x_s = np.array(u_s), np.array(w_s), np.array(h_s), np.array(x_s)
-        self._pu_s, self._pw_s, self._ph_s = np.array(pu_s), np.array(pw_s), np.array(ph_s)
+        self._lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
+                            "_ph_s": ph_s})
         self.n_arcs = n
+
+    def __getattr__(self, name: str):
+        """The per-arc numpy arrays (``_t_start``, ``_u_s``, ``_pu_s``, ...), built from the lists on first use."""
+        lists = self.__dict__.get("_lists")
+        if lists is None or name not in lists:
+            raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
+        value = np.array(lists[name])
+        self.__dict__[name] = value
+        return value
 
     def _chain(self) -> None:
         """Arc-start states and their partials in (lambda_h, C_u, C_w), vectorised over arcs."""
@@ -815,7 +820,7 @@ class ZerothOrderPath:
         """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29)."""
         last = self.arcs[-1]
         lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
-        m = float(self._m_start[-1]) - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
+        m = last.m_start_slug - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
         rho = math.hypot(self.c_u, lw)
         return (-self.lambda_h * w_ft_s - last.thrust_lbf * rho / m + (self.c_u * last.ax_lbf + lw * last.az_lbf) / m
                 + lw * self.g_s_ft_s2)
@@ -824,7 +829,7 @@ class ZerothOrderPath:
         """:meth:`hamiltonian_rate` at t_f, in floats, 1/s."""
         last = self.arcs[-1]
         lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
-        m = float(self._m_start[-1]) - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
+        m = last.m_start_slug - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
         rho = math.hypot(self.c_u, lw)
         return last.mass_flow_slug_s * (-last.thrust_lbf * rho + self.c_u * last.ax_lbf + lw * last.az_lbf) / (m * m)
 
@@ -838,8 +843,19 @@ class ZerothOrderPath:
             raise ValueError(f"rescaled: kappa = {kappa!r} must be finite and > 0")
         new = copy.copy(self)
         new.lambda_h, new.c_u, new.c_w = kappa * self.lambda_h, kappa * self.c_u, kappa * self.c_w
-        new._l0 = kappa * self._l0
-        new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
+        lists = dict(self.__dict__.get("_lists", {}))
+        for name in ("_l0", "_pu_s", "_pw_s", "_ph_s"):
+            new.__dict__.pop(name, None)
+        if "_l0" in lists:
+            lists["_l0"] = [kappa * v for v in lists["_l0"]]
+        else:
+            new._l0 = kappa * self._l0
+        if "_pu_s" in lists:
+            for name in ("_pu_s", "_pw_s", "_ph_s"):
+                lists[name] = [tuple(v / kappa for v in row) for row in lists[name]]
+        else:
+            new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
+        new._lists = lists
         st, pu, pw, ph = self._terminal
         new._terminal = (st, pu / kappa, pw / kappa, ph / kappa)
         return new
@@ -852,7 +868,7 @@ class ZerothOrderPath:
     @property
     def m_f_slug(self) -> float:
         """Mass at t_f, slug."""
-        return float(self._m_end[-1])
+        return float(self._m_f)
 
     def mass_slug(self, t_s: ArrayLike) -> np.ndarray:
         """Mass at times ``t_s`` (linear per arc, drop at staging), slug."""
