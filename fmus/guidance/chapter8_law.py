@@ -14,13 +14,17 @@ The two methods must agree (section 8.4: "the forcing terms and the transition
 matrix used in the quadratures are the same"); tests/test_first_order.py shows
 9-10 digits at 35 s and at staging, tests/test_chapter8_law.py the closed loops.
 Only the cost differs (section 8.7: "the calculus of variations approach took a
-longer amount of computation time"): each update integrates the 30-vector of
-the zeroth-order path, three columns of Phi and the particular solution at
-``rtol``, its absolute tolerances from the magnitudes of the last update's solve
-(a loose extra pass when the horizon has changed by more than 10%). Measured
-(CPU per update, 400 steps per stage from 35 s): first_ch8 101 ms in stage 1 and
-16 ms in stage 2 against 2.4 and 2.1 ms for first; first_pulse_ch8 135 and 25 ms
-against 4.6 and 3.6 ms; the correction alone, ~100 ms against 1.5 ms.
+longer amount of computation time"). By default (``method="collocation"``) each
+update solves the linear problem on the closed-form zeroth-order path by
+Gauss-Legendre collocation on fixed steps
+(:mod:`fmus.guidance.chapter8_collocation`: the coefficients at every node in one
+vectorised pass, all step propagators in one batched solve; multipliers within
+~1e-10 of DOP853 at rtol 1e-12). ``method="dop853"`` integrates the 30-vector of
+the zeroth-order path, three columns of Phi and the particular solution with
+scipy at ``rtol`` as before, its absolute tolerances from the magnitudes of the
+last update's solve (a loose extra pass when the horizon has changed by more than
+10%): measured then (CPU per update, 400 steps per stage from 35 s) first_ch8
+101 ms in stage 1 against 2.4 ms for first, tens of times the collocation's cost.
 
 The strategies subclass :class:`~fmus.guidance.first_order.FirstOrderStrategy`
 and :class:`~fmus.guidance.first_order.FirstPulseStrategy` and override only
