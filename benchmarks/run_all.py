@@ -304,11 +304,19 @@ def main(argv=None) -> int:
                 if o in orders:
                     measure(f"cosim/{o}", _cosim, o, steps)
         if args.compare:
+            tables = {}
             for name, root in trees.items():
                 with tempfile.TemporaryDirectory(prefix="bench_compare_") as tmp:
                     w, p = _cli(root, "compare", "--out", tmp, timeout=7200)
+                    tables[name] = {f.name: f.read_text() for f in sorted(Path(tmp).glob("table_*.md"))}
                 raw[name]["compare"] = [{"wall_s": w, "status": "ok" if p.returncode == 0 else "failed"}]
                 print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} compare wall {w:.1f} s", flush=True)
+            if len(tables) == 2:  # the published tables, character by character
+                a, b = tables["this"], tables["baseline"]
+                res["compare_tables"] = {k: ("identical" if a.get(k) == b.get(k) else "DIFFERENT")
+                                         for k in sorted(set(a) | set(b))}
+                print("compare tables against the baseline: " + ", ".join(
+                    f"{k} {v}" for k, v in res["compare_tables"].items()), flush=True)
         if args.campaign:
             for name, root in trees.items():
                 for workers in (1, 2):
