@@ -538,6 +538,7 @@ class _NewtonOutcome:
     iterations: int
     nfev: int
     message: str
+    jacobian: Optional[np.ndarray] = None
 
 
 def _fd_jacobian(problem, lam, tf, ext, F, dyn, options, lam_scale):
@@ -558,7 +559,7 @@ def _fd_jacobian(problem, lam, tf, ext, F, dyn, options, lam_scale):
 
 
 def _newton(problem: ShootingProblem, lam0, t_f_s: float, dyn: Dynamics, options: ShootingOptions,
-            lam_scale) -> _NewtonOutcome:
+            lam_scale, J0: Optional[np.ndarray] = None) -> _NewtonOutcome:
     """Damped Newton on the 4 shooting conditions; never raises.
 
     ``options.jacobian == "fd"``: forward-difference costate columns at every iteration (three
@@ -582,10 +583,13 @@ def _newton(problem: ShootingProblem, lam0, t_f_s: float, dyn: Dynamics, options
     res = _terminal_residual(problem, ext)
     F = _scaled(res, options)
     J = None
+    if broyden and J0 is not None:  # e.g. the loose phase's Broyden matrix; the t_f column exact here
+        J = np.array(J0, dtype=float)
+        J[:, 3] = _scaled(np.array([*ext.f_f, ext.dHdt_f]), options)
     fresh = False
     for it in range(1, max_iter + 1):
         if _converged(res, options):
-            return _NewtonOutcome(lam, tf, res, True, it - 1, nfev, "converged")
+            return _NewtonOutcome(lam, tf, res, True, it - 1, nfev, "converged", J)
         while True:
             if J is None:
                 J, nf, msg = _fd_jacobian(problem, lam, tf, ext, F, dyn, options, lam_scale)
@@ -717,7 +721,8 @@ def solve_shooting(problem: ShootingProblem = ShootingProblem(), guess: Optional
                          message=f"loose phase (rtol {options.loose_rtol:g}): {pre.message}", start=guess.source))
         if pre.converged:
             lam_start, tf_start, source = pre.lam0, pre.t_f_s, f"{guess.source}, loose phase"
-    out = _newton(problem, lam_start, tf_start, Dynamics(problem.data, s), options, lam_scale)
+    out = _newton(problem, lam_start, tf_start, Dynamics(problem.data, s), options, lam_scale,
+                  J0=pre.jacobian if lam_start is not guess.lam0 else None)
     total_iter += out.iterations
     total_nfev += out.nfev
     path.append(dict(s=s, iterations=out.iterations, converged=out.converged,
