@@ -246,6 +246,8 @@ def main(argv=None) -> int:
     ap.add_argument("--campaign", action="store_true", help="also time a first_pulse campaign on 1 and 2 workers")
     ap.add_argument("--campaign-runs", type=int, default=10)
     ap.add_argument("--no-build", action="store_true", help="use the trees' existing build/ folders")
+    ap.add_argument("--sections", default="guidance,plant,shooting,cosim",
+                    help="which of guidance, plant, shooting, cosim to run (default all)")
     ap.add_argument("--out", type=Path, default=None, help="also write the numbers as JSON here")
     # internal: one section in a subprocess
     ap.add_argument("--section", default=None, help=argparse.SUPPRESS)
@@ -256,7 +258,7 @@ def main(argv=None) -> int:
 
     if args.section:
         sys.path.insert(0, str(args.code_root or REPO))
-        import fmus  # noqa: F401  (pin the package of the tree measured before any FMU loads)
+        import fmus  # noqa: F401,I001  (pin the package of the tree measured before any FMU loads)
 
         fn = SECTIONS[args.section]
         sargs = [int(a) if a.isdigit() else a for a in args.section_args]
@@ -295,14 +297,19 @@ def main(argv=None) -> int:
                       + ", ".join(f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in r.items()
                                   if k != "message" or r.get("status") != "ok"), flush=True)
 
+        sections = set(args.sections.split(","))
         for _ in range(repeats):
-            for o in orders:
-                measure(f"guidance/{o}", _section, "guidance", o, steps)
-            measure("plant", lambda root: _section(root, "plant", str(root / "build")))
-            measure("shooting", _section, "shooting")
-            for o in COSIM_ORDERS:
-                if o in orders:
-                    measure(f"cosim/{o}", _cosim, o, steps)
+            if "guidance" in sections:
+                for o in orders:
+                    measure(f"guidance/{o}", _section, "guidance", o, steps)
+            if "plant" in sections:
+                measure("plant", lambda root: _section(root, "plant", str(root / "build")))
+            if "shooting" in sections:
+                measure("shooting", _section, "shooting")
+            if "cosim" in sections:
+                for o in COSIM_ORDERS:
+                    if o in orders:
+                        measure(f"cosim/{o}", _cosim, o, steps)
         if args.compare:
             tables = {}
             for name, root in trees.items():
