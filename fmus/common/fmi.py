@@ -19,6 +19,8 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
 from pythonfmu.enums import Fmi2Status
 
+from fmus.common.host import settle
+
 #: Unit name -> (SI base-unit exponents, factor to SI) for UnitDefinitions (read-only).
 UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
     "1": ({}, 1.0),
@@ -36,6 +38,7 @@ UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
     "lb/s": ({"kg": 1, "s": -1}, 0.45359237),
     "deg": ({"rad": 1}, math.pi / 180.0),
     "rad": ({"rad": 1}, 1.0),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0),
     "1/deg": ({"rad": -1}, 180.0 / math.pi),
     "1/deg2": ({"rad": -2}, (180.0 / math.pi) ** 2),
     # Minimum-time costates (H(t_f) = -1): seconds per unit of the state.
@@ -65,6 +68,8 @@ class UnitSlave(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._units: dict[str, str] = {}
+        # In a built FMU: isolate its code from the host's and from other FMUs' (fmus/common/host.py).
+        settle(self, kwargs.get("resources"))
 
     # ------------------------------------------------------------------
     def add_real(self, name: str, causality: str, unit: str, description: str, *,
