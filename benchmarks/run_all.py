@@ -214,6 +214,22 @@ def _cosim(root: Path, order: str, steps: int) -> dict:
             "t_f_s": s.get("final_time_s"), "weight_f_lb": s.get("final_weight_lb")}
 
 
+#: Table columns that hold this run's measured times (they differ between any two runs).
+_TIMED_COLUMNS = ("time", "per update", "doStep", "CPU", "ratio to shooting", "report ratio")
+
+
+def _untimed(csv_path: Path) -> list:
+    """The rows of a table CSV without its measured-time columns (for the comparison of two trees)."""
+    import csv
+
+    with open(csv_path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return rows
+    keep = [i for i, h in enumerate(rows[0]) if not any(k in h for k in _TIMED_COLUMNS)]
+    return [[r[i] for i in keep if i < len(r)] for r in rows]
+
+
 def _median(rows: list, key: str) -> float:
     xs = [r[key] for r in rows if isinstance(r, dict) and isinstance(r.get(key), (int, float))
           and math.isfinite(r[key])]
@@ -315,10 +331,10 @@ def main(argv=None) -> int:
             for name, root in trees.items():
                 with tempfile.TemporaryDirectory(prefix="bench_compare_") as tmp:
                     w, p = _cli(root, "compare", "--out", tmp, timeout=7200)
-                    tables[name] = {f.name: f.read_text() for f in sorted(Path(tmp).glob("table_*.md"))}
+                    tables[name] = {f.name: _untimed(f) for f in sorted(Path(tmp).glob("table_*.csv"))}
                 raw[name]["compare"] = [{"wall_s": w, "status": "ok" if p.returncode == 0 else "failed"}]
                 print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} compare wall {w:.1f} s", flush=True)
-            if len(tables) == 2:  # the published tables, character by character
+            if len(tables) == 2:  # the published tables cell by cell, the measured compute times left out
                 a, b = tables["this"], tables["baseline"]
                 res["compare_tables"] = {k: ("identical" if a.get(k) == b.get(k) else "DIFFERENT")
                                          for k in sorted(set(a) | set(b))}
