@@ -52,13 +52,18 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from dataclasses import replace as dc_replace
 from typing import Optional
 
 import numpy as np
 
-from fmus.guidance.perturbation import engines_at, first_order_integrand
-from fmus.guidance.pulses import PulseSchedule, arc_nodes
+from fmus.guidance import bvp
 from fmus.guidance.bvp import BVPResult
+from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
+from fmus.guidance.perturbation import engines_at, first_order_integrand
+from fmus.guidance.pulses import PulseSchedule, arc_nodes, solve_with_body_pulses, solve_with_pulses
+from fmus.guidance.strategy import Control
+from fmus.guidance.frames import cartesian_to_wind_multipliers, cartesian_to_wind_state
 from fmus.guidance.zeroth_order import ZerothOrderPath
 from fmus.vehicle.model import VehicleData
 
@@ -154,11 +159,11 @@ def _integrand_gradient(t, h, u, w, lu, lw, m, data, pulses):
     """F and dF/d(h, u, w, lambda_u, lambda_w) at arrays of nodes, by complex step."""
     args = [np.asarray(a, dtype=float) for a in (h, u, w, lu, lw)]
     F = integrand_cartesian(t, *args, m, data, pulses)
-    grad = np.empty((5,) + np.shape(F))
-    for j in range(5):
-        z = [a.astype(complex) for a in args]
-        z[j] = z[j] + 1j * _CS
-        grad[j] = np.imag(integrand_cartesian(t, *z, m, data, pulses)) / _CS
+    # The five complex-step directions in one vectorised evaluation: row j perturbs argument j.
+    shape = (5,) + np.shape(F)
+    eye = 1j * _CS * np.eye(5).reshape((5, 5) + (1,) * len(np.shape(F)))
+    z = [np.broadcast_to(a, shape) + eye[:, j] for j, a in enumerate(args)]
+    grad = np.imag(integrand_cartesian(t, *z, m, data, pulses)) / _CS
     return np.real(F), grad
 
 
@@ -224,12 +229,19 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
     t0 = path.t0_s
     t, wq = arc_nodes(path.arcs, n_nodes)
-    st, d_u, d_w, d_h = path.partials(t)
-    lw = path.lambda_w(t)
+    nq = len(t)
+    # The quadrature nodes, t_f and t0 in one evaluation of the path (the closed form per element).
+    t_all = np.concatenate((t, [path.t_f_s, t0]))
+    st_all, d_u, d_w, d_h = path.partials(t_all)
+    h_all, u_all, w_all = st_all.h_ft, st_all.u_ft_s, st_all.w_ft_s
+    lw_all = path.lambda_w(t_all)
+    m_all = path.mass_slug(t_all)
+    q = slice(0, nq)
+    d_u, d_w, d_h = d_u[q], d_w[q], d_h[q]
+    lw = lw_all[q]
     lu = np.full_like(t, path.c_u)
-    m = path.mass_slug(t)
-    _check_path(st.u_ft_s, lu, "quadrature nodes")
-    F, grad = _integrand_gradient(t, st.h_ft, st.u_ft_s, st.w_ft_s, lu, lw, m, data, pulses)
+    _check_path(u_all[q], lu, "quadrature nodes")
+    F, grad = _integrand_gradient(t, h_all[q], u_all[q], w_all[q], lu, lw, m_all[q], data, pulses)
     dp3 = dp_dx[:3]  # (3, 2)
     s = (t - t0)[:, None]
     du = dx0[0][None, :] + d_u @ dp3
@@ -241,14 +253,15 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
           + grad[3][:, None] * dlu + grad[4][:, None] * dlw)  # (N, 2)
     P1 = float(np.sum(wq * F))  # Eq. (2.26), ERRATA 17
     integral = np.sum(wq[:, None] * dF, axis=0)  # Eq. (2.39)
-    tf = np.array([path.t_f_s])
-    sf = path.states(tf)
-    Ff = float(np.real(integrand_cartesian(tf, sf.h_ft, sf.u_ft_s, sf.w_ft_s, np.array([path.c_u]),
-                                           path.lambda_w(tf), path.mass_slug(tf), data, pulses))[0])
+    f = slice(nq, nq + 1)
+    tf = t_all[f]
+    Ff = float(np.real(integrand_cartesian(tf, h_all[f], u_all[f], w_all[f], np.array([path.c_u]),
+                                           lw_all[f], m_all[f], data, pulses))[0])
     terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
     P1x = integral + terminal  # Eq. (6.13)
-    s0 = path.evaluate(np.array([t0]))
-    lam0 = np.array([float(s0.lambda_V[0]), float(s0.lambda_gamma[0])])
+    V0, g0 = cartesian_to_wind_state(u_all[nq + 1:], w_all[nq + 1:])  # the path at t0
+    lV0, lg0 = cartesian_to_wind_multipliers(np.array([path.c_u]), lw_all[nq + 1:], V0, g0)
+    lam0 = np.array([float(lV0[0]), float(lg0[0])])
     ok = bool(np.all(np.isfinite(P1x)) and math.isfinite(P1))
     return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
@@ -328,8 +341,6 @@ class FirstOrderStrategy:
         return vacuum, None
 
     def solve(self, state, targets, data: VehicleData, guess, tol, max_iter: int):
-        from fmus.guidance import bvp
-
         vguess = self._vacuum if self._vacuum is not None else (guess if not self.uses_pulses else None)
         vac = bvp.solve(state, targets, data, guess=vguess, tol=tol, max_iter=max_iter)
         if not vac.converged:
@@ -341,10 +352,8 @@ class FirstOrderStrategy:
         try:
             res = self._first_order(sol, data, pulses)
         except ValueError as exc:  # e.g. u <= 0 on the path: report as a failed solve
-            from dataclasses import replace as dc_replace
             return dc_replace(sol, status="failed", message=f"first-order correction: {exc}")
         if res.status != "ok":
-            from dataclasses import replace as dc_replace
             return dc_replace(sol, status="failed", message=f"first-order correction: {res.message}")
         self._first = {id(sol): res}
         self.last_first_order, self.last_pulses = res, pulses
@@ -360,9 +369,6 @@ class FirstOrderStrategy:
     # -- the command
     def control(self, solution, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float, m_slug: float,
                 data: VehicleData):
-        from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
-        from fmus.guidance.law import Control
-
         res = self._first.get(id(solution), self.last_first_order)
         lw = solution.c_w + solution.lambda_h * (t_s - solution.t0_s)  # Eq. (4.28)
         sg, cg = math.sin(gamma_rad), math.cos(gamma_rad)
@@ -397,8 +403,6 @@ class FirstPulseStrategy(FirstOrderStrategy):
     uses_pulses = True
 
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
-        from fmus.guidance.pulses import solve_with_pulses
-
         return solve_with_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
                                  n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter,
                                  reaverage=self.reaverage, relaxation=self.relaxation,
@@ -415,7 +419,5 @@ class FirstPulseBodyStrategy(FirstOrderStrategy):
     uses_pulses = True
 
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
-        from fmus.guidance.pulses import solve_with_body_pulses
-
         return solve_with_body_pulses(state, targets, data, vacuum, pulses_per_stage=self.pulses_per_stage,
                                       n_nodes=self.pulse_nodes, guess=guess, tol=tol, max_iter=max_iter)
