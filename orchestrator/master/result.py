@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional
 
+import numpy as np
+
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
@@ -35,6 +37,12 @@ class RunResult:
         ``"plant cut-off-state outputs"`` or ``"end of the cut-off step ..."``.
     coast_after_cutoff_s : float
         End of the cut-off step minus the cut-off time, s.
+    max_q_lbf_ft2, max_q_time_s : float or None
+        Largest plant dynamic pressure over the communication points (role
+        ``dynamic_pressure_output``, lbf/ft2) and its time, s; None if the plant has no such output.
+    q_limit_lbf_ft2 : float or None
+        The scenario's dynamic-pressure limit (role ``q_limit_parameter`` of the plant, else of the
+        controller), lbf/ft2; None if absent or 0 (no limit).
     steps : dict
         ``stage1``, ``stage2``, ``extra`` communication steps done.
     rows : int
@@ -66,6 +74,9 @@ class RunResult:
     loop_time_s: float = math.nan
     staging_time_s: float = math.nan
     coast_after_cutoff_s: float = math.nan
+    max_q_lbf_ft2: Optional[float] = None
+    max_q_time_s: Optional[float] = None
+    q_limit_lbf_ft2: Optional[float] = None
     controller_status_counts: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     failure: Optional[dict] = None
@@ -85,6 +96,8 @@ class RunResult:
             "guidance_time_s": self.guidance_time_s, "plant_time_s": self.plant_time_s,
             "setup_time_s": self.setup_time_s, "loop_time_s": self.loop_time_s,
             "staging_time_s": self.staging_time_s, "coast_after_cutoff_s": self.coast_after_cutoff_s,
+            "max_q_lbf_ft2": self.max_q_lbf_ft2, "max_q_time_s": self.max_q_time_s,
+            "q_limit_lbf_ft2": self.q_limit_lbf_ft2,
             "controller_status_counts": self.controller_status_counts, "notes": self.notes,
             "failure": self.failure, "scenario": self.scenario, "fmus": self.fmus,
             "versions": self.versions, "files": self.files,
@@ -147,6 +160,34 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
     result.targets = targets
     result.terminal_error = {var: (state[var] - targets[var]) if targets.get(var) is not None and var in state
                              else None for var, _ in s.targets}
+    dynamic_pressure(result, session)
+
+
+def dynamic_pressure(result: RunResult, session: Session) -> None:
+    """Fill ``max_q_lbf_ft2``/``max_q_time_s`` (from the CSV rows so far) and ``q_limit_lbf_ft2``.
+
+    Generic: the plant output named by the role ``dynamic_pressure_output`` and the parameter
+    named by ``q_limit_parameter`` (plant first, then the controller), each only if the FMU has it.
+    """
+    s = session.settings
+    for comp in (session.plant, session.controller):
+        v = comp.variables.get(s.q_limit_parameter)
+        if v is not None and v.type == "Real" and v.causality == "parameter":
+            q_lim = float(comp.get(s.q_limit_parameter))
+            result.q_limit_lbf_ft2 = q_lim if math.isfinite(q_lim) and q_lim > 0.0 else None
+            break
+    out = next((v for v in session.plant.outputs if v.name == s.dynamic_pressure_output), None)
+    if out is None or session.recorder is None:
+        return
+    header, data = rec.read_csv(session.recorder.path)
+    col = rec.column_name(session.plant.name, out.name, out.unit)
+    if col not in header or data.shape[0] == 0:
+        return
+    q = data[:, header.index(col)]
+    if not np.any(np.isfinite(q)):
+        return
+    k = int(np.nanargmax(q))
+    result.max_q_lbf_ft2, result.max_q_time_s = float(q[k]), float(data[k, 0])
 
 
 def _status_counts(session: Session, counts: dict) -> None:

@@ -71,6 +71,10 @@ class MasterSettings:
     stage_time_parameter: str = "t_stage_s"
     start_time_parameter: str = "t0_s"
     status_output: str = "status"
+    #: Plant output of the dynamic pressure (lbf/ft2; its peak goes into the summary when present) and the
+    #: parameter holding the scenario's limit on it (plant first, then controller; 0 or absent = no limit).
+    dynamic_pressure_output: str = "q_lbf_ft2"
+    q_limit_parameter: str = "q_max_lbf_ft2"
     #: plant output -> plant output holding its value at the cut-off (used when present).
     cutoff_state_outputs: tuple[tuple[str, str], ...] = (("h_ft", "h_at_cutoff_ft"), ("V_ft_s", "V_at_cutoff_ft_s"),
                                                          ("gamma_deg", "gamma_at_cutoff_deg"),
@@ -92,6 +96,8 @@ _MASTER_ATTRS: dict[str, tuple[str, type]] = {
     "burningOutput": ("burning_output", str),
     "velocityOutput": ("velocity_output", str),
     "weightOutput": ("weight_output", str),
+    "dynamicPressureOutput": ("dynamic_pressure_output", str),
+    "qLimitParameter": ("q_limit_parameter", str),
     "cutoffTimeOutput": ("cutoff_time_output", str),
     "stageTimeParameter": ("stage_time_parameter", str),
     "startTimeParameter": ("start_time_parameter", str),
