@@ -445,6 +445,26 @@ class QLimitResult:
         k = np.argsort(self.t_s, kind="stable")
         return np.interp(t, self.t_s[k], self.alpha_rad[k])
 
+    def playback(self) -> ShootingResult:
+        """This solution as a :class:`ShootingResult` for open-loop playback (the OpenLoop FMU).
+
+        Each integration piece ([t0, t1], [t1, staging], [staging, t_f]; fewer if the limit is
+        inactive) is one arc of the result's cubic splines, so alpha and the costates jump at t1
+        and at staging and are smooth in between (``alpha_mean``, ``costates_at`` work as for the
+        unconstrained optimum).
+        """
+        if self.status == STATUS_INACTIVE and self.unconstrained is not None:
+            return self.unconstrained
+        # _sample concatenates the pieces in time order; a new piece starts where t does not increase.
+        piece = np.concatenate(([0], np.cumsum(np.diff(self.t_s) <= 0.0)))
+        start = self.unconstrained.start if self.unconstrained is not None else None
+        return ShootingResult(self.problem, np.asarray(self.lam0, float), float(self.t_f_s), float(self.weight_f_lb),
+                              STATUS_OK if self.success else STATUS_FAILED, self.message, int(self.iterations),
+                              int(self.nfev), dict(self.residuals), math.nan, float(self.wall_time_s), start,
+                              list(self.path), np.asarray(self.t_s, float), piece.astype(int),
+                              np.asarray(self.states, float), np.asarray(self.costates, float),
+                              np.asarray(self.alpha_rad, float), np.asarray(self.H, float))
+
 
 def _sample(problem, z, q_max, dyn, options: QLimitOptions, lam_scale):
     e = integrate_touch(problem, z, q_max, dyn, options.shooting, lam_scale=lam_scale, dense=True)

@@ -6,7 +6,9 @@ parameters (initial state, targets, vehicle data), so that an SSP parameter
 set changes the case. With a non-empty ``cache_dir`` a stored solution is
 used only when the hash of all parameters matches exactly
 (:func:`fmus.openloop.io.load_or_solve`); a fresh converged solution is
-stored there.
+stored there. With ``q_max_lbf_ft2`` > 0 the optimum under that dynamic-pressure
+limit is solved from it (:func:`fmus.openloop.constrained.solve_q_limited`, not
+cached) and played back instead.
 
 Sampled-data semantics (decided by the lead): ``do_step(t, dt)`` sets the
 outputs for the step [t, t + dt]: ``alpha_deg`` is the mean of the optimal
@@ -66,6 +68,10 @@ class OpenLoop(UnitSlave):
         for name, unit, desc, default in CASE_PARAMETERS:
             setattr(self, name, default)
             self.add_real(name, "parameter", unit, desc)
+        self.q_max_lbf_ft2 = 0.0
+        self.add_real("q_max_lbf_ft2", "parameter", "lbf/ft2",
+                      "dynamic-pressure limit of the optimum (CR-4568 App. C: a touch point, "
+                      "fmus.openloop.constrained); 0 = none (the unconstrained optimum)")
         self.cache_dir = ""
         self.add_string("cache_dir", "parameter",
                         "folder of cached solutions ('' = no cache); used only on an exact match of all parameters")
@@ -154,10 +160,31 @@ class OpenLoop(UnitSlave):
             self._mark_failed(f"shooting failed for the case {self._case_text()}: {result.message} "
                        f"(iterations {result.iterations}, residuals {result.residuals})")
             return
+        how = "loaded from the cache" if cached else f"solved in {result.wall_time_s:.2f} s"
+        q_max = float(self.q_max_lbf_ft2)
+        if not (math.isfinite(q_max) and q_max >= 0.0):
+            self._mark_failed(f"initialization failed: parameter q_max_lbf_ft2 = {q_max!r} [lbf/ft2]: "
+                              "expected a finite number >= 0 (0 = no limit)")
+            return
+        if q_max > 0.0:
+            try:
+                from fmus.openloop.constrained import solve_q_limited
+
+                con = solve_q_limited(problem, q_max, unconstrained=result)
+            except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
+                self._mark_failed(f"q-limited solve (q_max_lbf_ft2 = {q_max!r}) raised {type(exc).__name__}: "
+                                  f"{exc} (case: {self._case_text()})")
+                return
+            if not con.success:
+                self._mark_failed(f"q-limited optimum (q_max_lbf_ft2 = {q_max!r}) failed for the case "
+                                  f"{self._case_text()}: {con.message}")
+                return
+            how = (f"unconstrained optimum {how}, q-limited optimum (q_max = {q_max:g} lbf/ft2: {con.message}, "
+                   f"peak {con.max_q_lbf_ft2:.4f} lbf/ft2 at {con.t_max_q_s:.3f} s) in {con.wall_time_s:.2f} s")
+            result = con.playback()
         self._result = result
         self.status = STATUS_OK
         self._publish(problem.t0_s, None)
-        how = "loaded from the cache" if cached else f"solved in {result.wall_time_s:.2f} s"
         self.log(f"optimum {how}: t_f = {result.t_f_s:.6f} s, final weight = {result.weight_f_lb:.1f} lb, "
                  f"{result.iterations} iterations", Fmi2Status.ok)
 

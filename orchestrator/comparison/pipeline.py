@@ -18,6 +18,12 @@ What it does, in order:
 4. writes the tables (Markdown + CSV), the figures (PNG), ``report.md`` and
    ``summary.json`` into DIR, and prints Table 7.1.
 
+With ``--q-max Q`` it also flies the orders zeroth, first and first_pulse under
+the dynamic-pressure limit Q and plays back the q-limited optimum
+(:mod:`orchestrator.comparison.qlimit`, into ``DIR/runs/qmax/``), and writes
+``table_qlimit.md/.csv`` and ``fig_qlimit_q_vs_limit.png`` (a few minutes more:
+the q-limited guidance updates are slower).
+
 The runs are independent: with ``--jobs 2`` (default on 2 or more cores) they
 go to two worker processes. Every number in the tables is read back from the
 run's own ``summary.json`` (the master's), so a table row equals the single
@@ -36,6 +42,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from orchestrator.comparison import qlimit as ql
 from orchestrator.comparison import tables as tb
 from orchestrator.comparison.case import scenario_case, solve_shooting_timed
 from orchestrator.comparison.multipliers import open_loop_multipliers
@@ -48,6 +55,11 @@ from orchestrator.comparison.runs import (CLOSED_LOOP_SSD, OPEN_LOOP_SSD, REPO_R
 #: Columns of Tables 7.1 and 7.2 printed to the terminal (the files have them all).
 TERMINAL_7_1 = ("method", "t_f [s]", "t_f report [s]", "weight_f [lb]", "weight_f report [lb]", "gamma err [deg]",
                 "h err [ft]", "gap to shooting [lb]", "gap to shooting [%]", "report gap [lb]", "report gap [%]")
+
+
+TERMINAL_QLIMIT = ("method", "t_f [s]", "weight_f [lb]", "gap to constrained optimum [lb]",
+                   "gap to constrained optimum [%]", "peak q [lbf/ft2]", "t of peak q [s]", "h err [ft]",
+                   "gamma err [deg]")
 
 
 TERMINAL_7_2 = ("method", "compute time [s]", "per update [ms]", "ratio to shooting", "report CPU [s]",
@@ -70,6 +82,8 @@ class CompareResult:
     timings: dict = field(default_factory=dict)
     available_orders: tuple = ()
     status: str = "ok"
+    q_max_lbf_ft2: Optional[float] = None
+    qlimit_runs: dict = field(default_factory=dict)    # row key -> RunData (compare --q-max)
 
     def summary(self) -> dict:
         """JSON-able summary: every number of the tables, the runs, the timings."""
@@ -85,6 +99,8 @@ class CompareResult:
             "available_orders": list(self.available_orders),
             "timings": self.timings, "notes": self.notes,
             "runs": {m: str(r.run_dir) for m, r in self.runs.items()},
+            "q_max_lbf_ft2": self.q_max_lbf_ft2,
+            "qlimit_runs": {m: str(r.run_dir) for m, r in self.qlimit_runs.items()},
         }
 
 
@@ -101,7 +117,8 @@ def guidance_orders() -> tuple[str, ...]:
 def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_shooting: bool = True,
             steps_stage1: Optional[int] = None, steps_stage2: Optional[int] = None,
             build_dir: Optional[Path] = None, jobs: Optional[int] = None, multipliers: bool = True,
-            figures: bool = True, progress: Progress = print) -> CompareResult:
+            figures: bool = True, progress: Progress = print,
+            q_max_lbf_ft2: Optional[float] = None) -> CompareResult:
     """Run the whole comparison and write it into ``out_dir`` (see the module docstring).
 
     Parameters
@@ -124,6 +141,9 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
         Write the PNG figures.
     progress : callable
         Receives one line per event.
+    q_max_lbf_ft2 : float, optional
+        Also run the dynamic-pressure-limit comparison with this limit, lbf/ft^2
+        (:mod:`orchestrator.comparison.qlimit`).
 
     Returns
     -------
@@ -157,6 +177,11 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
         cr.notes.append(f"shooting open loop not run: no {OPEN_LOOP_SSD.stem}.ssp")
     elif include_shooting:
         specs.append(RunSpec("shooting", open_ssp, runs_dir / "shooting", {}, steps_stage1, steps_stage2))
+    if q_max_lbf_ft2 is not None:
+        cr.q_max_lbf_ft2 = float(q_max_lbf_ft2)
+        q_specs, q_notes = ql.qlimit_specs(cr.q_max_lbf_ft2, archives, runs_dir, steps_stage1, steps_stage2)
+        specs += q_specs
+        cr.notes.extend(q_notes)
     case = scenario_case()
     if include_shooting:
         # Alone, before the runs, so that its time (Table 7.2) is not shared with the workers.
@@ -172,7 +197,8 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
                  f"{_num(ss.get('wall_time_s')):.2f} s")
     progress(f"compare: {len(specs)} runs ({', '.join(s.method for s in specs)}) on {min(jobs, len(specs))} "
              "worker process(es)")
-    slow_first = sorted(specs, key=lambda sp: sp.method not in CHAPTER_8_ORDERS)  # stable: order kept otherwise
+    slow_first = sorted(specs, key=lambda sp: (not sp.method.startswith(ql.PREFIX),  # slowest first; stable
+                                               sp.method not in CHAPTER_8_ORDERS))
     summaries, walls = run_all(slow_first, jobs, progress, t_start)
     cr.timings["runs_wall_s"] = dict(walls)
     for spec in specs:
@@ -181,6 +207,9 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
         except (FileNotFoundError, json.JSONDecodeError):
             s = summaries.get(spec.method, {"status": "failed", "message": "no summary.json"})
             run = RunData(spec.method, spec.out_dir, s, ("time [s]",), np.zeros((0, 1)))
+        if spec.method.startswith(ql.PREFIX):
+            cr.qlimit_runs[spec.method[len(ql.PREFIX):]] = run
+            continue
         cr.runs[spec.method] = run
         ct = _num(cr.shooting_solve.get("wall_time_s")) if spec.method == "shooting" else None
         cr.methods[spec.method] = method_result(run, ct)
@@ -205,6 +234,7 @@ def compare(out_dir: Path, *, orders: Sequence[str] = REPORT_ORDERS, include_sho
     write_outputs(cr, figures=figures, progress=progress)
     cr.timings["total_s"] = time.perf_counter() - t_start
     failed = [m for m, r in cr.methods.items() if r.status != "ok"]
+    failed += [f"{ql.PREFIX}{m}" for m, r in cr.qlimit_runs.items() if r.summary.get("status") != "ok"]
     cr.status = "ok" if not failed else "failed: " + ", ".join(failed)
     _write_summary(cr)
     progress(f"[{cr.timings['total_s']:6.1f} s] compare: done, results in {out_dir}")
@@ -225,6 +255,12 @@ def build_tables(cr: CompareResult) -> dict[str, tb.Table]:
     out["table_8_1"] = tb.table_8_1(cr.multipliers)
     eight = [r for r in methods if r.method in ("first", "first_pulse", "shooting") + CHAPTER_8_ORDERS]
     out["table_8_2"] = tb.table_8_2(eight, cr.available_orders)
+    if cr.q_max_lbf_ft2 is not None:
+        q_runs = dict(cr.qlimit_runs)
+        if ql.UNCONSTRAINED in cr.runs:
+            q_runs[ql.UNCONSTRAINED] = cr.runs[ql.UNCONSTRAINED]
+        out["table_qlimit"] = ql.qlimit_table([ql.row_from_summary(k, r.summary, str(r.run_dir))
+                                               for k, r in q_runs.items()], cr.q_max_lbf_ft2)
     return out
 
 
@@ -239,6 +275,8 @@ def write_outputs(cr: CompareResult, *, figures: bool = True, progress: Progress
     progress("")
     progress(cr.tables["table_7_1"].select(TERMINAL_7_1).to_text())
     progress(cr.tables["table_7_2"].select(TERMINAL_7_2).to_text())
+    if "table_qlimit" in cr.tables:
+        progress(cr.tables["table_qlimit"].select(TERMINAL_QLIMIT).to_text())
     if figures:
         t0 = time.perf_counter()
         traces = {m: run_traces(r) for m, r in cr.runs.items()}
@@ -258,6 +296,11 @@ def write_outputs(cr: CompareResult, *, figures: bool = True, progress: Progress
                       and (abs(m.t0_s - 35.0) < 1e-9) == (t0_key == "35")}
             t0v = next((m.t0_s for m in cr.multipliers if (abs(m.t0_s - 35.0) < 1e-9) == (t0_key == "35")), None)
             cr.figures.append(fg.multiplier_profile_figure(number, title, prof, cr.out_dir, labels, points, t0v))
+        if cr.q_max_lbf_ft2 is not None:
+            q_runs = dict(cr.qlimit_runs)
+            if ql.UNCONSTRAINED in cr.runs:
+                q_runs[ql.UNCONSTRAINED] = cr.runs[ql.UNCONSTRAINED]
+            cr.figures.append(ql.q_figure(q_runs, cr.q_max_lbf_ft2, cr.out_dir))
         cr.timings["figures_s"] = time.perf_counter() - t0
         progress(f"  {len(cr.figures)} figures written ({cr.timings['figures_s']:.1f} s)")
     text = report.render_report(tables=cr.tables, figures=cr.figures, methods=cr.methods, notes=cr.notes,
@@ -279,6 +322,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None, help="worker processes for the runs (default: min(2, cores))")
     parser.add_argument("--no-multipliers", action="store_true", help="skip Table 8.1 and Figs. 8.2-8.3")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--q-max", type=float, default=None, metavar="Q",
+                        help="also fly zeroth, first, first_pulse and the constrained optimum under the "
+                             "dynamic-pressure limit Q lbf/ft^2 (Appendix C; table_qlimit, a few minutes more)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -291,11 +337,15 @@ def main(args: argparse.Namespace) -> int:
     if args.steps_per_stage is not None and args.steps_per_stage < 1:
         print(f"error: --steps-per-stage = {args.steps_per_stage}: expected >= 1", file=sys.stderr)
         return 2
+    if args.q_max is not None and not (math.isfinite(args.q_max) and args.q_max > 0.0):
+        print(f"error: --q-max = {args.q_max!r}: expected a dynamic-pressure limit > 0 lbf/ft^2", file=sys.stderr)
+        return 2
     try:
         cr = compare(args.out, orders=orders, include_shooting=not args.no_shooting,
                      steps_stage1=args.steps_per_stage, steps_stage2=args.steps_per_stage,
                      build_dir=args.build_dir, jobs=args.jobs, multipliers=not args.no_multipliers,
-                     figures=not args.no_figures, progress=lambda line: print(line, flush=True))
+                     figures=not args.no_figures, progress=lambda line: print(line, flush=True),
+                     q_max_lbf_ft2=args.q_max)
     except Exception as exc:  # noqa: BLE001 -- one line, no traceback, like the other subcommands
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2

@@ -146,7 +146,8 @@ def render_report(*, tables: Mapping[str, tb.Table], figures: Sequence[Any], met
                   f"{shooting_solve.get('iterations')} Newton iterations, {shooting_solve.get('nfev')} right-hand-side "
                   f"evaluations, residual norm {_fmt(shooting_solve.get('residual_norm'), '.2e')}, "
                   f"{_fmt(shooting_solve.get('wall_time_s'), '.2f')} s; {shooting_solve.get('message', '')}", ""]
-    for name, head in (("table_8_1", "Table 8.1"), ("table_8_2", "Table 8.2")):
+    for name, head in (("table_8_1", "Table 8.1"), ("table_8_2", "Table 8.2"),
+                       ("table_qlimit", "Dynamic-pressure limit (Appendix C)")):
         if name in tables:
             lines += [f"## {head}", "", tables[name].to_markdown(), ""]
     if figures:
