@@ -333,3 +333,31 @@ def vehicle_reference() -> VehicleReference:
     i150, i300 = 383, len(grid) - 1
     assert grid[i150] == 150.0 and grid[i300] == 300.0
     return VehicleReference(grid, alphas, states, i150, i300, y0)
+
+
+# ----------------------------------------------------------------------
+# The q-limited optimum (Appendix C), solved once per session for every module that needs it
+
+#: The dynamic-pressure limit of ssp/q_limit.ssv, lbf/ft^2 (binding on the unconstrained optimum).
+Q_MAX_LBF_FT2 = 750.0
+
+
+@pytest.fixture(scope="session")
+def unconstrained(tmp_path_factory):
+    """The default case's unconstrained shooting optimum (through the session's openloop cache)."""
+    from fmus.openloop.io import load_or_solve
+    from fmus.openloop.shooting import ShootingProblem
+
+    res, _ = load_or_solve(ShootingProblem(), tmp_path_factory.getbasetemp() / "openloop_cache")
+    assert res.success, res.message
+    return res
+
+
+@pytest.fixture(scope="session")
+def touch(unconstrained):
+    """The default case's optimum under q <= 750 lbf/ft^2 (one touch point)."""
+    from fmus.openloop.constrained import STATUS_OK, solve_q_limited
+
+    r = solve_q_limited(unconstrained.problem, Q_MAX_LBF_FT2, unconstrained=unconstrained)
+    assert r.status == STATUS_OK, r.message
+    return r

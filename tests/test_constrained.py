@@ -13,25 +13,13 @@ import pytest
 from fmus.openloop.constrained import (STATUS_INACTIVE, STATUS_OK, QLimitOptions, q_near_touch,
                                        solve_q_limited)
 from fmus.openloop.direct_qlimit import QDirectOptions, active_set, solve_direct_q_limited
-from fmus.openloop.io import load_or_solve
 from fmus.openloop.shooting import ShootingProblem
 
 P = ShootingProblem()
 Q_MAX = 750.0
 
 
-@pytest.fixture(scope="session")
-def unconstrained(tmp_path_factory):
-    res, _ = load_or_solve(P, tmp_path_factory.getbasetemp() / "openloop_cache")
-    assert res.success, res.message
-    return res
-
-
-@pytest.fixture(scope="session")
-def touch(unconstrained):
-    r = solve_q_limited(P, Q_MAX, unconstrained=unconstrained)
-    assert r.status == STATUS_OK, r.message
-    return r
+# The session fixtures ``unconstrained`` and ``touch`` (the optimum at Q_MAX) are in conftest.py.
 
 
 def test_peak_q_at_one_touch_point_within_1e_4_of_the_limit(touch):
