@@ -143,3 +143,31 @@ def test_infeasible_limit_gives_a_status_and_the_unconstrained_fallback():
 def test_bad_limit_is_refused_naming_the_parameter():
     with pytest.raises(ValueError, match="q_max_lbf_ft2"):
         GuidanceLaw("zeroth", q_max_lbf_ft2=-1.0)
+
+
+def test_full_dynamics_q_prediction_against_dop853_on_the_same_pitch_program(split):
+    """fmus.guidance.qlimit_predict: RK4 (0.25 s) + parabola peak vs DOP853 (rtol 1e-10) + a fine grid."""
+    from scipy.integrate import solve_ivp
+
+    from fmus.guidance.qlimit_predict import LinearMultipliers, full_dynamics_peak_q
+    from fmus.guidance.zeroth_order import pitch_angle_rad
+    from fmus.vehicle import model
+
+    st = _state()
+    off = math.radians(0.7)
+    for sol in (split, LinearMultipliers(split.lambda_h, split.c_u, split.c_w, st.t0_s)):
+        q_pk, t_pk = full_dynamics_peak_q(sol, st.t0_s, st.h0_ft, st.V0_ft_s, st.gamma0_rad, st.m0_slug, 120.0, D,
+                                          alpha_offset_rad=off)
+
+        def f(t, y, sol=sol):
+            a = float(pitch_angle_rad(*sol.multipliers_at(t)[1:])) - y[2] + off
+            d = model.equations_of_motion(y[0], y[1], y[2], y[3], a, D.engines_stage1, D)
+            return [d[0], d[1], d[2], d[4]]
+        r = solve_ivp(f, (35.0, 120.0), [st.h0_ft, st.V0_ft_s, st.gamma0_rad, st.m0_slug], method="DOP853",
+                      rtol=1e-10, atol=[1e-6, 1e-8, 1e-12, 1e-6], dense_output=True)
+        t = np.linspace(35.0, 120.0, 85001)
+        y = r.sol(t)
+        q = model.dynamic_pressure_lbf_ft2(y[0], y[1], D)
+        k = int(np.argmax(q))
+        assert q_pk == pytest.approx(float(q[k]), rel=2e-5)
+        assert t_pk == pytest.approx(float(t[k]), abs=0.05)

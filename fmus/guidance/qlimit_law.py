@@ -17,7 +17,14 @@
    quadratures along the split path (C.7, continuous across the corner, C.10);
 4. once the touch point is behind the vehicle (the predicted peak or t1 is
    within ``pass_window_s`` of now: q is falling from here on), the
-   unconstrained law is flown for the rest of the flight (``passed``);
+   unconstrained law is flown for the rest of the flight (``passed``); and
+   also (``q_correction``, default on) as soon as the unconstrained law, flown
+   on the **full** equations of motion, is predicted to keep q at or below the
+   limit (:func:`fmus.guidance.qlimit_predict.full_dynamics_peak_q`: its pitch
+   program plus the first-order alpha correction seen now, checked while the
+   predicted peak is less than ``correction_window_s`` ahead). The zeroth-order
+   (pulse) path over-predicts q, so without this test the split law keeps the
+   real q some 12 lbf/ft^2 below the limit and flies a receding touch point;
 5. an infeasible limit (the continuation cannot reach it, or the split path
    still exceeds it elsewhere by more than 5 %) is reported (``infeasible``,
    with the message) and the **unconstrained law is flown** for the rest of
@@ -51,9 +58,16 @@ class QLimitStrategy:
         The limit, lbf/ft^2 (> 0).
     pass_window_s : float
         The touch point counts as passed when it is less than this ahead, s.
+    q_correction : bool
+        Switch to the unconstrained law once its full-dynamics q prediction keeps the limit (step 4).
+    correction_window_s : float
+        That prediction is trusted when the predicted peak is less than this ahead, s (at longer
+        horizons the pitch-program model of the closed loop is too rough: at 35 s it predicts
+        738 lbf/ft^2 for a law that flies to 848).
     """
 
-    def __init__(self, base, q_max_lbf_ft2: float, pass_window_s: float = 0.5) -> None:
+    def __init__(self, base, q_max_lbf_ft2: float, pass_window_s: float = 0.5,
+                 q_correction: bool = True, correction_window_s: float = 25.0) -> None:
         q = float(q_max_lbf_ft2)
         if not (math.isfinite(q) and q > 0.0):
             raise ValueError(f"q_max_lbf_ft2 = {q_max_lbf_ft2!r} [lbf/ft2]: expected a finite number > 0")
@@ -61,6 +75,9 @@ class QLimitStrategy:
         self.name = base.name
         self.q_max_lbf_ft2 = q
         self.pass_window_s = float(pass_window_s)
+        self.q_correction = bool(q_correction)
+        self.correction_window_s = float(correction_window_s)
+        self.release_latch = True
         self.reset_own()
 
     def reset_own(self) -> None:
@@ -71,6 +88,8 @@ class QLimitStrategy:
         self.q_status = "inactive"
         self.q_message = ""
         self.last_solution: Optional[QLimitSolution] = None
+        #: The last full-dynamics prediction of the peak q under the unconstrained law, lbf/ft^2.
+        self.q_full_lbf_ft2 = math.nan
 
     def reset(self) -> None:
         """Forget every warm start and the latch."""
@@ -110,6 +129,15 @@ class QLimitStrategy:
             self._latched = self.q_status = "passed"
             self.q_message = f"touch point passed at t = {state.t0_s:.6g} s: unconstrained law from here on"
             return unc
+        if (self.q_correction and self._con is not None and t_pk - state.t0_s < self.correction_window_s
+                and self._unconstrained_keeps_limit(unc, state, data, t_pk)):
+            if self.release_latch:
+                self._latched = self.q_status = "passed"
+            else:
+                self.q_status = "inactive"
+            self.q_message = (f"at t = {state.t0_s:.6g} s the unconstrained law keeps the full-dynamics predicted q "
+                              f"({self.q_full_lbf_ft2:.6g} lbf/ft^2) at or below the limit: unconstrained law")
+            return unc
         con = solve_split(state, targets, data, self.q_max_lbf_ft2, unconstrained=unc, guess=self._con,
                           pulses=arc_pulses, max_iter=max_iter)
         if con.status == "inactive":
@@ -136,6 +164,23 @@ class QLimitStrategy:
         self.last_solution = con
         self.q_status, self.q_message = "active", con.message
         return con
+
+    def _unconstrained_keeps_limit(self, unc, state, data, t_pk: float) -> bool:
+        """Does flying the unconstrained solution (its pitch program plus today's first-order alpha offset)
+        keep the real q, predicted on the full equations of motion, at or below the limit?"""
+        from fmus.guidance.qlimit_predict import LinearMultipliers, full_dynamics_peak_q
+
+        lin = LinearMultipliers(unc.lambda_h, unc.c_u, unc.c_w, state.t0_s)
+        saved = getattr(self.base, "_alpha", None)
+        c = self.base.control(unc, state.t0_s, state.h0_ft, state.V0_ft_s, state.gamma0_rad, state.m0_slug, data)
+        if hasattr(self.base, "_alpha"):
+            self.base._alpha = saved
+        _, lu, lw = lin.multipliers_at(state.t0_s)
+        offset = float(c.alpha_rad - angle_of_attack_rad(pitch_angle_rad(lu, lw), state.gamma0_rad))
+        q_full, _ = full_dynamics_peak_q(lin, state.t0_s, state.h0_ft, state.V0_ft_s, state.gamma0_rad,
+                                         state.m0_slug, t_pk + 5.0, data, alpha_offset_rad=offset)
+        self.q_full_lbf_ft2 = q_full
+        return bool(q_full <= self.q_max_lbf_ft2)
 
     def control(self, solution, t_s: float, h_ft: float, V_ft_s: float, gamma_rad: float, m_slug: float, data):
         from fmus.guidance.law import Control
