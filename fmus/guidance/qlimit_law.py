@@ -77,7 +77,6 @@ class QLimitStrategy:
         self.pass_window_s = float(pass_window_s)
         self.q_correction = bool(q_correction)
         self.correction_window_s = float(correction_window_s)
-        self.release_latch = True
         self.reset_own()
 
     def reset_own(self) -> None:
@@ -131,10 +130,7 @@ class QLimitStrategy:
             return unc
         if (self.q_correction and self._con is not None and t_pk - state.t0_s < self.correction_window_s
                 and self._unconstrained_keeps_limit(unc, state, data, t_pk)):
-            if self.release_latch:
-                self._latched = self.q_status = "passed"
-            else:
-                self.q_status = "inactive"
+            self._latched = self.q_status = "passed"
             self.q_message = (f"at t = {state.t0_s:.6g} s the unconstrained law keeps the full-dynamics predicted q "
                               f"({self.q_full_lbf_ft2:.6g} lbf/ft^2) at or below the limit: unconstrained law")
             return unc
