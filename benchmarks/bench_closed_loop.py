@@ -31,7 +31,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-import fmus  # noqa: E402,F401  (pin the package before any pythonfmu FMU is instantiated)
 from orchestrator import build, master, ssp  # noqa: E402
 
 

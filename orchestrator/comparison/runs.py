@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence
 
+from orchestrator.ssp.resolve import SSP_DIR
+
 #: The plant's component name in the scenarios.
 PLANT = "vehicle"
 
@@ -20,10 +22,10 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 #: Scenario files (SSD, packed into .ssp archives with the built FMUs).
-CLOSED_LOOP_SSD = REPO_ROOT / "ssp" / "closed_loop.ssd"
+CLOSED_LOOP_SSD = SSP_DIR / "closed_loop.ssd"
 
 
-OPEN_LOOP_SSD = REPO_ROOT / "ssp" / "open_loop.ssd"
+OPEN_LOOP_SSD = SSP_DIR / "open_loop.ssd"
 
 
 Progress = Callable[[str], None]

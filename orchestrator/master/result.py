@@ -11,6 +11,8 @@ import numpy as np
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
+from orchestrator.ssp.resolve import type_family
+from orchestrator.ssp.units import variable_unit
 
 if TYPE_CHECKING:
     from orchestrator.master.session import Session
@@ -68,6 +70,7 @@ class RunResult:
     steps: dict = field(default_factory=lambda: {"stage1": 0, "stage2": 0, "extra": 0})
     rows: int = 0
     wall_time_s: float = 0.0
+    step_time_s: dict = field(default_factory=dict)
     guidance_time_s: float = 0.0
     plant_time_s: float = 0.0
     setup_time_s: float = math.nan
@@ -94,6 +97,7 @@ class RunResult:
             "terminal_state_source": self.terminal_state_source, "targets": self.targets,
             "steps": self.steps, "rows": self.rows, "wall_time_s": self.wall_time_s,
             "guidance_time_s": self.guidance_time_s, "plant_time_s": self.plant_time_s,
+            "step_time_s": self.step_time_s,
             "setup_time_s": self.setup_time_s, "loop_time_s": self.loop_time_s,
             "staging_time_s": self.staging_time_s, "coast_after_cutoff_s": self.coast_after_cutoff_s,
             "max_q_lbf_ft2": self.max_q_lbf_ft2, "max_q_time_s": self.max_q_time_s,
@@ -117,8 +121,11 @@ def provenance(structure: SystemStructure, settings: MasterSettings) -> tuple[di
         "master_settings": {k: (list(map(list, v)) if isinstance(v, tuple) else v)
                             for k, v in vars(settings).items()},
     }
+    from orchestrator.build import fmu_code_module
+
+    # "code": the FMU's slave module, named by the content tag of the code it ships (orchestrator/build.py).
     fmus = {c.name: {"file": f"{structure.archive}!{c.source}" if structure.archive else str(c.fmu),
-                     "source": c.source, "sha256": rec.sha256_file(c.fmu)}
+                     "source": c.source, "sha256": rec.sha256_file(c.fmu), "code": fmu_code_module(c.fmu)}
             for c in structure.components}
     return scenario, fmus, rec.environment_versions()
 
@@ -150,13 +157,17 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
             sources.add(f"end of the cut-off step: includes {coast:.6g} s of coast after the cut-off "
                         "(the plant has no cut-off-state outputs)")
     result.coast_after_cutoff_s = coast
-    result.final_weight_lb = state.pop(s.weight_output, math.nan)
-    result.terminal_state = state
+    weight = state.pop(s.weight_output, math.nan)
+    result.final_weight_lb = _convert(session, plant, s.weight_output, weight, "lb")
     result.terminal_state_source = "; ".join(sorted(sources))
     targets = {}
     for var, param in s.targets:
         v = session.controller.variables.get(param)
-        targets[var] = session.controller.get(param) if v is not None and v.type == "Real" else None
+        ok = v is not None and type_family(v.type) == "Real"
+        targets[var] = session.controller.get(param) if ok else None
+        if ok and var in state:  # the plant's value in the unit of the controller's target (m -> ft, rad -> deg)
+            state[var] = _convert(session, plant, var, state[var], variable_unit(v))
+    result.terminal_state = state
     result.targets = targets
     result.terminal_error = {var: (state[var] - targets[var]) if targets.get(var) is not None and var in state
                              else None for var, _ in s.targets}
@@ -213,3 +224,43 @@ def plot_run(result: RunResult, session: Session, png: Path) -> Optional[Path]:
         col = rec.column_name(comp, var, units[comp][var])
         series.append((col, data[:, header.index(col)], held))
     return rec.plot_trajectories(t, series, png, title=f"{session.structure.name}: {result.status}")
+
+
+def plot_outputs(result: RunResult, session: "Session", png: Path, max_series: int = 8) -> Optional[Path]:
+    """The PNG of the first ``max_series`` Real outputs against time, from the CSV (any system)."""
+    header, data = rec.read_csv(Path(result.files["csv"]))
+    if data.shape[0] < 2:
+        return None
+    series = []
+    for n, comp in session.components.items():
+        for v in comp.outputs:
+            col = rec.column_name(n, v.name, variable_unit(v))
+            if col in header and type_family(v.type) == "Real" and len(series) < max_series:
+                series.append((col, data[:, header.index(col)], False))
+    if not series:
+        return None
+    return rec.plot_trajectories(data[:, 0], series, png, title=f"{session.structure.name}: {result.status}")
+
+
+#: Units the summary reports in when a plant declares others (name -> (SI exponents, factor)).
+_SUMMARY_UNITS = {"lb": ((("kg", 1),), 0.45359237), "s": ((("s", 1),), 1.0), "ft": ((("m", 1),), 0.3048),
+                  "ft/s": ((("m", 1), ("s", -1)), 0.3048), "deg": ((("rad", 1),), math.pi / 180.0)}
+
+
+def _convert(session: "Session", comp: Any, var: str, value: float, to_unit: Optional[str]) -> float:
+    """``comp.var``'s value in ``to_unit`` (the FMUs' UnitDefinitions; the same number if the units agree
+    or one of them is not known)."""
+    from orchestrator.ssp import Unit, fmu_units, unit_conversion
+
+    v = comp.variables.get(var)
+    unit = variable_unit(v) if v is not None else None
+    if unit is None or to_unit is None or unit == to_unit or not isinstance(value, float) or math.isnan(value):
+        return value
+    tables = [fmu_units(c.md) for c in session.components.values()]
+    tables.append({n: Unit(n, e, f) for n, (e, f) in _SUMMARY_UNITS.items()})
+    a = next((t[unit] for t in tables if unit in t), None)
+    b = next((t[to_unit] for t in tables if to_unit in t), None)
+    if a is None or b is None:
+        return value
+    f, o = unit_conversion(a, b)
+    return f * value + o

@@ -54,7 +54,8 @@ from typing import Any, Mapping, Optional
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.result import RunResult, _status_counts, finish_terminal, plot_run, provenance
+from orchestrator.master.result import (RunResult, _status_counts, finish_terminal, plot_outputs, plot_run,
+                                        provenance)
 from orchestrator.master.schedules import FixedStepSchedule, ScheduleError, StagedAscentSchedule
 from orchestrator.master.session import Session
 from orchestrator.master.settings import MasterSettings, settings_of
@@ -91,11 +92,19 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         :class:`~orchestrator.ssp.SSPError` if the run cannot start.
     """
     settings = settings if settings is not None else settings_of(structure, model_descriptions)
+    if settings.schedule == "fixed":
+        from orchestrator.master.fixed import run_fixed
+
+        return run_fixed(structure, model_descriptions, out_dir, settings=settings, overrides=overrides, plot=plot)
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
                 "gauss-seidel", _gauss_seidel_loop)
 
 
-def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop) -> RunResult:
+def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop,
+         fixed: Optional[Any] = None) -> RunResult:
+    """The run frame shared by every schedule: session, recorder, initialization, the ``loop``,
+    failures, timings, plot and summary.json. ``fixed``: the :class:`~orchestrator.master.fixed.FixedPlan`
+    of a fixed-schedule run (no roles; inputs propagated at initialization), None for the staged ones."""
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
     result = RunResult(master=master_name)
@@ -103,18 +112,26 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     result.files = {"csv": str(out_dir / "trajectory.csv"), "summary": str(out_dir / "summary.json")}
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     with Session(structure, model_descriptions, out_dir, settings) as session:
+        if fixed is None:
+            session.bind_roles()  # MasterError: the run cannot start
         try:
             session.open_recorder()
-            session.initialize(start, overrides)
+            if fixed is None:
+                session.initialize(start, overrides)
+            else:
+                result.scenario["step_order"] = list(fixed.order)
+                session.initialize(start, overrides, order=fixed.order)
             result.scenario["parameters_applied"] = session.applied
-            result.scenario["fmus_package"] = session.fmus_package
             st = settings.start_time_parameter
-            if st in session.plant.variables:
+            if fixed is not None:
+                pass
+            elif st in session.plant.variables:
                 t0_plant = session.plant.get(st)
                 if abs(t0_plant - start) > 1e-9:
                     raise StepFailure(session.plant.name, start, f"the experiment starts at {start!r} s but the "
                                       f"plant's {st} = {t0_plant!r} s", st, kind="configuration")
-            result.staging_time_s = session.plant.get(settings.stage_time_parameter)
+            if fixed is None:
+                result.staging_time_s = session.plant.get(settings.stage_time_parameter)
             session.record(start)
             t_loop = time.perf_counter()
             result.setup_time_s = t_loop - wall0
@@ -137,8 +154,10 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                               "message": f"{type(exc).__name__}: {exc}"}
             result.message = f"master failed: {type(exc).__name__}: {exc}"
         result.rows = session.recorder.rows if session.recorder is not None else 0
-        result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
-        result.plant_time_s = session.plant.step_time_s
+        result.step_time_s = {n: c.step_time_s for n, c in session.components.items()}
+        if session.plant is not None:
+            result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
+            result.plant_time_s = session.plant.step_time_s
         if session.fatal:
             result.notes.append("an FMU returned fmi2Fatal: as FMI 2.0 prescribes, no further FMI function was "
                                 "called on any instance (not even terminate/freeInstance); the instances are "
@@ -148,7 +167,8 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             session.recorder.close()
         if plot and result.rows >= 2:
             try:
-                png = plot_run(result, session, out_dir / "trajectories.png")
+                png = plot_run(result, session, out_dir / "trajectories.png") if fixed is None else \
+                    plot_outputs(result, session, out_dir / "trajectories.png")
                 if png is not None:
                     result.files["plot"] = str(png)
             except Exception as exc:  # noqa: BLE001 -- a plot must not hide the run's outcome
@@ -247,7 +267,7 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
         result.notes.append(f"Jacobi master: constant step {step_size_s!r} s, every FMU stepped with the "
                             "outputs of the previous communication point")
         t = t0
-        schedule = FixedStepSchedule(t0, step_size_s, stop)
+        schedule = FixedStepSchedule(t0, step_size_s, stop, clip_to_stop=False)
         while not schedule.done:
             t_next = schedule.next_step(t).t_next_s
             snapshot = {n: dict(c.values) for n, c in session.components.items()}
