@@ -163,3 +163,19 @@ def test_constrained_optimum_played_back_through_the_fmus_and_re_flown(built_fmu
     assert abs(y[0] - P.h_f_ft) < 0.5
     assert abs(y[1] - P.V_f_ft_s) < 0.01
     assert abs(math.degrees(y[2] - P.gamma_f_rad)) < 1e-5
+
+
+@pytest.mark.parametrize("params, expected", [
+    (dict(q_max_lbf_ft2=-1.0), "q_max_lbf_ft2 = -1.0"),
+    (dict(q_max_lbf_ft2=750.0, model_3d=True), "2-D only"),
+])
+def test_openloop_refuses_a_bad_limit_before_solving(built_fmus, fmu_instance, params, expected):
+    from fmpy.fmi1 import FMICallException
+
+    ol = fmu_instance(built_fmus["OpenLoop"], "ol_q")
+    ol.initialize(35.0, params)
+    assert ol.get("status") == 2
+    errors = [m[2] for m in ol.messages if m[0] >= 3]
+    assert errors and expected in errors[0]
+    with pytest.raises(FMICallException):
+        ol.do_step(35.0, 0.3)

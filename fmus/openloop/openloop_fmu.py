@@ -152,6 +152,15 @@ class OpenLoop(UnitSlave):
         except ValueError as exc:
             self._mark_failed(f"initialization failed: {exc}")
             return
+        q_max = float(self.q_max_lbf_ft2)
+        if not (math.isfinite(q_max) and q_max >= 0.0):
+            self._mark_failed(f"initialization failed: parameter q_max_lbf_ft2 = {q_max!r} [lbf/ft2]: "
+                              "expected a finite number >= 0 (0 = no limit)")
+            return
+        if q_max > 0.0 and bool(self.model_3d):
+            self._mark_failed(f"initialization failed: parameter q_max_lbf_ft2 = {q_max!r} [lbf/ft2] with "
+                              "model_3d: the q-limited optimum is 2-D only (expected q_max_lbf_ft2 = 0 in 3-D)")
+            return
         try:
             from fmus.openloop.io import load_or_solve
 
@@ -177,11 +186,6 @@ class OpenLoop(UnitSlave):
                        f"(iterations {result.iterations}, residuals {result.residuals})")
             return
         how = "loaded from the cache" if cached else f"solved in {result.wall_time_s:.2f} s"
-        q_max = float(self.q_max_lbf_ft2)
-        if not (math.isfinite(q_max) and q_max >= 0.0):
-            self._mark_failed(f"initialization failed: parameter q_max_lbf_ft2 = {q_max!r} [lbf/ft2]: "
-                              "expected a finite number >= 0 (0 = no limit)")
-            return
         if q_max > 0.0:
             try:
                 from fmus.openloop.constrained import solve_q_limited

@@ -182,7 +182,7 @@ def dynamic_pressure(result: RunResult, session: Session) -> None:
     """
     s = session.settings
     for comp in (session.plant, session.controller):
-        v = comp.variables.get(s.q_limit_parameter)
+        v = comp.variables.get(s.q_limit_parameter) if comp is not None else None
         if v is not None and v.type == "Real" and v.causality == "parameter":
             q_lim = float(comp.get(s.q_limit_parameter))
             result.q_limit_lbf_ft2 = q_lim if math.isfinite(q_lim) and q_lim > 0.0 else None
