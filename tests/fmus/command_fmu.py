@@ -8,9 +8,14 @@ did:
 
 * ``alpha_command_deg`` and ``t_f_pred_command_s`` (parameters): the constant
   outputs alpha_deg and t_f_pred_s;
-* ``fail_at_step`` (0: never) and ``fail_mode``: at that doStep (1-based)
-  ``"discard"`` logs an error and returns False (fmi2Discard), ``"exception"``
-  raises (fmi2Fatal), ``"nan"`` outputs alpha_deg = NaN;
+* ``fail_at_step`` (0: never) and ``fail_mode``: the fault injected at that
+  doStep (1-based): ``"discard"`` logs an error and returns False
+  (fmi2Discard); ``"exception"`` raises (pythonfmu answers fmi2Fatal; fmi2Error
+  is unreachable from Python, the master's answer to it is tested with a fake
+  slave); ``"nan"`` / ``"inf"`` output alpha_deg = NaN / inf; ``"hang"`` does
+  not return for ``hang_s`` seconds (sleeping in slices: a hung FMU);
+* ``step_sleep_s``: every doStep sleeps this long (a slow controller: for
+  kills, signals and wall-time limits mid-run);
 * ``seen_*`` outputs: the communication point and the inputs of the last
   doStep (to check the Gauss-Seidel order and the unit conversion);
   ``gamma_rad`` is an input in rad (a connection from a deg output must be
@@ -21,6 +26,7 @@ Not part of the product: built only by the tests (tests/conftest_master.py).
 from __future__ import annotations
 
 import math
+import time
 
 from pythonfmu.enums import Fmi2Status
 
@@ -57,7 +63,11 @@ class Command(UnitSlave):
         self.add_real("alpha_command_deg", "parameter", "deg", "the constant alpha_deg output")
         self.add_real("t_f_pred_command_s", "parameter", "s", "the constant t_f_pred_s output")
         self.add_integer("fail_at_step", "parameter", "fail at this doStep (1-based; 0: never)")
-        self.add_string("fail_mode", "parameter", "discard | exception | nan")
+        self.add_string("fail_mode", "parameter", "discard | exception | nan | inf | hang")
+        self.hang_s = 3600.0
+        self.step_sleep_s = 0.0
+        self.add_real("hang_s", "parameter", "s", "how long fail_mode 'hang' blocks doStep")
+        self.add_real("step_sleep_s", "parameter", "s", "every doStep sleeps this long (a slow controller)")
         self.add_real("h_f_ft", "parameter", "ft", "target altitude (terminal error)")
         self.add_real("V_f_ft_s", "parameter", "ft/s", "target speed (terminal error)")
         self.add_real("gamma_f_deg", "parameter", "deg", "target flight-path angle (terminal error)")
@@ -80,6 +90,8 @@ class Command(UnitSlave):
         self.t_f_pred_s = float(self.t_f_pred_command_s)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if float(self.step_sleep_s) > 0.0:
+            time.sleep(float(self.step_sleep_s))
         self.steps_done += 1
         self.seen_time_s = float(current_time)
         self.seen_V_ft_s = float(self.V_ft_s)
@@ -96,4 +108,10 @@ class Command(UnitSlave):
                 raise RuntimeError(f"injected exception at doStep {self.steps_done}")
             if mode == "nan":
                 self.alpha_deg = math.nan
+            if mode == "inf":
+                self.alpha_deg = math.inf
+            if mode == "hang":
+                end = time.monotonic() + float(self.hang_s)
+                while time.monotonic() < end:
+                    time.sleep(0.05)
         return True
