@@ -197,11 +197,19 @@ def test_bad_alpha_discards_with_message_and_keeps_state(vehicle, alpha, words):
     (dict(weight0_lb=-1000.0), ["weight0_lb", "-1000.0"]),
     (dict(isp_s=0.0), ["isp_s", "0.0"]),
     (dict(substeps=0), ["substeps", "0"]),
+    (dict(substeps=10**9), ["substeps", "1000000000", "<= 1000"]),  # issue 15: unbounded work
 ])
 def test_bad_parameter_discards_every_step_with_message(vehicle, parameters, words):
     inst = vehicle("bad", **parameters)
     assert any(s == ERROR and all(w in m for w in words) for s, _, m in inst.messages), inst.messages
     _refused(inst, 35.0, 0.5, words)
+
+
+def test_out_of_range_alpha_at_initialization_gives_finite_outputs_then_discards(vehicle):
+    """Issue 15: alpha_deg = 1e300 set before initialization put inf forces in the outputs."""
+    inst = vehicle("big", alpha_deg=1e300)
+    assert all(math.isfinite(inst.get(n)) for n in ("lift_lbf", "drag_lbf", "thrust_lbf"))
+    _refused(inst, 35.0, 0.5, ["alpha_deg", "1e+300", "<= 180"])
 
 
 def test_start_time_other_than_t0_discards(vehicle):

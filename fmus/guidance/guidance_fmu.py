@@ -36,6 +36,7 @@ from pythonfmu.enums import Fmi2Status
 
 from fmus.common.fmi import UnitSlave, register_vehicle_parameters, vehicle_data_from
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
+from fmus.guidance.limits import check_state_inputs
 
 #: |currentCommunicationPoint - own time| accepted by doStep, s.
 TIME_TOL_S = 1e-6
@@ -156,21 +157,7 @@ class Guidance(UnitSlave):
 
     def _inputs(self) -> tuple[float, float, float, float]:
         """(h ft, V ft/s, gamma rad, m slug) from the inputs; ValueError naming a bad one."""
-        vals = {}
-        for name, unit, _, _ in DEFAULT_INPUTS:
-            try:
-                v = float(getattr(self, name))
-            except (TypeError, ValueError):
-                raise ValueError(f"input {name} = {getattr(self, name)!r} [{unit}]: expected a number") from None
-            if not math.isfinite(v):
-                raise ValueError(f"input {name} = {v!r} [{unit}]: expected a finite number")
-            vals[name] = v
-        if not vals["V_ft_s"] > 0.0:
-            raise ValueError(f"input V_ft_s = {vals['V_ft_s']!r} [ft/s]: expected > 0")
-        if not vals["weight_lb"] > 0.0:
-            raise ValueError(f"input weight_lb = {vals['weight_lb']!r} [lb]: expected > 0")
-        if abs(vals["gamma_deg"]) > 180.0:
-            raise ValueError(f"input gamma_deg = {vals['gamma_deg']!r} [deg]: expected |gamma_deg| <= 180")
+        vals = check_state_inputs({name: getattr(self, name) for name, _, _, _ in DEFAULT_INPUTS})
         return (vals["h_ft"], vals["V_ft_s"], math.radians(vals["gamma_deg"]),
                 vals["weight_lb"] / self._data.g_s_ft_s2)
 

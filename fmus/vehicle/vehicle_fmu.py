@@ -47,6 +47,7 @@ from fmus.common.fmi import UnitSlave, register_vehicle_parameters, vehicle_data
 from fmus.vehicle import model
 from fmus.vehicle.integrate import (MAX_BELOW_GROUND_FT, PlantState, check_finite, initial_state,
                                     step)
+from fmus.vehicle.limits import check_alpha_input_deg, check_substeps
 
 #: |startTime - t0_s| accepted by setupExperiment, s.
 START_TIME_TOL_S = 1e-9
@@ -90,7 +91,7 @@ class Vehicle(UnitSlave):
                       "initial sea-level weight at t0_s (a stage-2 weight if t0_s >= t_stage_s)")
         self.add_real("cutoff_velocity_ft_s", "parameter", "ft/s",
                       "engine cut-off when the speed reaches this value, located inside the step (DESIGN.md)")
-        self.add_integer("substeps", "parameter", "equal RK4 sub-steps per communication step (>= 1)")
+        self.add_integer("substeps", "parameter", "equal RK4 sub-steps per communication step (1 to 1000)")
         self.add_real("max_below_ground_ft", "parameter", "ft",
                       "a step ending more than this below the ground (h < -max_below_ground_ft) is refused")
         register_vehicle_parameters(self)
@@ -165,8 +166,7 @@ class Vehicle(UnitSlave):
             if math.isnan(float(self.cutoff_velocity_ft_s)):
                 raise ValueError(f"parameter cutoff_velocity_ft_s = {float(self.cutoff_velocity_ft_s)!r} "
                                  "[ft/s]: expected a number")
-            if int(self.substeps) < 1:
-                raise ValueError(f"parameter substeps = {int(self.substeps)!r}: expected >= 1")
+            check_substeps(self.substeps)
             if float(self.h0_ft) < -float(self.max_below_ground_ft):
                 raise ValueError(f"parameter h0_ft = {float(self.h0_ft)!r} [ft]: expected >= "
                                  f"-max_below_ground_ft = {-float(self.max_below_ground_ft)!r} ft "
@@ -182,7 +182,11 @@ class Vehicle(UnitSlave):
         self._state = state
         self._cutoff_state = None
         self._error = None
-        self._publish(state, math.radians(float(self.alpha_deg)) if math.isfinite(float(self.alpha_deg)) else 0.0)
+        try:  # an out-of-range alpha_deg is refused at doStep; the start outputs use 0 (no inf forces)
+            alpha0_rad = math.radians(check_alpha_input_deg(self.alpha_deg))
+        except ValueError:
+            alpha0_rad = 0.0
+        self._publish(state, alpha0_rad)
 
     def _publish(self, s: PlantState, alpha_rad: float) -> None:
         """Set every output from the state ``s`` (forces with ``alpha_rad``)."""
@@ -228,11 +232,7 @@ class Vehicle(UnitSlave):
         if self._error is not None or self._state is None:
             return self._fail(self._error or "doStep before initialization")
         try:
-            alpha_deg = float(self.alpha_deg)
-            if not math.isfinite(alpha_deg):
-                raise ValueError(f"input alpha_deg = {alpha_deg!r} [deg]: expected a finite number")
-            if abs(alpha_deg) > 180.0:
-                raise ValueError(f"input alpha_deg = {alpha_deg!r} [deg]: expected |alpha_deg| <= 180")
+            alpha_deg = check_alpha_input_deg(self.alpha_deg)
             t_cut = float(self.cutoff_time_s)
             if math.isnan(t_cut):
                 raise ValueError(f"input cutoff_time_s = {t_cut!r} [s]: expected a number (1e9: never)")
