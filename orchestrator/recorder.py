@@ -1,12 +1,14 @@
 """Recording of a co-simulation run: CSV written as it happens, summary.json, a PNG plot.
 
-* :class:`CsvRecorder` writes one row per communication point and flushes
-  every row, so a run that dies at step 700 leaves its first rows on disk.
+* :class:`CsvRecorder` writes one row per communication point, each whole or
+  not at all (raw writes, cut back on a failed write), so a run that dies at
+  step 700 leaves its first rows on disk and no half row; a failed write raises
+  :class:`OutputError` naming the file.
   Columns: ``time [s]`` then ``component.variable [unit]`` for every output of
   every FMU (:func:`column_name`); Booleans are written 1/0, Reals with
   ``repr`` (round-trip precision), NaN as ``nan``.
 * :func:`write_summary` writes ``summary.json`` atomically (NaN/inf become
-  null: strict JSON).
+  null: strict JSON); a failure raises :class:`OutputError` naming the file.
 * :func:`plot_trajectories` draws alpha, h, V and gamma against time into a PNG
   with matplotlib's Agg canvas (no pyplot, no global backend switch).
 * :func:`environment_versions` and :func:`sha256_file` give the provenance
@@ -46,8 +48,41 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
+class OutputError(OSError):
+    """A result file or folder could not be written; the message names it (one line).
+
+    ``OutputError(errno, message)``: ``str()`` is the message alone.
+    """
+
+    def __init__(self, errno: Optional[int], message: str) -> None:
+        super().__init__(message)
+        self.errno = errno
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+#: The raw write used by :class:`CsvRecorder` (a module attribute so that a test can fail it).
+_write = os.write
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        n = _write(fd, view)
+        if n <= 0:
+            raise OSError(f"write returned {n}")
+        view = view[n:]
+
+
 class CsvRecorder:
-    """A CSV file written row by row, flushed after every row.
+    """A CSV file written row by row; every row reaches the file whole or not at all.
+
+    Each row is formatted first and written with raw ``os.write`` calls (no buffer that
+    could flush half a row later). A write that fails (full disk, file size limit,
+    I/O error) is cut back (``ftruncate``) to the end of the last whole row and raises
+    :class:`OutputError` naming the file; the rows before it stay on disk.
 
     Parameters
     ----------
@@ -64,27 +99,45 @@ class CsvRecorder:
 
     def __init__(self, path: Path, columns: Sequence[str]) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.columns = ["time [s]"] + list(columns)
-        self._fh = open(self.path, "w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._fh)
-        self._writer.writerow(self.columns)
-        self._fh.flush()
         self.rows = 0
+        self._size = 0
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fd: Optional[int] = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        except OSError as exc:
+            raise OutputError(exc.errno, f"cannot create {self.path}: {exc.strerror or exc}") from None
+        self._append(self.columns)
+
+    def _append(self, cells: Sequence[str]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf).writerow(cells)
+        data = buf.getvalue().encode("utf-8")
+        try:
+            _write_all(self._fd, data)
+        except OSError as exc:
+            try:
+                os.ftruncate(self._fd, self._size)
+            except OSError:
+                pass
+            raise OutputError(exc.errno, f"writing {self.path} failed after {self.rows} rows: "
+                              f"{exc.strerror or exc}") from None
+        self._size += len(data)
 
     def record(self, time_s: float, values: Sequence[Any]) -> None:
-        """Write one row (``time_s`` then ``values`` in column order) and flush it."""
+        """Write one row (``time_s`` then ``values`` in column order), whole or not at all."""
         if len(values) != len(self.columns) - 1:
             raise ValueError(f"{len(values)} values for {len(self.columns) - 1} columns")
-        self._writer.writerow([_cell(float(time_s))] + [_cell(v) for v in values])
-        self._fh.flush()
+        if self._fd is None:
+            raise OutputError(None, f"{self.path} is closed")
+        self._append([_cell(float(time_s))] + [_cell(v) for v in values])
         self.rows += 1
 
     def close(self) -> None:
         """Close the file (idempotent)."""
-        if not self._fh.closed:
-            self._fh.flush()
-            self._fh.close()
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            os.close(fd)
 
     def __enter__(self) -> "CsvRecorder":
         return self
@@ -132,10 +185,17 @@ def _json_safe(obj: Any) -> Any:
 def write_summary(path: Path, summary: Mapping[str, Any]) -> Path:
     """Write ``summary`` as strict JSON (NaN/inf -> null), atomically (temp file + rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
-    tmp.write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise OutputError(exc.errno, f"writing {path} failed: {exc.strerror or exc}") from None
     return path
 
 

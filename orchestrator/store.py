@@ -7,14 +7,20 @@ transaction per finished run, the moment its future completes. The primary key
 is rerun, cannot duplicate a row. Resuming asks :meth:`RunStore.missing` for the runs
 that are not yet stored.
 
+Opening a file that is not an SQLite database, or a damaged one, raises :class:`StoreError`
+(one line naming it); :class:`StoreLock` keeps a second campaign off a folder in use.
+
 The ``campaign`` table holds the campaign's identity (scenario, seed, dispersion digest,
 ...). Reopening a store with a different identity raises :class:`StoreMismatchError`
 rather than mixing two campaigns in one file.
 """
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import math
+import os
 import sqlite3
 import time
 from dataclasses import dataclass
@@ -46,6 +52,57 @@ CREATE TABLE IF NOT EXISTS runs (
 
 class StoreMismatchError(RuntimeError):
     """The store belongs to another campaign (different identity)."""
+
+
+class StoreError(RuntimeError):
+    """The store cannot be used: damaged, not a campaign store, or in use by another campaign (one line)."""
+
+
+#: The lock file beside the store.
+LOCK_NAME = "campaign.lock"
+
+
+class StoreLock:
+    """An exclusive lock on a campaign folder (``flock`` on ``folder/campaign.lock``).
+
+    Held by one campaign process at a time; a second campaign on the same folder gets
+    :class:`StoreError` naming the holder's pid. The kernel drops the lock when its
+    process dies (also on SIGKILL), so a killed campaign never blocks its resumption.
+    Use as a context manager, or :meth:`acquire` / :meth:`release`.
+    """
+
+    def __init__(self, folder: Path | str) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_NAME
+        self._fd: Optional[int] = None
+
+    def acquire(self) -> "StoreLock":
+        self.folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = os.read(fd, 64).decode("ascii", "replace").strip() or "?"
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise StoreError(f"{self.folder} is in use by another campaign (pid {holder}): wait for it to "
+                                 "end or use another --out folder") from None
+            raise
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            os.close(fd)  # drops the flock
+
+    def __enter__(self) -> "StoreLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
 
 @dataclass(frozen=True)
@@ -119,12 +176,23 @@ class RunStore:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._con = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
-        self._con.execute("PRAGMA journal_mode=WAL")
-        self._con.execute("PRAGMA synchronous=FULL")  # a committed run survives a power cut
-        self._con.executescript(_SCHEMA)
-        self.duplicates_ignored = 0
-        if identity is not None:
-            self._check_identity(dict(identity))
+        try:
+            self._con.execute("PRAGMA journal_mode=WAL")
+            self._con.execute("PRAGMA synchronous=FULL")  # a committed run survives a power cut
+            problems = [r[0] for r in self._con.execute("PRAGMA quick_check")]
+            if problems != ["ok"]:
+                raise sqlite3.DatabaseError("; ".join(problems[:3]))
+            self._con.executescript(_SCHEMA)
+            self.duplicates_ignored = 0
+            if identity is not None:
+                self._check_identity(dict(identity))
+        except sqlite3.DatabaseError as exc:
+            self._con.close()
+            raise StoreError(f"store {self.path} is damaged or not a campaign store ({exc}): move it away "
+                             "or use another --out folder") from None
+        except BaseException:
+            self._con.close()
+            raise
 
     # ------------------------------------------------------------------
     def _check_identity(self, identity: dict) -> None:

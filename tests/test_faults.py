@@ -213,17 +213,19 @@ def test_unwritable_output_folder_names_it_and_exits_5(tmp_path, fmus):
 
 def test_csv_recorder_never_leaves_a_partial_row(tmp_path, monkeypatch):
     """In-process: a write that fails halfway is cut back to the last whole row."""
-    rec = recorder.CsvRecorder(tmp_path / "t.csv", ["a [1]", "b [1]"])
-    rec.record(0.0, [1.0, 2.0])
-    real = rec._fh.write
+    from orchestrator.master import recorder as rec_mod
 
-    def half(s):
-        real(s[: len(s) // 2])
-        rec._fh.flush()
+    rec = rec_mod.CsvRecorder(tmp_path / "t.csv", ["a [1]", "b [1]"])
+    rec.record(0.0, [1.0, 2.0])
+    real = rec_mod._write
+
+    def half(fd, data):
+        real(fd, bytes(data[: len(data) // 2]))
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(rec._fh, "write", half)
-    with pytest.raises(recorder.RecorderIOError, match="t.csv"):
+    monkeypatch.setattr(rec_mod, "_write", half)
+    with pytest.raises(rec_mod.OutputError, match=r"t\.csv.*No space left"):
         rec.record(1.0, [3.0, 4.0])
+    monkeypatch.setattr(rec_mod, "_write", real)
     rec.close()
     assert _rows_whole(tmp_path / "t.csv") == 1
 
