@@ -344,22 +344,41 @@ def test_readme_names_the_store_the_campaign_writes():
     assert STORE_NAME == "campaign.sqlite" and STORE_NAME in readme and "runs.sqlite" not in readme
 
 
-def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus):
-    """A failure inside an .ssp archive: the message names the archive, not the unpack folder."""
+def _archive(ssd: Path, arc: Path, edit=lambda t: t, extra: dict | None = None) -> Path:
     import zipfile
 
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', fail_at_step=3,
-                    fail_mode="discard")
-    arc = tmp_path / "case.ssp"
     with zipfile.ZipFile(arc, "w") as z:
         for f in ssd.parent.rglob("*"):
             if f.is_file():
-                z.write(f, "SystemStructure.ssd" if f == ssd else f.relative_to(ssd.parent).as_posix())
+                if f == ssd:
+                    z.writestr("SystemStructure.ssd", edit(f.read_text()))
+                else:
+                    z.write(f, f.relative_to(ssd.parent).as_posix())
+        for name, data in (extra or {}).items():
+            z.writestr(name, data)
+    return arc
+
+
+@pytest.mark.parametrize("case", ["broken_fmu", "fault"])
+def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus, case):
+    """Before: 'error: /tmp/orchestrator_run_zeux55dl/ssp/resources/Broken.fmu: not a valid FMU (zip)
+    archive' named the unpack folder, removed by then; now the archive member is named."""
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', fail_at_step=3,
+                    fail_mode="discard")
+    if case == "broken_fmu":
+        arc = _archive(ssd, tmp_path / "case.ssp", lambda t: t.replace("resources/Command.fmu", "resources/Broken.fmu"),
+                       {"resources/Broken.fmu": b"not a zip"})
+    else:
+        arc = _archive(ssd, tmp_path / "case.ssp")
     tmpdir = tmp_path / "tmp"
     p = cli("run", arc, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path, tmpdir=tmpdir)
-    assert p.returncode == 1, p.stderr
-    text = p.stdout + p.stderr + (tmp_path / "out" / "summary.json").read_text()
+    assert p.returncode == (2 if case == "broken_fmu" else 1), p.stderr
+    text = p.stdout + p.stderr
+    if (tmp_path / "out" / "summary.json").exists():
+        text += (tmp_path / "out" / "summary.json").read_text()
     assert str(tmpdir) not in text, [ln for ln in text.splitlines() if str(tmpdir) in ln][:3]
+    if case == "broken_fmu":
+        assert "case.ssp!resources/Broken.fmu" in p.stderr, p.stderr
 
 
 # ----------------------------------------------------------------------
