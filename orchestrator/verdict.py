@@ -14,9 +14,10 @@ Default tolerances (used where the scenario's master annotation gives no ``toler
 * ``zeroth``: |dh| <= 100 ft, |dV| <= 0.1 ft/s, |dgamma| <= 0.5 deg. The zeroth-order law
   neglects the aerodynamic forces and the Earth's curvature; its errors are of first order
   in them: Table 7.1's zeroth row ends 36.93 ft and -0.2218 deg off (report: 35 ft,
-  -0.24 deg). 100 ft and 0.5 deg are about 2.5 times the nominal errors, room for the
-  dispersions of a campaign, while an unreachable target (h_f = 3e6 ft: 41,426 ft and
-  21.5 deg off) or a diverging guidance is still reported as missed. The velocity
+  -0.24 deg); under the default dispersions (ssp/dispersions/default.json, 30 draws,
+  seed 1) it ends within 43.9 ft and 0.241 deg (mean 37.4 ft, -0.223 deg). 100 ft and
+  0.5 deg are about twice the largest of those, while an unreachable target (h_f = 3e6 ft:
+  41,426 ft and 21.5 deg off) or a diverging guidance is still reported as missed. The velocity
   tolerance is the same: the engine is cut on velocity, the velocity error is ~0.
 """
 from __future__ import annotations
