@@ -18,19 +18,70 @@
     Registered when their modules (orchestrator/compare.py,
     orchestrator/campaign.py) are present.
 
-Exit codes: 0 success; 1 the run failed (the summary says why); 2 a broken or
-unsupported scenario or a usage error. Errors are printed as one line on
-stderr, without a traceback.
+Exit codes (the same for ``run``, ``jacobi`` and, where they apply, the other commands):
+
+===  =====================================================================
+0    success: the run reached its cut-off within the scenario's tolerances
+1    the run failed (an FMU refused or failed a step, a NaN, no cut-off...):
+     ``summary.json`` says why (status ``failed``)
+2    a broken or unsupported scenario, or a usage error (an unknown option,
+     ``--set`` of an input, a limit on work exceeded, a damaged or busy
+     campaign store)
+3    missed target: the cut-off was reached but a terminal error lies outside
+     the tolerances (status ``missed_target``, ``verdict`` in the summary)
+4    timeout: ``--max-wall-time`` or ``--max-step-wall-time`` exceeded
+     (status ``timeout``; the rows so far are kept)
+5    a result file or folder could not be written (full disk, read-only,
+     not a folder): the message names it
+130  stopped by SIGINT (Ctrl-C), 143 by SIGTERM: status ``failed``, failure
+     kind ``interrupted`` / ``terminated``, temp folders removed
+===  =====================================================================
+
+Errors are printed as one line on stderr, without a traceback. From its first
+moment a run's ``summary.json`` says ``running`` (a previous summary is removed
+first); it is replaced atomically at the end, so a summary that still says
+``running`` belongs to a run that was killed. Temp folders of runs killed with
+SIGKILL are swept at the next start.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import math
+import os
+import shutil
 import sys
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Optional, Sequence
+
+#: Exit codes (module docstring).
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_MISSED_TARGET, EXIT_TIMEOUT, EXIT_IO = 0, 1, 2, 3, 4, 5
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+
+def exit_code(status: str, failure_kind: Optional[str] = None) -> int:
+    """The exit code of a run's status (and failure kind)."""
+    if status == "ok":
+        return EXIT_OK
+    if status == "missed_target":
+        return EXIT_MISSED_TARGET
+    if status == "timeout":
+        return EXIT_TIMEOUT
+    return {"io": EXIT_IO, "interrupted": EXIT_SIGINT, "terminated": EXIT_SIGTERM}.get(failure_kind or "",
+                                                                                     EXIT_FAILED)
+
+
+def positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number of seconds > 0")
+    return v
+
 
 #: Optional subcommands: module -> help. A module provides add_arguments(parser) and main(args) -> int.
 OPTIONAL_COMMANDS = {
@@ -67,6 +118,11 @@ def add_run_arguments(parser: argparse.ArgumentParser, jacobi: bool = False) -> 
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="COMP.VAR=VALUE",
                         help="override a parameter after the scenario's bindings (repeatable)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the PNG plot")
+    parser.add_argument("--max-wall-time", type=positive_seconds, default=None, metavar="S",
+                        help="stop the run after S s of wall time (status timeout, exit 4; rows kept)")
+    parser.add_argument("--max-step-wall-time", type=positive_seconds, default=None, metavar="S",
+                        help="abandon a doStep that does not return within S s (a hung FMU: status timeout, "
+                             "exit 4)")
     if jacobi:
         parser.add_argument("--step-size", type=float, default=0.5, help="constant step, s (default 0.5)")
         parser.add_argument("--stop-time", type=float, default=None,
@@ -83,7 +139,7 @@ def add_run_arguments(parser: argparse.ArgumentParser, jacobi: bool = False) -> 
 def _print_result(result: Any, out: Path) -> None:
     s = result
     print(f"{s.status}: {s.message}")
-    if s.status == "ok":
+    if s.status in ("ok", "missed_target"):
         te = s.terminal_error
         fmt = lambda v, f: "n/a" if v is None else format(v, f)  # noqa: E731
         print(f"  final time {s.final_time_s:.3f} s, final weight {s.final_weight_lb:.1f} lb; terminal error "
@@ -96,14 +152,34 @@ def _print_result(result: Any, out: Path) -> None:
     print(f"  results in {out}")
 
 
-def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
-    """``run``/``jacobi``: read, check, run; return the exit code."""
-    from orchestrator import master, ssp
+def _check_steps(args: argparse.Namespace) -> None:
+    """Refuse step counts outside the limits (one line naming the option)."""
+    from orchestrator.ssp import MAX_EXTRA_STEPS, MAX_STEPS_PER_STAGE
 
+    for flag, v, lo, hi in (("--steps-per-stage", args.steps_per_stage, 1, MAX_STEPS_PER_STAGE),
+                            ("--steps-stage1", args.steps_stage1, 1, MAX_STEPS_PER_STAGE),
+                            ("--steps-stage2", args.steps_stage2, 1, MAX_STEPS_PER_STAGE),
+                            ("--max-extra-steps", args.max_extra_steps, 0, MAX_EXTRA_STEPS)):
+        if v is not None and not lo <= v <= hi:
+            raise ValueError(f"{flag} = {v}: expected {lo} to {hi}")
+
+
+def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
+    """``run``/``jacobi``: read, check, run; return the exit code (module docstring)."""
+    from orchestrator import master, recorder, runtemp, ssp
+    from orchestrator.stopping import RunLimits, stop_on_signals
+
+    work = None
+    result = None
     try:
-        overrides = parse_set(args.overrides)
-        with tempfile.TemporaryDirectory(prefix="orchestrator_run_") as work:
-            structure, mds = ssp.read_scenario(args.scenario, Path(work), args.fmu_dir)
+        with stop_on_signals() as stop:
+            overrides = parse_set(args.overrides)
+            if not jacobi:
+                _check_steps(args)
+            limits = RunLimits(args.max_wall_time, args.max_step_wall_time, stop)
+            runtemp.sweep_dead()
+            work = runtemp.make_temp_dir("orchestrator_run_")
+            structure, mds = ssp.read_scenario(args.scenario, work, args.fmu_dir)
             typed = ssp.check_overrides(structure, mds, overrides)
             out = args.out or Path("results") / (structure.name + ("-jacobi" if jacobi else ""))
             if jacobi:
@@ -111,35 +187,42 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
 
                 result = other_masters.run_jacobi(structure, mds, out, step_size_s=args.step_size,
                                                   stop_time_s=args.stop_time, overrides=typed,
-                                                  plot=not args.no_plot)
+                                                  plot=not args.no_plot, limits=limits)
             else:
                 settings = structure.master
                 n1 = args.steps_stage1 or args.steps_per_stage
                 n2 = args.steps_stage2 or args.steps_per_stage
-                for flag, v in (("steps per stage", n1), ("steps per stage", n2),
-                                ("--max-extra-steps", args.max_extra_steps)):
-                    if v is not None and v < (0 if flag == "--max-extra-steps" else 1):
-                        raise ValueError(f"{flag} = {v}: out of range")
                 settings = replace(settings, steps_stage1=n1 or settings.steps_stage1,
                                    steps_stage2=n2 or settings.steps_stage2,
                                    max_extra_steps=settings.max_extra_steps if args.max_extra_steps is None
                                    else args.max_extra_steps)
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=typed,
-                                                 plot=not args.no_plot)
-    except ssp.SSPError as exc:
+                                                 plot=not args.no_plot, limits=limits)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return EXIT_SIGINT
+    except recorder.OutputError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except (master.MasterError, ValueError) as exc:
+        return EXIT_IO
+    except (ssp.SSPError, master.MasterError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    finally:
+        if work is not None:
+            shutil.rmtree(work, ignore_errors=True)
     _print_result(result, out)
+    code = exit_code(result.status, (result.failure or {}).get("kind"))
     if result.status != "ok":
-        print(f"error: run failed: {result.message}", file=sys.stderr)
-        return 1
-    return 0
+        what = {"missed_target": "target missed", "timeout": "timeout"}.get(result.status, "run failed")
+        print(f"error: {what}: {result.message}", file=sys.stderr)
+    if result.abandoned:  # a hung doStep still runs in its thread: do not wait for it at exit
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 def _unavailable(name: str, exc: Exception) -> int:

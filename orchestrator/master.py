@@ -42,8 +42,8 @@ summary says which.
 from __future__ import annotations
 
 import math
+import os
 import shutil
-import tempfile
 import time
 from ctypes import byref
 from dataclasses import dataclass, field
@@ -51,6 +51,9 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from orchestrator import recorder as rec
+from orchestrator import runtemp
+from orchestrator.stopping import RunLimits, StepAbandoned, StepCaller
+from orchestrator.verdict import default_tolerances, describe_missed, not_judged, verdict
 from orchestrator.ssp import (MasterSettings, SystemStructure, effective_parameters,
                               safe_extract)
 
@@ -324,6 +327,10 @@ class RunResult:
     controller_status_counts: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     failure: Optional[dict] = None
+    verdict: Optional[dict] = None
+    abandoned: bool = False
+    pid: int = field(default_factory=os.getpid)
+    started_at_unix_s: float = field(default_factory=time.time)
     scenario: dict = field(default_factory=dict)
     fmus: dict = field(default_factory=dict)
     versions: dict = field(default_factory=dict)
@@ -341,7 +348,8 @@ class RunResult:
             "setup_time_s": self.setup_time_s, "loop_time_s": self.loop_time_s,
             "staging_time_s": self.staging_time_s, "coast_after_cutoff_s": self.coast_after_cutoff_s,
             "controller_status_counts": self.controller_status_counts, "notes": self.notes,
-            "failure": self.failure, "scenario": self.scenario, "fmus": self.fmus,
+            "failure": self.failure, "verdict": self.verdict, "pid": self.pid,
+            "started_at_unix_s": self.started_at_unix_s, "scenario": self.scenario, "fmus": self.fmus,
             "versions": self.versions, "files": self.files,
         }
 
@@ -366,7 +374,10 @@ class Session:
         self.settings = settings
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self._tmp = tempfile.mkdtemp(prefix="orchestrator_")
+        self._tmp = str(runtemp.make_temp_dir("orchestrator_"))
+        self.limits: Optional[RunLimits] = None
+        self.caller = StepCaller()  # direct calls unless limits are set (run: session.caller = limits.caller())
+        self.abandoned = False
         self.components: dict[str, FmuComponent] = {}
         self.recorder: Optional[rec.CsvRecorder] = None
         self.applied: dict[str, dict[str, Any]] = {}
@@ -457,7 +468,11 @@ class Session:
         self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols)
 
     def record(self, t: float) -> None:
+        """Record the row of ``t``; then stop (StepFailure) if a limit or a stop request says so."""
         self.recorder.record(t, [self.components[n].values[var] for n, var in self.columns])
+        why = self.limits.check() if self.limits is not None else None
+        if why is not None:
+            raise StepFailure(self.plant.name, t, stop_message(why, t, self.limits, self.recorder.rows), kind=why)
 
     # -- stepping ---------------------------------------------------------
     def set_inputs(self, comp: FmuComponent, source: Optional[Mapping[str, Mapping[str, Any]]] = None,
@@ -493,7 +508,12 @@ class Session:
     def step_component(self, comp: FmuComponent, t: float, dt: float) -> None:
         """doStep and read the outputs; a failure or a NaN output raises :class:`StepFailure`."""
         try:
-            comp.do_step(t, dt)
+            self.caller.call(comp.do_step, t, dt)
+        except StepAbandoned as exc:
+            self.abandoned = True
+            raise StepFailure(comp.name, t, f"{comp.name}.doStep(t = {t!r} s, dt = {dt!r} s) did not return: "
+                              + stop_message(exc.kind, t, self.limits, self.recorder.rows if self.recorder else 0,
+                                             exc.elapsed_s), kind=exc.kind) from None
         except Exception as exc:  # noqa: BLE001 -- FMICallException or anything from ctypes
             status = getattr(exc, "status", None)
             label = _STATUS_LABEL.get(status, "exception") if status is not None else "exception"
@@ -517,9 +537,10 @@ class Session:
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
-        if not self.fatal:
+        if not self.fatal and not self.abandoned:
             for comp in getattr(self, "components", {}).values():
                 comp.free()
+        self.caller.close()
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self) -> "Session":
@@ -633,7 +654,7 @@ def stage2_step(t_f_pred_s: float, t_s: float, steps_left: int) -> float:
 def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str, Any], out_dir: Path, *,
                      settings: Optional[MasterSettings] = None,
                      overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
-                     plot: bool = True) -> RunResult:
+                     plot: bool = True, limits: Optional[RunLimits] = None) -> RunResult:
     """Run a scenario with the fixed-step Gauss-Seidel master (module docstring).
 
     Parameters
@@ -648,31 +669,94 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         ``component -> {variable: value}`` applied after the parameter bindings.
     plot : bool, optional
         Write the PNG.
+    limits : RunLimits, optional
+        Wall-time and per-step limits, an outside stop request (orchestrator/stopping.py).
 
     Returns
     -------
     RunResult
-        Also written to ``out_dir/summary.json``. Never raises for a failure
+        Also written to ``out_dir/summary.json`` (``running`` from the start, replaced at the
+        end; any previous summary is removed first). Status ``ok``, ``missed_target``
+        (terminal errors outside the tolerances, see :func:`judge`), ``timeout`` or ``failed``. Never raises for a failure
         during the run (status ``failed``); raises :class:`MasterError` or
         :class:`~orchestrator.ssp.SSPError` if the run cannot start.
     """
     return _run(structure, model_descriptions, out_dir, settings or structure.master, overrides, plot,
-                "gauss-seidel", _gauss_seidel_loop)
+                "gauss-seidel", _gauss_seidel_loop, limits)
 
 
-def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop) -> RunResult:
+#: Failure kinds that make the status ``timeout`` (rows kept).
+TIMEOUT_KINDS = ("wall_timeout", "step_timeout")
+#: Failure kinds of an outside stop (SIGTERM, SIGINT).
+STOP_KINDS = ("terminated", "interrupted")
+
+
+def stop_message(kind: str, t: float, limits: Optional[RunLimits], rows: int, elapsed_s: float = math.nan) -> str:
+    """One line: why the run stopped at ``t`` (a limit or a signal)."""
+    lim = limits or RunLimits()
+    if kind == "wall_timeout":
+        return (f"stopped at t = {t!r} s after {rows} rows: the run's wall time exceeded --max-wall-time = "
+                f"{lim.max_wall_time_s!r} s")
+    if kind == "step_timeout":
+        return (f"no answer after {elapsed_s:.1f} s, over --max-step-wall-time = {lim.max_step_wall_time_s!r} s "
+                "(the instance is abandoned: no further FMI call)")
+    sig = {"terminated": "SIGTERM", "interrupted": "SIGINT"}.get(kind, kind)
+    return f"stopped at t = {t!r} s after {rows} rows: {kind} ({sig})"
+
+
+def judge(result: RunResult, session: Session) -> None:
+    """The verdict: terminal errors against the scenario's tolerances (or the order's defaults)."""
+    s = session.settings
+    if getattr(s, "tolerances", ()):
+        tol, source = dict(s.tolerances), "scenario (MasterSettings tolerances)"
+    else:
+        v = session.controller.variables.get("order")
+        order = session.controller.get("order") if v is not None and v.type == "String" else None
+        tol = default_tolerances(order)
+        source = (f"default for the guidance order {order!r}" if order is not None
+                  else "default (first-order tolerances)")
+    tol = {k: x for k, x in tol.items() if k in result.terminal_error}
+    result.verdict = verdict(result.terminal_error, tol, source)
+    if result.verdict["met"] is False:
+        result.status = "missed_target"
+        result.message = f"{result.message}; {describe_missed(result.verdict)}"
+
+
+def _begin(out_dir: Path, result: RunResult) -> Path:
+    """Mark ``out_dir`` as holding a running run: the previous summary and plot removed, a ``running`` summary."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for stale in ("summary.json", "trajectories.png"):
+            (out_dir / stale).unlink(missing_ok=True)
+    except OSError as exc:
+        raise rec.OutputError(exc.errno, f"cannot use the output folder {out_dir}: {exc.strerror or exc}") from None
+    result.status = "running"
+    result.message = (f"running since {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime(result.started_at_unix_s))} "
+                      f"in process {result.pid}; a summary that stays 'running' belongs to a run that was killed")
+    return rec.write_summary(out_dir / "summary.json", result.summary())
+
+
+def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop,
+         limits: Optional[RunLimits] = None) -> RunResult:
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
+    limits = limits if limits is not None else RunLimits()
     result = RunResult(master=master_name)
     result.scenario, result.fmus, result.versions = provenance(structure, settings)
     result.files = {"csv": str(out_dir / "trajectory.csv"), "summary": str(out_dir / "summary.json")}
+    _begin(out_dir, result)
+    limits.start()
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
+    interrupted: Optional[BaseException] = None
     with Session(structure, model_descriptions, out_dir, settings) as session:
+        session.limits = limits
+        session.caller = limits.caller()
         try:
             session.open_recorder()
             session.initialize(start, overrides)
             result.scenario["parameters_applied"] = session.applied
             result.scenario["fmus_package"] = session.fmus_package
+            rec.write_summary(out_dir / "summary.json", result.summary())  # still running, with the parameters
             st = settings.start_time_parameter
             if st in session.plant.variables:
                 t0_plant = session.plant.get(st)
@@ -691,16 +775,30 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                 result.notes.append(f"event at {ev.time_s!r} s not applied: the run ended before it "
                                     f"({ev.component}.{ev.variable} = {ev.value!r})")
             result.status = "ok"
+            judge(result, session)
         except StepFailure as f:
-            result.status = "failed"
+            result.status = "timeout" if f.kind in TIMEOUT_KINDS else "failed"
             result.failure = {"component": f.component, "variable": f.variable, "time_s": f.time_s,
                               "kind": f.kind, "message": str(f)}
             result.message = str(f)
+        except rec.OutputError as exc:
+            result.status = "failed"
+            result.failure = {"component": None, "variable": None, "time_s": None, "kind": "io",
+                              "message": str(exc)}
+            result.message = str(exc)
+        except KeyboardInterrupt as exc:  # a SIGINT without (or past) the CLI's handler
+            interrupted = exc
+            result.status = "failed"
+            result.failure = {"component": None, "variable": None, "time_s": None, "kind": "interrupted",
+                              "message": "interrupted (KeyboardInterrupt)"}
+            result.message = "interrupted (KeyboardInterrupt)"
         except Exception as exc:  # noqa: BLE001 -- keep what was done, report the rest
             result.status = "failed"
             result.failure = {"component": None, "variable": None, "time_s": None, "kind": "exception",
                               "message": f"{type(exc).__name__}: {exc}"}
             result.message = f"master failed: {type(exc).__name__}: {exc}"
+        if result.verdict is None:
+            result.verdict = not_judged(f"not judged: the run {result.status} before the cut-off")
         result.rows = session.recorder.rows if session.recorder is not None else 0
         result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
         result.plant_time_s = session.plant.step_time_s
@@ -709,9 +807,14 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                                 "called on any instance (not even terminate/freeInstance); the instances are "
                                 "left allocated (freeing a pythonfmu 0.7.0 instance after fmi2Fatal corrupts "
                                 "the process's memory)")
+        if session.abandoned:
+            result.notes.append("a doStep did not return in time and was abandoned: no further FMI function was "
+                                "called on any instance; the instances are left allocated and the call may still "
+                                "run in its thread (a command-line run exits without waiting for it)")
+        result.abandoned = session.abandoned
         if session.recorder is not None:
             session.recorder.close()
-        if plot and result.rows >= 2:
+        if plot and result.rows >= 2 and (result.failure or {}).get("kind") != "io":
             try:
                 png = plot_run(result, session, out_dir / "trajectories.png")
                 if png is not None:
@@ -720,6 +823,8 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                 result.notes.append(f"plot failed: {type(exc).__name__}: {exc}")
     result.wall_time_s = time.perf_counter() - wall0
     rec.write_summary(out_dir / "summary.json", result.summary())
+    if interrupted is not None:
+        raise interrupted
     return result
 
 

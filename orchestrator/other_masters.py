@@ -46,7 +46,7 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
                step_size_s: float = 0.5, stop_time_s: Optional[float] = None,
                settings: Optional[MasterSettings] = None,
                overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
-               plot: bool = True) -> RunResult:
+               plot: bool = True, limits=None) -> RunResult:
     """Run a scenario with a constant step in Jacobi order (module docstring).
 
     Parameters
@@ -104,7 +104,7 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
                           f"step {step_size_s!r} s)", burning, kind="no-cutoff")
 
     return _run(structure, model_descriptions, out_dir, settings or structure.master, overrides, plot,
-                "jacobi", loop)
+                "jacobi", loop, limits)
 
 
 def run_fmpy_ssp(ssp_file: Path, start_time_s: float, stop_time_s: float, step_size_s: float = 0.5) -> dict:

@@ -225,6 +225,15 @@ class MasterSettings:
                                             ("gamma_deg", "gamma_f_deg"))
     #: Scenario events (``Event`` children of MasterSettings), by time.
     events: tuple[Event, ...] = ()
+    #: Verdict tolerances ``((plant output, largest |terminal error|), ...)``; () = the defaults of
+    #: orchestrator/verdict.py (by the controller's guidance order).
+    tolerances: tuple[tuple[str, float], ...] = ()
+
+
+#: Largest accepted steps per stage (the report: 400) and extra steps (default 50): more is a typo
+#: that would run for hours.
+MAX_STEPS_PER_STAGE = 100_000
+MAX_EXTRA_STEPS = 100_000
 
 
 #: MasterSettings attribute in XML -> (field, type).
@@ -242,6 +251,7 @@ _MASTER_ATTRS: dict[str, tuple[str, type]] = {
     "stageTimeParameter": ("stage_time_parameter", str),
     "startTimeParameter": ("start_time_parameter", str),
     "statusOutput": ("status_output", str),
+    "tolerances": ("tolerances", tuple),
 }
 
 
@@ -516,9 +526,17 @@ def _master_settings(root: etree._Element, display: str) -> MasterSettings:
                 v = int(raw)
             except ValueError:
                 raise SSPError(display, _describe(el, attr), f"{attr} must be an integer") from None
-            if v < (0 if attr == "maxExtraSteps" else 1):
-                raise SSPError(display, _describe(el, attr), f"{attr} = {v} is out of range")
+            lo, hi = (0, MAX_EXTRA_STEPS) if attr == "maxExtraSteps" else (1, MAX_STEPS_PER_STAGE)
+            if not lo <= v <= hi:
+                raise SSPError(display, _describe(el, attr), f"{attr} = {v} is out of range (expected {lo} to {hi})")
             changes[fname] = v
+        elif typ is tuple:
+            from orchestrator.verdict import parse_tolerances
+
+            try:
+                changes[fname] = parse_tolerances(raw)
+            except ValueError as exc:
+                raise SSPError(display, _describe(el, attr), str(exc)) from None
         else:
             changes[fname] = raw
     events = []
@@ -994,8 +1012,8 @@ def check_overrides(structure: SystemStructure, model_descriptions: Mapping[str,
     ------
     SSPError
         Naming ``component.variable`` (file ``overrides``) for an unknown
-        component or variable, a variable that is not a settable parameter or
-        input, or a value of the wrong type.
+        component or variable, a variable that is not a settable parameter (inputs
+        are refused: their values come from connections), or a value of the wrong type.
     """
     out: dict[str, dict[str, Any]] = {}
     names = [c.name for c in structure.components]
@@ -1008,7 +1026,10 @@ def check_overrides(structure: SystemStructure, model_descriptions: Mapping[str,
             where = f"{comp}.{var}"
             if v is None:
                 raise SSPError("overrides", where, "unknown parameter: no such variable in the FMU")
-            if v.causality not in ("parameter", "input") or v.variability == "constant":
+            if v.causality == "input":
+                raise SSPError("overrides", where, "an input, not a parameter: its value comes from its "
+                               "connection (or its start value); --set changes parameters only")
+            if v.causality != "parameter" or v.variability == "constant":
                 raise SSPError("overrides", where, f"causality {v.causality!r}: not a settable parameter")
             try:
                 out.setdefault(comp, {})[var] = _coerce(value, v.type)
@@ -1136,9 +1157,23 @@ def read_scenario(path: Path, workdir: Path, fmu_dirs: Optional[Sequence[Path]] 
         structure = locate_fmus(structure, default_fmu_dirs() if fmu_dirs is None else fmu_dirs)
     else:
         raise SSPError(path, "", "expected an .ssp archive or an .ssd file")
-    mds = read_model_descriptions(structure)
-    structure = check_against_fmus(structure, mds)
+    try:
+        mds = read_model_descriptions(structure)
+        structure = check_against_fmus(structure, mds)
+    except SSPError as exc:
+        if structure.archive is not None:  # name the archive member, not the unpack folder (removed later)
+            raise _in_archive(exc, Path(workdir) / "ssp", path) from None
+        raise
     return structure, mds
+
+
+def _in_archive(exc: SSPError, unpacked: Path, archive: Path) -> SSPError:
+    """``exc`` with paths inside the unpack folder ``unpacked`` named as ``archive!member``."""
+    def fix(text: str) -> str:
+        for root in {str(unpacked), str(unpacked.resolve())}:
+            text = text.replace(root + "/", f"{archive}!")
+        return text
+    return SSPError(fix(exc.file), fix(exc.element), fix(exc.detail))
 
 
 def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:

@@ -164,3 +164,45 @@ class StepCaller:
             self._jobs.put(None)
             self._thread.join(timeout=1.0)
         self._thread = None
+
+
+class RunLimits:
+    """Limits of one run: wall time, per-step wall clock, and an outside stop request.
+
+    Parameters
+    ----------
+    max_wall_time_s : float, optional
+        The run stops (status ``timeout``, rows kept) once its wall time exceeds this, s.
+    max_step_wall_time_s : float, optional
+        A doStep that does not return within this is abandoned (status ``timeout``), s.
+    stop : StopRequest, optional
+        Checked between steps (SIGTERM/SIGINT: status ``failed``, kind ``terminated`` /
+        ``interrupted``).
+    """
+
+    def __init__(self, max_wall_time_s: Optional[float] = None, max_step_wall_time_s: Optional[float] = None,
+                 stop: Optional[StopRequest] = None) -> None:
+        for name, v in (("max_wall_time_s", max_wall_time_s), ("max_step_wall_time_s", max_step_wall_time_s)):
+            if v is not None and not (v > 0.0 and v < float("inf")):
+                raise ValueError(f"{name} = {v!r}: expected a finite number > 0")
+        self.max_wall_time_s = max_wall_time_s
+        self.max_step_wall_time_s = max_step_wall_time_s
+        self.stop = stop
+        self.deadline: Optional[float] = None
+
+    def start(self) -> None:
+        """Start the wall clock (the deadline counts from here)."""
+        if self.max_wall_time_s is not None:
+            self.deadline = time.monotonic() + self.max_wall_time_s
+
+    def caller(self) -> StepCaller:
+        """A :class:`StepCaller` enforcing these limits."""
+        return StepCaller(self.max_step_wall_time_s, self.deadline, self.stop)
+
+    def check(self) -> Optional[str]:
+        """Between steps: ``"wall_timeout"``, the stop's reason, or None to go on."""
+        if self.stop:
+            return self.stop.reason
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            return "wall_timeout"
+        return None

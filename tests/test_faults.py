@@ -48,13 +48,13 @@ def popen(*args, cwd: Path, tmpdir: Path | None = None) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_rows(csv: Path, n: int, proc: subprocess.Popen, timeout: float = 30.0) -> None:
-    """Wait until ``csv`` has ``n`` data rows (the run is under way)."""
+def _wait_rows(csv: Path, n: int, proc: subprocess.Popen, timeout: float = 30.0, below: int = 10**9) -> None:
+    """Wait until ``csv`` has ``n`` to ``below - 1`` data rows (the run is under way)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         if proc.poll() is not None:
             raise AssertionError(f"the run ended early (rc {proc.returncode}): {proc.stderr.read()[-2000:]}")
-        if csv.exists() and len(csv.read_text().splitlines()) > n:
+        if csv.exists() and n < len(csv.read_text().splitlines()) <= below:
             return
         time.sleep(0.05)
     raise AssertionError(f"{csv} did not reach {n} rows in {timeout} s")
@@ -91,11 +91,12 @@ def test_killed_rerun_leaves_a_running_summary_not_the_previous_one_and_next_sta
     out, tmpdir = tmp_path / "R", tmp_path / "tmp"
     p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, tmpdir=tmpdir)
     assert p.returncode == 0, p.stderr
-    assert json.loads((out / "summary.json").read_text())["status"] == "ok"
+    first = json.loads((out / "summary.json").read_text())
+    assert first["status"] == "ok"
     proc = popen("run", ssd, "--out", out, "--no-plot", "--set", "command.step_sleep_s=0.3", cwd=tmp_path,
                  tmpdir=tmpdir)
     try:
-        _wait_rows(out / "trajectory.csv", 3, proc)
+        _wait_rows(out / "trajectory.csv", 3, proc, below=first["rows"] - 10)  # the new run's CSV
         s = json.loads((out / "summary.json").read_text())
         assert s["status"] == "running", s["status"]
         assert s["pid"] == proc.pid
@@ -187,18 +188,19 @@ def _limit_file_size(nbytes: int):
 
 
 def test_full_disk_leaves_whole_rows_names_the_file_and_exits_5(tmp_path, fmus):
-    """Files limited to 24 kB (RLIMIT_FSIZE: the writes fail as on a full disk).
+    """Files limited to 400 kB (RLIMIT_FSIZE: writes past it fail as on a full disk; the largest
+    file unpacked from the FMUs is 346 kB), a CSV of 2,401 rows of ~210 bytes.
 
     Before: the last CSV row was cut in half and the error ('[Errno 27] File too large',
     as '[Errno 28] No space left on device') named no file and exited 2."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="100" stepsStage2="100" {WIDE}')
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="1200" stepsStage2="1200" {WIDE}')
     out = tmp_path / "out"
-    p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, preexec_fn=_limit_file_size(24_000))
+    p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, preexec_fn=_limit_file_size(400_000))
     assert p.returncode == 5, (p.returncode, p.stderr)
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "trajectory.csv" in lines[0] and "Traceback" not in p.stderr, p.stderr
     rows = _rows_whole(out / "trajectory.csv")
-    assert 5 < rows < 201
+    assert 1000 < rows < 2401
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed" and s["failure"]["kind"] == "io" and s["rows"] == rows
 
@@ -384,14 +386,19 @@ def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus, case):
 # ----------------------------------------------------------------------
 # The master's answer to each injected fault (fault-injection FMU; hang above)
 
-@pytest.mark.parametrize("mode", ["discard", "nan", "inf"])
-def test_injected_faults_fail_cleanly_naming_the_component(tmp_path, fmus, mode):
+@pytest.mark.parametrize("mode, blamed, words", [("discard", "command", ["injected failure"]),
+                                                  ("nan", "command", ["alpha_deg is NaN"]),
+                                                  ("inf", "vehicle", ["input alpha_deg = inf", "expected a finite"])])
+def test_injected_faults_fail_cleanly_naming_the_component(tmp_path, fmus, mode, blamed, words):
+    """discard and NaN: the controller is named; inf: the vehicle refuses its out-of-range input
+    at doStep (a discard naming the variable and the value)."""
     ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', fail_at_step=4,
                     fail_mode=mode)
     p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path)
     assert p.returncode == 1, (p.returncode, p.stderr)
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert s["status"] == "failed" and s["failure"]["component"] == "command"
+    assert s["status"] == "failed" and s["failure"]["component"] == blamed
+    assert all(w in s["message"] for w in words), s["message"]
     assert s["verdict"]["met"] is None
     assert _rows_whole(tmp_path / "out" / "trajectory.csv") == 4
 
