@@ -43,7 +43,12 @@ from typing import Any, Callable, Mapping, Optional, Sequence, TextIO
 import numpy as np
 
 from orchestrator.dispersions import DispersionSet, load_dispersions
-from orchestrator.store import RunStore
+from orchestrator.store import RunStore, StoreLock
+
+#: The store's file name in the campaign folder.
+STORE_NAME = "campaign.sqlite"
+#: Run statuses stored as failed (the others -- ok, missed_target -- are finished runs with a verdict).
+FAILED_STATUSES = ("failed", "error", "fatal", "discard", "timeout", "running")
 
 #: Default dispersion file (relative to the repository root).
 DEFAULT_DISPERSIONS = Path(__file__).resolve().parent.parent / "ssp" / "dispersions" / "default.json"
@@ -178,7 +183,7 @@ def execute_run(runner: Runner, spec: dict) -> dict:
             raise TypeError(f"runner returned {type(outputs).__name__}, expected a dict")
         outputs = dict(outputs)
         run_status = str(outputs.get("status", "ok"))
-        ok = run_status not in ("failed", "error", "fatal", "discard")
+        ok = run_status not in FAILED_STATUSES
         error = "" if ok else str(outputs.get("reason") or outputs.get("message") or outputs.get("error")
                                   or f"run status {run_status!r}")
     except Exception as exc:  # noqa: BLE001 -- recorded as a failed run, with its traceback
@@ -278,12 +283,27 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
     -------
     CampaignResult
     """
-    from distributed import as_completed
-
     t_start = time.perf_counter()
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    store = RunStore(out / "campaign.sqlite", identity=config.identity())
+    lock = StoreLock(out).acquire()  # a second campaign on this folder: StoreError, one line
+    try:
+        store = RunStore(out / STORE_NAME, identity=config.identity())
+    except BaseException:
+        lock.release()
+        raise
+    try:
+        return _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after,
+                             progress, plots)
+    finally:
+        store.close()
+        lock.release()
+
+
+def _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after, progress,
+                  plots) -> CampaignResult:
+    from distributed import as_completed
+
     own_client = client is None
     cluster = None
     run_ids = range(config.runs)
@@ -367,7 +387,6 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
     _write_json_atomic(result.summary_path, summary)
     if plots:
         result.plot_paths = plot_campaign(store, config.controllers, out)
-    store.close()
     return result
 
 
@@ -397,6 +416,10 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
         rows = list(store.rows(c))
         ok = [r for r in rows if r.status == "ok"]
         errs = {k: [_terminal(r.outputs, k) for r in ok] for k in TOLERANCES}
+        verdicts = {"met": 0, "missed": 0, "not_judged": 0}
+        for r in ok:
+            met = (r.outputs.get("verdict") or {}).get("met")
+            verdicts["met" if met is True else "missed" if met is False else "not_judged"] += 1
         within = [all(v is not None and abs(v) <= TOLERANCES[k] for k, v in
                       ((k, _terminal(r.outputs, k)) for k in TOLERANCES)) for r in ok]
         per[c] = {
@@ -407,6 +430,7 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
             "final_time_s": _stats([r.outputs.get("final_time_s") for r in ok]),
             "terminal_error": {k: _stats(v) for k, v in errs.items()},
             "within_tolerances": int(sum(within)),
+            "verdicts": verdicts,
             "wall_time_s": _stats([r.wall_time_s for r in rows]),
         }
     return {
@@ -579,7 +603,7 @@ def master_run(spec: dict) -> dict:
         ``final_weight_lb``, ``terminal_error``, ...). Raises only if the run cannot start
         (bad scenario or overrides), which :func:`execute_run` records as a failed run.
     """
-    import tempfile
+    import shutil
     from dataclasses import replace
 
     from orchestrator import master, ssp
@@ -590,7 +614,11 @@ def master_run(spec: dict) -> dict:
         scenario = spec["scenario_for"][label]
     elif label == OPENLOOP:
         scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
-    with tempfile.TemporaryDirectory(prefix="campaign_run_") as work:
+    from orchestrator import runtemp
+    from orchestrator.stopping import RunLimits
+
+    work = runtemp.make_temp_dir("campaign_run_")
+    try:
         fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
         structure, mds = ssp.read_scenario(Path(scenario), Path(work), fmu_dirs)
         overrides = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
@@ -599,9 +627,12 @@ def master_run(spec: dict) -> dict:
         if n:
             settings = replace(settings, steps_stage1=int(n), steps_stage2=int(n))
         out = Path(spec["out_dir"]) if spec.get("out_dir") else Path(work) / "run"
+        limits = RunLimits(max_step_wall_time_s=spec.get("max_step_wall_time_s"))
         result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
-                                         plot=False)
+                                         plot=False, limits=limits)
         summary = result.summary()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     summary.setdefault("reason", summary.get("message", ""))
     return summary
 
@@ -632,6 +663,47 @@ def parse_controllers(text: str) -> tuple[tuple[str, ...], dict[str, str]]:
     return tuple(labels), scenario_for
 
 
+def check_controller_labels(controllers: Sequence[str], scenario_for: Mapping[str, str]) -> None:
+    """Refuse, before anything is dispatched, a label that is no guidance order, ``openloop`` or LABEL=SCENARIO."""
+    from fmus.guidance.law import ORDERS
+
+    for label in controllers:
+        if label != OPENLOOP and label not in scenario_for and label not in ORDERS:
+            raise ValueError(f"--controllers: {label!r} is not a guidance order ({', '.join(ORDERS)}), "
+                             f"{OPENLOOP!r} or LABEL=SCENARIO")
+
+
+def preflight(config: CampaignConfig) -> None:
+    """Read each controller's scenario and check the first draw's overrides, before any dispatch.
+
+    Raises
+    ------
+    ValueError
+        One line: the scenario cannot be read, or a dispersed parameter or a controller
+        does not fit it.
+    """
+    import shutil
+
+    from orchestrator import runtemp, ssp
+
+    for c in config.controllers:
+        spec = config.spec(0, c)
+        scenario = spec["scenario"]
+        if c in (spec.get("scenario_for") or {}):
+            scenario = spec["scenario_for"][c]
+        elif c == OPENLOOP:
+            scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
+        work = runtemp.make_temp_dir("orchestrator_preflight_")
+        try:
+            fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
+            structure, mds = ssp.read_scenario(Path(scenario), work, fmu_dirs)
+            ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
+        except ssp.SSPError as exc:
+            raise ValueError(f"controller {c!r}: {exc}") from None
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``campaign`` subcommand's options to ``parser``."""
     parser.add_argument("scenario", help="scenario file (.ssp or .ssd)")
@@ -657,6 +729,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where the FMUs of an .ssd are (repeatable; default ./build, then <repo>/build)")
     parser.add_argument("--keep-run-files", action="store_true",
                         help="keep each run's CSV and summary under OUT/runs/")
+    parser.add_argument("--max-step-wall-time", type=float, default=None, metavar="S",
+                        help="abandon a run whose doStep does not return within S s (stored as failed, timeout)")
     parser.add_argument("--runner", default="master", choices=("master", "synthetic"),
                         help="'master' (the FMUs) or 'synthetic' (a stand-in, to check a cluster)")
 
@@ -668,9 +742,16 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--runs = {args.runs}: expected >= 1")
         if args.seed < 0:
             raise ValueError(f"--seed = {args.seed}: expected >= 0")
-        if args.steps_per_stage is not None and args.steps_per_stage < 1:
-            raise ValueError(f"--steps-per-stage = {args.steps_per_stage}: expected >= 1")
+        from orchestrator.ssp import MAX_STEPS_PER_STAGE
+
+        if args.steps_per_stage is not None and not 1 <= args.steps_per_stage <= MAX_STEPS_PER_STAGE:
+            raise ValueError(f"--steps-per-stage = {args.steps_per_stage}: expected 1 to {MAX_STEPS_PER_STAGE}")
+        if args.max_step_wall_time is not None and not (math.isfinite(args.max_step_wall_time)
+                                                        and args.max_step_wall_time > 0):
+            raise ValueError(f"--max-step-wall-time = {args.max_step_wall_time}: expected a number of seconds > 0")
         controllers, scenario_for = parse_controllers(args.controllers)
+        if args.runner == "master":
+            check_controller_labels(controllers, scenario_for)
         extra: dict[str, Any] = {}
         if scenario_for:
             extra["scenario_for"] = scenario_for
@@ -678,12 +759,19 @@ def main(args: argparse.Namespace) -> int:
             extra["openloop_scenario"] = str(args.openloop_scenario)
         if args.fmu_dir:
             extra["fmu_dirs"] = [str(Path(d).resolve()) for d in args.fmu_dir]
+        if args.max_step_wall_time is not None:
+            extra["max_step_wall_time_s"] = float(args.max_step_wall_time)
         dispersions = load_dispersions(args.dispersions)
         runner = resolve_runner(args.runner)
         config = CampaignConfig(scenario=str(args.scenario), runs=args.runs, seed=args.seed,
                                 controllers=controllers, dispersions=dispersions, out_dir=args.out,
                                 steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files,
                                 extra=extra)
+        from orchestrator import runtemp
+
+        runtemp.sweep_dead()
+        if args.runner == "master":
+            preflight(config)
         result = run_campaign(config, runner, scheduler=args.scheduler, workers=args.workers)
     except (ValueError, OSError, RuntimeError) as exc:
         print(f"campaign: error: {exc}", file=sys.stderr)
@@ -693,7 +781,8 @@ def main(args: argparse.Namespace) -> int:
           f"summary {result.summary_path}")
     for c, s in result.summary["per_controller"].items():
         w = s["final_weight_lb"]
-        print(f"  {c:12s} ok {s['ok']}/{s['runs']}, within tolerances {s['within_tolerances']}, "
+        v = s["verdicts"]
+        print(f"  {c:12s} ok {s['ok']}/{s['runs']}, target met {v['met']}, missed {v['missed']}, "
               f"final weight {w.get('mean', math.nan):.0f} +- {w.get('std', math.nan):.0f} lb")
     total_failed = sum(s["failed"] for s in result.summary["per_controller"].values())
     return 0 if result.status == "complete" and total_failed == 0 else 1
