@@ -5,7 +5,7 @@
     scenarios ``ssp/*.ssd`` into ``build/<name>.ssp`` with them.
 ``run FILE``
     Run one scenario (``.ssp`` archive or ``.ssd`` file) with the Gauss-Seidel
-    master (orchestrator/master.py). For an ``.ssd``, each component's FMU is
+    master (orchestrator/master/run.py). For an ``.ssd``, each component's FMU is
     looked for at its ``source`` relative to the SSD (the archive layout
     ``resources/X.fmu``), then as ``X.fmu`` in each ``--fmu-dir`` (default:
     ``./build``, then ``<repository>/build``). Writes ``trajectory.csv``,
@@ -13,10 +13,10 @@
     ``results/<scenario name>``).
 ``jacobi FILE``
     The same scenario under a plain fixed-step Jacobi master
-    (orchestrator/other_masters.py), for checking the FMUs under another master.
+    (orchestrator/master/run.py), for checking the FMUs under another master.
 ``compare``, ``campaign``
-    Registered when their modules (orchestrator/compare.py,
-    orchestrator/campaign.py) are present.
+    Registered when their packages (orchestrator/comparison,
+    orchestrator/campaign) are present.
 
 Exit codes (the same for ``run``, ``jacobi`` and, where they apply, the other commands):
 
@@ -83,10 +83,10 @@ def positive_seconds(text: str) -> float:
     return v
 
 
-#: Optional subcommands: module -> help. A module provides add_arguments(parser) and main(args) -> int.
+#: Optional subcommands: name -> (module, help). A module provides add_arguments(parser) and main(args) -> int.
 OPTIONAL_COMMANDS = {
-    "compare": "the report's comparison (Tables 7.1, 7.2, 8.1, 8.2)",
-    "campaign": "dispersion campaigns",
+    "compare": ("orchestrator.comparison", "the report's comparison (Tables 7.1, 7.2, 8.1, 8.2)"),
+    "campaign": ("orchestrator.campaign", "dispersion campaigns"),
 }
 
 
@@ -154,7 +154,7 @@ def _print_result(result: Any, out: Path) -> None:
 
 def _check_steps(args: argparse.Namespace) -> None:
     """Refuse step counts outside the limits (one line naming the option)."""
-    from orchestrator.ssp import MAX_EXTRA_STEPS, MAX_STEPS_PER_STAGE
+    from orchestrator.master.settings import MAX_EXTRA_STEPS, MAX_STEPS_PER_STAGE
 
     for flag, v, lo, hi in (("--steps-per-stage", args.steps_per_stage, 1, MAX_STEPS_PER_STAGE),
                             ("--steps-stage1", args.steps_stage1, 1, MAX_STEPS_PER_STAGE),
@@ -166,7 +166,8 @@ def _check_steps(args: argparse.Namespace) -> None:
 
 def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
     """``run``/``jacobi``: read, check, run; return the exit code (module docstring)."""
-    from orchestrator import master, recorder, runtemp, ssp
+    from orchestrator import master, runtemp, ssp
+    from orchestrator.master import recorder
     from orchestrator.stopping import RunLimits, stop_on_signals
 
     work = None
@@ -179,17 +180,16 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
             limits = RunLimits(args.max_wall_time, args.max_step_wall_time, stop)
             runtemp.sweep_dead()
             work = runtemp.make_temp_dir("orchestrator_run_")
-            structure, mds = ssp.read_scenario(args.scenario, work, args.fmu_dir)
+            sc = master.load_scenario(args.scenario, work, args.fmu_dir)
+            structure, mds = sc.structure, sc.model_descriptions
             typed = ssp.check_overrides(structure, mds, overrides)
             out = args.out or Path("results") / (structure.name + ("-jacobi" if jacobi else ""))
             if jacobi:
-                from orchestrator import other_masters
-
-                result = other_masters.run_jacobi(structure, mds, out, step_size_s=args.step_size,
-                                                  stop_time_s=args.stop_time, overrides=typed,
-                                                  plot=not args.no_plot, limits=limits)
+                result = master.run_jacobi(structure, mds, out, step_size_s=args.step_size,
+                                           stop_time_s=args.stop_time, settings=sc.settings, overrides=typed,
+                                           plot=not args.no_plot, limits=limits)
             else:
-                settings = structure.master
+                settings = sc.settings
                 n1 = args.steps_stage1 or args.steps_per_stage
                 n2 = args.steps_stage2 or args.steps_per_stage
                 settings = replace(settings, steps_stage1=n1 or settings.steps_stage1,
@@ -252,14 +252,14 @@ def build_parser(argv: Optional[Sequence[str]] = None) -> argparse.ArgumentParse
     p = sub.add_parser("jacobi", help="run a scenario with a plain fixed-step Jacobi master")
     add_run_arguments(p, jacobi=True)
     p.set_defaults(func=lambda a: run_main(a, jacobi=True))
-    for name, help_ in OPTIONAL_COMMANDS.items():
+    for name, (module, help_) in OPTIONAL_COMMANDS.items():
         if not (load_all or first == name):
             sub.add_parser(name, help=help_)
             continue
         try:
-            mod = importlib.import_module(f"orchestrator.{name}")
+            mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:
-            if exc.name == f"orchestrator.{name}":
+            if exc.name == module:
                 continue
             p = sub.add_parser(name, help=f"{help_} (unavailable: {exc})")
             p.set_defaults(func=lambda a, e=exc, n=name: _unavailable(n, e))

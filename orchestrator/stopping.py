@@ -206,3 +206,16 @@ class RunLimits:
         if self.deadline is not None and time.monotonic() > self.deadline:
             return "wall_timeout"
         return None
+
+
+def stop_message(kind: str, t: float, limits: Optional[RunLimits], rows: int, elapsed_s: float = float("nan")) -> str:
+    """One line: why the run stopped at ``t`` (a limit or a signal)."""
+    lim = limits or RunLimits()
+    if kind == "wall_timeout":
+        return (f"stopped at t = {t!r} s after {rows} rows: the run's wall time exceeded --max-wall-time = "
+                f"{lim.max_wall_time_s!r} s")
+    if kind == "step_timeout":
+        return (f"no answer after {elapsed_s:.1f} s, over --max-step-wall-time = {lim.max_step_wall_time_s!r} s "
+                "(the instance is abandoned: no further FMI call)")
+    sig = {"terminated": "SIGTERM", "interrupted": "SIGINT"}.get(kind, kind)
+    return f"stopped at t = {t!r} s after {rows} rows: {kind} ({sig})"
