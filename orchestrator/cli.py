@@ -166,9 +166,9 @@ def _check_steps(args: argparse.Namespace) -> None:
 
 def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
     """``run``/``jacobi``: read, check, run; return the exit code (module docstring)."""
-    from orchestrator import master, runtemp, ssp
-    from orchestrator.master import recorder
-    from orchestrator.stopping import RunLimits, stop_on_signals
+    from orchestrator import master, ssp
+    from orchestrator.master import recorder, runtemp
+    from orchestrator.master.stopping import RunLimits, stop_on_signals
 
     work = None
     result = None

@@ -46,8 +46,12 @@ def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def command_ssd(*, command_params: Mapping[str, object] = {}, vehicle_params: Mapping[str, object] = {},  # noqa: B006
                 extra_connections: str = "", master_attrs: str = 'stepsStage1="400" stepsStage2="400"',
-                command_connectors: str = "", start_time: str = "35.0", system_bindings: str = "") -> str:
+                command_connectors: str = "", start_time: str = "35.0", system_bindings: str = "",
+                tolerances: str = "h_ft=1e9 V_ft_s=1e9 gamma_deg=1e9") -> str:
     """SSD text: the real Vehicle and the Command test controller, the report's default case.
+
+    ``tolerances`` (MasterSettings, the verdict): wide by default, since a constant command does
+    not reach the targets; "" for the master's defaults.
 
     ``command_params``/``vehicle_params`` go inline (Real unless the value is an
     int (Integer) or a str (String)); ``system_bindings`` is a system-level
@@ -125,7 +129,7 @@ def command_ssd(*, command_params: Mapping[str, object] = {}, vehicle_params: Ma
   <ssd:DefaultExperiment startTime="{start_time}">
     <ssd:Annotations>
       <ssc:Annotation type="org.als-hjb-guidance.master">
-        <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1" plant="vehicle" controller="command" {master_attrs}/>
+        <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1" plant="vehicle" controller="command" {master_attrs}{f' tolerances="{tolerances}"' if tolerances else ""}/>
       </ssc:Annotation>
     </ssd:Annotations>
   </ssd:DefaultExperiment>

@@ -23,11 +23,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import recorder
 from tests.conftest_master import REPO, command_ssd, make_scenario, test_fmus  # noqa: F401 (fixture)
 
-#: Tolerances for Command runs that should end "ok": a constant alpha does not reach the targets.
-WIDE = 'tolerances="h_ft=1e9 V_ft_s=1e9 gamma_deg=1e9"'
 
 
 def _env(tmpdir: Path | None = None) -> dict:
@@ -76,9 +73,13 @@ def fmus(built_fmus, test_fmus):  # noqa: F811
     return {"Vehicle": built_fmus["Vehicle"], "Command": test_fmus["Command"]}
 
 
-def _scenario(tmp_path: Path, fmus, attrs: str = 'stepsStage1="20" stepsStage2="20"', **params) -> Path:
+def _scenario(tmp_path: Path, fmus, attrs: str = 'stepsStage1="20" stepsStage2="20"', tolerances: str | None = None,
+              **params) -> Path:
+    """Vehicle + Command (alpha 5 deg, t_f_pred 380 s): reaches its cut-off; Command's wide default
+    tolerances (tests/conftest_master.py) make it "ok" unless ``tolerances`` are given."""
     params = {"alpha_command_deg": 5.0, "t_f_pred_command_s": 380.0, **params}
-    return make_scenario(tmp_path / "s", fmus, command_ssd(command_params=params, master_attrs=attrs))
+    kw = {} if tolerances is None else {"tolerances": tolerances}
+    return make_scenario(tmp_path / "s", fmus, command_ssd(command_params=params, master_attrs=attrs, **kw))
 
 
 # ----------------------------------------------------------------------
@@ -87,7 +88,7 @@ def _scenario(tmp_path: Path, fmus, attrs: str = 'stepsStage1="20" stepsStage2="
 def test_killed_rerun_leaves_a_running_summary_not_the_previous_one_and_next_start_sweeps_temp(tmp_path, fmus):
     """Before: R/summary.json still said "ok" (the previous run) beside the new run's CSV;
     the kill -9 leaked the run's temp folders and nothing swept them."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}')
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"')
     out, tmpdir = tmp_path / "R", tmp_path / "tmp"
     p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, tmpdir=tmpdir)
     assert p.returncode == 0, p.stderr
@@ -131,7 +132,7 @@ def test_killed_rerun_leaves_a_running_summary_not_the_previous_one_and_next_sta
 def test_unbounded_work_and_inputs_are_refused_in_one_line(tmp_path, fmus, args, needle):
     """Before: the first four ran until killed (one data row, no summary, no message);
     --set on an input was accepted and put inf (lift, drag of alpha = 1e300 rad) in the CSV."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}')
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"')
     t0 = time.monotonic()
     p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", *args, cwd=tmp_path, timeout=40)
     assert time.monotonic() - t0 < 30
@@ -151,7 +152,7 @@ def test_ssd_steps_over_the_limit_is_a_scenario_error(tmp_path, fmus):
 
 def test_max_wall_time_stops_with_status_timeout_and_keeps_the_rows(tmp_path, fmus):
     """Before: no such option (usage error); a slow run ran to its end."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', step_sleep_s=0.1)
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.1)
     out = tmp_path / "out"
     p = cli("run", ssd, "--out", out, "--no-plot", "--max-wall-time", "1.5", cwd=tmp_path)
     assert p.returncode == 4, (p.returncode, p.stderr)
@@ -163,7 +164,7 @@ def test_max_wall_time_stops_with_status_timeout_and_keeps_the_rows(tmp_path, fm
 
 def test_hung_fmu_is_stopped_by_the_per_step_wall_clock_limit(tmp_path, fmus):
     """A controller that does not return from doStep 5: before, the run hung for ever."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', fail_at_step=5,
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', fail_at_step=5,
                     fail_mode="hang", hang_s=120.0)
     out, tmpdir = tmp_path / "out", tmp_path / "tmp"
     t0 = time.monotonic()
@@ -193,7 +194,7 @@ def test_full_disk_leaves_whole_rows_names_the_file_and_exits_5(tmp_path, fmus):
 
     Before: the last CSV row was cut in half and the error ('[Errno 27] File too large',
     as '[Errno 28] No space left on device') named no file and exited 2."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="1200" stepsStage2="1200" {WIDE}')
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="1200" stepsStage2="1200"')
     out = tmp_path / "out"
     p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, preexec_fn=_limit_file_size(400_000))
     assert p.returncode == 5, (p.returncode, p.stderr)
@@ -284,7 +285,8 @@ def test_unreachable_target_is_missed_target_with_exit_3(closed_loop, tmp_path):
 
 
 def test_command_missing_its_targets_is_missed_target(tmp_path, fmus):
-    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20" tolerances="h_ft=1 V_ft_s=0.1 gamma_deg=0.001"')
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"',
+                    tolerances="h_ft=1 V_ft_s=0.1 gamma_deg=0.001")
     p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path)
     assert p.returncode == 3, (p.returncode, p.stderr)
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -297,7 +299,7 @@ def test_command_missing_its_targets_is_missed_target(tmp_path, fmus):
 @pytest.mark.parametrize("sig, rc", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_sigterm_and_sigint_leave_a_failed_summary_and_no_temp_folders(tmp_path, fmus, sig, rc):
     """Before (SIGTERM): no summary and two temp folders leaked."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', step_sleep_s=0.2)
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.2)
     out, tmpdir = tmp_path / "out", tmp_path / "tmp"
     proc = popen("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, tmpdir=tmpdir)
     try:
@@ -365,7 +367,7 @@ def _archive(ssd: Path, arc: Path, edit=lambda t: t, extra: dict | None = None) 
 def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus, case):
     """Before: 'error: /tmp/orchestrator_run_zeux55dl/ssp/resources/Broken.fmu: not a valid FMU (zip)
     archive' named the unpack folder, removed by then; now the archive member is named."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', fail_at_step=3,
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', fail_at_step=3,
                     fail_mode="discard")
     if case == "broken_fmu":
         arc = _archive(ssd, tmp_path / "case.ssp", lambda t: t.replace("resources/Command.fmu", "resources/Broken.fmu"),
@@ -392,7 +394,7 @@ def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus, case):
 def test_injected_faults_fail_cleanly_naming_the_component(tmp_path, fmus, mode, blamed, words):
     """discard and NaN: the controller is named; inf: the vehicle refuses its out-of-range input
     at doStep (a discard naming the variable and the value)."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20" {WIDE}', fail_at_step=4,
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', fail_at_step=4,
                     fail_mode=mode)
     p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path)
     assert p.returncode == 1, (p.returncode, p.stderr)
@@ -403,18 +405,26 @@ def test_injected_faults_fail_cleanly_naming_the_component(tmp_path, fmus, mode,
     assert _rows_whole(tmp_path / "out" / "trajectory.csv") == 4
 
 
-def test_fmi2_error_status_is_a_failed_step_naming_the_component():
-    """fmi2Error is unreachable from a pythonfmu FMU: a fake slave returns it."""
-    from fmpy.fmi2 import FMICallException
+@pytest.mark.parametrize("status, kind, fatal", [(3, "fmi2Error", False), (4, "fmi2Fatal", True)])
+def test_fmi2_error_and_fatal_status_fail_the_step_naming_the_component(status, kind, fatal):
+    """fmi2Error is unreachable from a pythonfmu FMU: a fake slave returns it (and fmi2Fatal)."""
+    from fmpy.fmi1 import FMICallException
 
-    from orchestrator.master.session import FmuComponent, StepFailure, step_component  # noqa: F401
+    from orchestrator.master.errors import StepFailure
+    from orchestrator.master.instance import FmuComponent
+    from orchestrator.master.session import Session
+    from orchestrator.master.stopping import StepCaller
 
     class Fake:
         def doStep(self, **kw):
-            raise FMICallException("fmi2DoStep", 3)
+            raise FMICallException("fmi2DoStep", status)
 
     comp = FmuComponent.__new__(FmuComponent)
     comp.name, comp.slave, comp.step_time_s, comp.steps, comp._sink = "ctl", Fake(), 0.0, 0, {"ctl": []}
+    session = Session.__new__(Session)
+    session.caller, session.limits, session.recorder, session.fatal, session.abandoned = StepCaller(), None, None, \
+        False, False
     with pytest.raises(StepFailure) as e:
-        step_component(comp, 1.0, 0.5)
-    assert e.value.kind == "fmi2Error" and e.value.component == "ctl"
+        session.step_component(comp, 1.0, 0.5)
+    assert e.value.kind == kind and e.value.component == "ctl" and "doStep(t = 1.0 s" in str(e.value)
+    assert session.fatal is fatal  # after fmi2Fatal no further FMI call is made

@@ -1,17 +1,17 @@
-"""Temp folders of dead runs are swept (orchestrator/runtemp.py), those of live ones never."""
+"""Temp folders of dead runs are swept (orchestrator/master/runtemp.py), those of live ones never."""
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
 
-from orchestrator import runtemp
+from orchestrator.master import runtemp
 
 
 def test_folder_of_a_dead_process_is_swept_live_and_foreign_ones_kept(tmp_path):
     mine = runtemp.make_temp_dir(root=tmp_path)
     assert runtemp.owner_alive(mine) is True
-    code = ("import sys; from pathlib import Path; from orchestrator import runtemp; "
+    code = ("import sys; from pathlib import Path; from orchestrator.master import runtemp; "
             "print(runtemp.make_temp_dir('campaign_run_', root=Path(sys.argv[1])))")
     dead = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True,
                           check=True).stdout.strip()

@@ -1,4 +1,4 @@
-"""Stopping a run (orchestrator/stopping.py): signal flags and the per-call wall-clock limit."""
+"""Stopping a run (orchestrator/master/stopping.py): signal flags and the per-call wall-clock limit."""
 from __future__ import annotations
 
 import os
@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from orchestrator.stopping import StepAbandoned, StepCaller, StopRequest, stop_on_signals
+from orchestrator.master.stopping import StepAbandoned, StepCaller, StopRequest, stop_on_signals
 
 
 def test_sigterm_sets_the_flag_and_the_old_handler_comes_back():
@@ -48,7 +48,7 @@ def test_hung_call_is_abandoned_after_the_limit_and_no_further_call_is_made():
 
 
 def test_deadline_and_stop_request_abandon_a_hung_call(monkeypatch):
-    import orchestrator.stopping as st
+    import orchestrator.master.stopping as st
 
     release = threading.Event()
     c = StepCaller(deadline=time.monotonic() + 0.2)

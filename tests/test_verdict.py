@@ -1,4 +1,4 @@
-"""The verdict of a run (orchestrator/verdict.py): terminal errors against tolerances.
+"""The verdict of a run (orchestrator/master/verdict.py): terminal errors against tolerances.
 
 References: the report's Table 7.1 rows as produced (README): the zeroth-order row
 (36.93 ft, -0.2218 deg) meets the zeroth-order defaults, the first-order rows
@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-from orchestrator.verdict import (FIRST_ORDER_TOLERANCES, default_tolerances, describe_missed, parse_tolerances,
+from orchestrator.master.verdict import (FIRST_ORDER_TOLERANCES, default_tolerances, describe_missed, parse_tolerances,
                                   verdict)
 
 ZEROTH_ROW = {"h_ft": 36.93, "V_ft_s": 0.0, "gamma_deg": -0.2218}

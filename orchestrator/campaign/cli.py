@@ -59,7 +59,8 @@ def preflight(config: CampaignConfig) -> None:
     """
     import shutil
 
-    from orchestrator import master, runtemp, ssp
+    from orchestrator import master, ssp
+    from orchestrator.master import runtemp
 
     for c in config.controllers:
         spec = config.spec(0, c)
@@ -148,7 +149,7 @@ def main(args: argparse.Namespace) -> int:
                                 controllers=controllers, dispersions=dispersions, out_dir=args.out,
                                 steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files,
                                 extra=extra)
-        from orchestrator import runtemp
+        from orchestrator.master import runtemp
 
         runtemp.sweep_dead()
         if args.runner == "master":

@@ -130,8 +130,9 @@ def master_run(spec: dict) -> dict:
     import shutil
     from dataclasses import replace
 
-    from orchestrator import master, runtemp, ssp
-    from orchestrator.stopping import RunLimits
+    from orchestrator import master, ssp
+    from orchestrator.master import runtemp
+    from orchestrator.master.stopping import RunLimits
 
     scenario = spec["scenario"]
     label = spec.get("controller")

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
-from orchestrator.verdict import default_tolerances, describe_missed, verdict
+from orchestrator.master.verdict import default_tolerances, describe_missed, verdict
 
 if TYPE_CHECKING:
     from orchestrator.master.session import Session
@@ -53,7 +53,7 @@ class RunResult:
     failure : dict or None
         ``component``, ``variable``, ``time_s``, ``kind``, ``message`` of a failure.
     verdict : dict or None
-        Terminal errors against the tolerances (orchestrator/verdict.py); ``met`` None
+        Terminal errors against the tolerances (orchestrator/master/verdict.py); ``met`` None
         when the run ended before the cut-off.
     pid, started_at_unix_s : int, float
         The process that ran it and when it started (UNIX time, s).

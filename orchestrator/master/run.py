@@ -38,7 +38,7 @@ output) stop the run cleanly: the rows so far stay on disk, the summary says
 ``failed`` with the component, the variable, the time and the FMU's last log
 message. ``summary.json`` says ``running`` from the first moment (a previous
 summary and plot are removed first) and is replaced atomically at the end.
-Limits (:class:`~orchestrator.stopping.RunLimits`): a wall-time limit and a
+Limits (:class:`~orchestrator.master.stopping.RunLimits`): a wall-time limit and a
 per-doStep wall-clock limit (status ``timeout``; a hung doStep is abandoned,
 no further FMI call is made), and a stop request (SIGTERM/SIGINT from the
 command line) honoured between steps (status ``failed``, kind ``terminated`` /
@@ -66,8 +66,8 @@ from orchestrator.master.result import RunResult, _status_counts, finish_termina
 from orchestrator.master.schedules import FixedStepSchedule, ScheduleError, StagedAscentSchedule
 from orchestrator.master.session import Session
 from orchestrator.master.settings import MasterSettings, settings_of
-from orchestrator.stopping import RunLimits
-from orchestrator.verdict import not_judged
+from orchestrator.master.stopping import RunLimits
+from orchestrator.master.verdict import not_judged
 from orchestrator.ssp import SystemStructure
 
 #: Give-up time of the Jacobi master when the scenario has no stopTime, s.
@@ -93,7 +93,7 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
     plot : bool, optional
         Write the PNG.
     limits : RunLimits, optional
-        Wall-time and per-step limits, an outside stop request (orchestrator/stopping.py).
+        Wall-time and per-step limits, an outside stop request (orchestrator/master/stopping.py).
 
     Returns
     -------

@@ -6,9 +6,9 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional
 
-from orchestrator import runtemp
+from orchestrator.master import runtemp
 from orchestrator.master import recorder as rec
-from orchestrator.stopping import RunLimits, StepAbandoned, StepCaller, stop_message
+from orchestrator.master.stopping import RunLimits, StepAbandoned, StepCaller, stop_message
 from orchestrator.master.errors import MasterError, StepFailure
 from orchestrator.master.instance import _STATUS_LABEL, FmuComponent, pin_fmus_package
 from orchestrator.master.settings import MasterSettings

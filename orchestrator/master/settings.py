@@ -12,7 +12,7 @@ role names of the few variables the master must know: ``tfPredOutput``
 ``weightOutput`` (lb), ``cutoffTimeOutput`` (s), ``stageTimeParameter`` (s),
 ``startTimeParameter`` (s) of the plant, ``statusOutput`` of the controller
 (counted per value in the summary), ``tolerances`` of the verdict
-(``"h_ft=1 V_ft_s=0.1 gamma_deg=0.001"``; default: orchestrator/verdict.py, by
+(``"h_ft=1 V_ft_s=0.1 gamma_deg=0.001"``; default: orchestrator/master/verdict.py, by
 the controller's guidance order). Steps per stage are at most
 :data:`MAX_STEPS_PER_STAGE`, extra steps at most :data:`MAX_EXTRA_STEPS`. ``Event`` children change a variable at a
 time (:class:`Event`). Example::
@@ -34,7 +34,7 @@ from lxml import etree
 from orchestrator.ssp import SSPError, SystemStructure, parse_fragment, read_scenario
 from orchestrator.ssp.parameters import coerce_value
 from orchestrator.ssp.xmlio import _tag
-from orchestrator.verdict import parse_tolerances
+from orchestrator.master.verdict import parse_tolerances
 
 #: Annotation type of the master settings.
 MASTER_ANNOTATION_TYPE = "org.als-hjb-guidance.master"
@@ -85,7 +85,7 @@ class MasterSettings:
     #: Scenario events (``Event`` children of MasterSettings), by time.
     events: tuple[Event, ...] = ()
     #: Verdict tolerances ``((plant output, largest |terminal error|), ...)``; () = the defaults of
-    #: orchestrator/verdict.py (by the controller's guidance order).
+    #: orchestrator/master/verdict.py (by the controller's guidance order).
     tolerances: tuple[tuple[str, float], ...] = ()
 
 
