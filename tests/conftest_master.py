@@ -129,7 +129,7 @@ def command_ssd(*, command_params: Mapping[str, object] = {}, vehicle_params: Ma
   <ssd:DefaultExperiment startTime="{start_time}">
     <ssd:Annotations>
       <ssc:Annotation type="org.als-hjb-guidance.master">
-        <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1" plant="vehicle" controller="command" {master_attrs}{f' tolerances="{tolerances}"' if tolerances else ""}/>
+        <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1" plant="vehicle" controller="command"{f' tolerances="{tolerances}"' if tolerances else ""} {master_attrs}/>
       </ssc:Annotation>
     </ssd:Annotations>
   </ssd:DefaultExperiment>

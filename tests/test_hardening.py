@@ -444,7 +444,7 @@ def test_property_bad_vehicle_parameters_fail_cleanly_naming_the_parameter(comma
     result = master.run_gauss_seidel(structure, mds, Path(tempfile.mkdtemp(dir=tmp_path)),
                                      overrides={"vehicle": values}, plot=False)
     assert time.perf_counter() - t0 < 30.0
-    assert result.status in ("ok", "failed")
+    assert result.status in ("ok", "missed_target", "failed")
     if result.status == "failed":
         assert result.message and result.failure is not None
         if result.failure.get("kind") == "initialization":
@@ -488,7 +488,7 @@ def test_property_bad_guidance_parameters_fail_cleanly(closed_loop_scenario, tmp
     t0 = time.perf_counter()
     result = master.run_gauss_seidel(structure, mds, out, overrides={"guidance": values}, plot=False)
     assert time.perf_counter() - t0 < 60.0
-    assert result.status in ("ok", "failed")
+    assert result.status in ("ok", "missed_target", "failed")
     if result.status == "failed":
         assert result.message and result.failure is not None
     header, data = recorder.read_csv(out / "trajectory.csv")

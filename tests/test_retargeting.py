@@ -144,7 +144,9 @@ def test_h_f_changed_mid_flight_is_reached_as_if_targeted_from_the_start(
     ref = _run(_closed_loop(tmp_path / "b", built_fmus, order=order), tmp_path / "b", steps,
                {"guidance": {"h_f_ft": H_NEW_FT}})
     for r in (moved, ref):
-        assert r.status == "ok", r.message
+        # at 60-100 steps per stage the errors exceed the default verdict tolerances (1 ft, 0.001 deg for
+        # first_pulse): a reached cut-off either way; the accuracy is checked below against this test's own
+        assert r.status in ("ok", "missed_target"), r.message
         assert r.targets["h_ft"] == H_NEW_FT  # read back from the guidance at the end
         # converged at every step (3: frozen, the end game of closed_loop.ssd's freeze_time_to_go_s)
         assert set(r.controller_status_counts) <= {"0", "3"}
@@ -171,7 +173,8 @@ def test_unreachable_target_mid_flight_falls_back_to_last_good_solution_alpha_fi
     ends at the velocity cut-off (a reason is logged, the run is not an FMI error)."""
     ev = '<m:Event time="340" component="guidance" variable="h_f_ft" value="3000000"/>'
     r = _run(_closed_loop(tmp_path / "a", built_fmus, events=ev), tmp_path / "a", 40)
-    assert r.status == "ok", r.message
+    assert r.status == "missed_target", r.message  # issue 15: an unreachable target is not a success
+    assert r.verdict["met"] is False and "h_ft" in r.verdict["missed"]
     assert r.controller_status_counts.get("1", 0) >= 1 and "2" not in r.controller_status_counts
     t, status = _column(r, "guidance.status")
     _, alpha = _column(r, "guidance.alpha_deg")
