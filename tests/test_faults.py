@@ -428,3 +428,13 @@ def test_fmi2_error_and_fatal_status_fail_the_step_naming_the_component(status, 
         session.step_component(comp, 1.0, 0.5)
     assert e.value.kind == kind and e.value.component == "ctl" and "doStep(t = 1.0 s" in str(e.value)
     assert session.fatal is fatal  # after fmi2Fatal no further FMI call is made
+
+
+def test_a_run_that_cannot_start_leaves_a_failed_summary_not_a_running_one(tmp_path, fmus):
+    """The master refuses the roles (no such output): exit 2, and the summary says failed."""
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20" tfPredOutput="no_such_output"')
+    out = tmp_path / "out"
+    p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path)
+    assert p.returncode == 2 and "no_such_output" in p.stderr, p.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["failure"]["kind"] == "configuration"

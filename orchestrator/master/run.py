@@ -140,7 +140,13 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     limits.start()
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     interrupted: Optional[BaseException] = None
-    with Session(structure, model_descriptions, out_dir, settings) as session:
+    try:
+        session_cm = Session(structure, model_descriptions, out_dir, settings)
+    except BaseException as exc:  # cannot start (MasterError, an FMU that does not instantiate): say so, re-raise
+        _end(out_dir, result, wall0, {"component": None, "variable": None, "time_s": None, "kind": "configuration",
+                                      "message": f"{type(exc).__name__}: {exc}"})
+        raise
+    with session_cm as session:
         session.limits = limits
         session.caller = limits.caller()
         try:
@@ -190,7 +196,7 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                               "message": f"{type(exc).__name__}: {exc}"}
             result.message = f"master failed: {type(exc).__name__}: {exc}"
         if result.verdict is None:
-            result.verdict = not_judged(f"not judged: the run {result.status} before the cut-off")
+            result.verdict = not_judged(f"not judged: no cut-off (status {result.status})")
         result.rows = session.recorder.rows if session.recorder is not None else 0
         result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
         result.plant_time_s = session.plant.step_time_s
@@ -214,10 +220,32 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             except Exception as exc:  # noqa: BLE001 -- a plot must not hide the run's outcome
                 result.notes.append(f"plot failed: {type(exc).__name__}: {exc}")
     result.wall_time_s = time.perf_counter() - wall0
-    rec.write_summary(out_dir / "summary.json", result.summary())
+    try:
+        rec.write_summary(out_dir / "summary.json", result.summary())
+    except rec.OutputError:
+        _unlink(out_dir / "summary.json")  # no 'running' summary may outlive the run
+        raise
     if interrupted is not None:
         raise interrupted
     return result
+
+
+def _end(out_dir: Path, result: RunResult, wall0: float, failure: dict) -> None:
+    """Replace the ``running`` summary of a run that could not start by a ``failed`` one (never raises)."""
+    result.status, result.failure, result.message = "failed", failure, failure["message"]
+    result.verdict = not_judged("not judged: the run could not start")
+    result.wall_time_s = time.perf_counter() - wall0
+    try:
+        rec.write_summary(out_dir / "summary.json", result.summary())
+    except rec.OutputError:
+        _unlink(out_dir / "summary.json")
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _gauss_seidel_loop(session: Session, result: RunResult, t0: float) -> None:
