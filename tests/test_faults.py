@@ -438,3 +438,28 @@ def test_a_run_that_cannot_start_leaves_a_failed_summary_not_a_running_one(tmp_p
     assert p.returncode == 2 and "no_such_output" in p.stderr, p.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed" and s["failure"]["kind"] == "configuration"
+
+
+def test_campaign_summary_counts_verdicts_per_controller(tmp_path):
+    """A missed target is a finished run (stored ok, with its verdict), counted per controller;
+    a run that stopped on a timeout is a failed row."""
+    from orchestrator.campaign import CampaignConfig, CampaignResult, summarize
+    from orchestrator.campaign.config import DEFAULT_DISPERSIONS
+    from orchestrator.campaign.dispersions import load_dispersions
+    from orchestrator.campaign.executor import execute_run
+    from orchestrator.campaign.store import RunStore
+
+    outs = {0: {"status": "ok", "verdict": {"met": True}}, 1: {"status": "missed_target", "verdict": {"met": False}},
+            2: {"status": "timeout", "message": "stopped by --max-wall-time", "verdict": {"met": None}}}
+    store = RunStore(tmp_path / "campaign.sqlite")
+    for run_id, o in outs.items():
+        res = execute_run(lambda spec, o=o: dict(o), {"run_id": run_id, "controller": "zeroth"})
+        store.insert(run_id, "zeroth", 1, {}, res["outputs"], res["status"], res["error"])
+    cfg = CampaignConfig(scenario="x.ssd", runs=3, seed=1, controllers=("zeroth",),
+                         dispersions=load_dispersions(DEFAULT_DISPERSIONS), out_dir=tmp_path)
+    res = CampaignResult(status="complete", message="", requested=3, submitted=3, stored=3, duplicates=0,
+                         failed=1, wall_time_s=1.0, run_time_s=1.0, runs_per_minute=180.0, workers=1)
+    per = summarize(store, cfg, res)["per_controller"]["zeroth"]
+    assert per["ok"] == 2 and per["failed"] == 1
+    assert per["verdicts"] == {"met": 1, "missed": 1, "not_judged": 0}
+    assert "max-wall-time" in per["failures"][0]["error"]
