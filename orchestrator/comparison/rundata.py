@@ -120,6 +120,8 @@ def method_result(run: RunData, compute_time_s: Optional[float] = None) -> tb.Me
         if not math.isfinite(compute_time_s):
             compute_time_s = _num(s.get("guidance_time_s"))
     status = s.get("status", "missing")
+    if status == "missed_target":  # a finished flight: the table shows its terminal errors (issue 15 verdict)
+        status = "ok"
     if status != "ok":
         status = f"{status}: {s.get('message', '')}"
     return tb.MethodResult(

@@ -147,7 +147,7 @@ def run_all(specs: Sequence[RunSpec], jobs: int, progress: Progress, t_start: fl
     def done(method: str, summary: dict, wall: float) -> None:
         summaries[method] = summary
         walls[method] = wall
-        if summary.get("status") == "ok":
+        if summary.get("status") in ("ok", "missed_target"):
             what = (f"t_f = {_num(summary.get('final_time_s')):.2f} s, "
                     f"weight_f = {_num(summary.get('final_weight_lb')):,.0f} lb")
         else:
