@@ -152,14 +152,14 @@ def test_ssd_steps_over_the_limit_is_a_scenario_error(tmp_path, fmus):
 
 def test_max_wall_time_stops_with_status_timeout_and_keeps_the_rows(tmp_path, fmus):
     """Before: no such option (usage error); a slow run ran to its end."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.1)
+    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.25)  # >= 10 s of steps
     out = tmp_path / "out"
-    p = cli("run", ssd, "--out", out, "--no-plot", "--max-wall-time", "1.5", cwd=tmp_path)
+    p = cli("run", ssd, "--out", out, "--no-plot", "--max-wall-time", "4", cwd=tmp_path)
     assert p.returncode == 4, (p.returncode, p.stderr)
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "timeout" and "--max-wall-time" in s["message"]
     rows = _rows_whole(out / "trajectory.csv")
-    assert rows == s["rows"] and 3 <= rows < 41
+    assert rows == s["rows"] and 1 <= rows < 41  # the wall time counts from the start (setup included)
 
 
 def test_hung_fmu_is_stopped_by_the_per_step_wall_clock_limit(tmp_path, fmus):
