@@ -88,7 +88,7 @@ def _scenario(tmp_path: Path, fmus, attrs: str = 'stepsStage1="20" stepsStage2="
 def test_killed_rerun_leaves_a_running_summary_not_the_previous_one_and_next_start_sweeps_temp(tmp_path, fmus):
     """Before: R/summary.json still said "ok" (the previous run) beside the new run's CSV;
     the kill -9 leaked the run's temp folders and nothing swept them."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"')
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"')
     out, tmpdir = tmp_path / "R", tmp_path / "tmp"
     p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, tmpdir=tmpdir)
     assert p.returncode == 0, p.stderr
@@ -132,7 +132,7 @@ def test_killed_rerun_leaves_a_running_summary_not_the_previous_one_and_next_sta
 def test_unbounded_work_and_inputs_are_refused_in_one_line(tmp_path, fmus, args, needle):
     """Before: the first four ran until killed (one data row, no summary, no message);
     --set on an input was accepted and put inf (lift, drag of alpha = 1e300 rad) in the CSV."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"')
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"')
     t0 = time.monotonic()
     p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", *args, cwd=tmp_path, timeout=40)
     assert time.monotonic() - t0 < 30
@@ -152,7 +152,7 @@ def test_ssd_steps_over_the_limit_is_a_scenario_error(tmp_path, fmus):
 
 def test_max_wall_time_stops_with_status_timeout_and_keeps_the_rows(tmp_path, fmus):
     """Before: no such option (usage error); a slow run ran to its end."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.25)  # >= 10 s of steps
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.25)  # >= 10 s of steps
     out = tmp_path / "out"
     p = cli("run", ssd, "--out", out, "--no-plot", "--max-wall-time", "4", cwd=tmp_path)
     assert p.returncode == 4, (p.returncode, p.stderr)
@@ -164,7 +164,7 @@ def test_max_wall_time_stops_with_status_timeout_and_keeps_the_rows(tmp_path, fm
 
 def test_hung_fmu_is_stopped_by_the_per_step_wall_clock_limit(tmp_path, fmus):
     """A controller that does not return from doStep 5: before, the run hung for ever."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', fail_at_step=5,
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"', fail_at_step=5,
                     fail_mode="hang", hang_s=120.0)
     out, tmpdir = tmp_path / "out", tmp_path / "tmp"
     t0 = time.monotonic()
@@ -194,7 +194,7 @@ def test_full_disk_leaves_whole_rows_names_the_file_and_exits_5(tmp_path, fmus):
 
     Before: the last CSV row was cut in half and the error ('[Errno 27] File too large',
     as '[Errno 28] No space left on device') named no file and exited 2."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="1200" stepsStage2="1200"')
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="1200" stepsStage2="1200"')
     out = tmp_path / "out"
     p = cli("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, preexec_fn=_limit_file_size(400_000))
     assert p.returncode == 5, (p.returncode, p.stderr)
@@ -299,7 +299,7 @@ def test_command_missing_its_targets_is_missed_target(tmp_path, fmus):
 @pytest.mark.parametrize("sig, rc", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_sigterm_and_sigint_leave_a_failed_summary_and_no_temp_folders(tmp_path, fmus, sig, rc):
     """Before (SIGTERM): no summary and two temp folders leaked."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.2)
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"', step_sleep_s=0.2)
     out, tmpdir = tmp_path / "out", tmp_path / "tmp"
     proc = popen("run", ssd, "--out", out, "--no-plot", cwd=tmp_path, tmpdir=tmpdir)
     try:
@@ -367,7 +367,7 @@ def _archive(ssd: Path, arc: Path, edit=lambda t: t, extra: dict | None = None) 
 def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus, case):
     """Before: 'error: /tmp/orchestrator_run_zeux55dl/ssp/resources/Broken.fmu: not a valid FMU (zip)
     archive' named the unpack folder, removed by then; now the archive member is named."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', fail_at_step=3,
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"', fail_at_step=3,
                     fail_mode="discard")
     if case == "broken_fmu":
         arc = _archive(ssd, tmp_path / "case.ssp", lambda t: t.replace("resources/Command.fmu", "resources/Broken.fmu"),
@@ -394,7 +394,7 @@ def test_messages_do_not_name_removed_temp_folders(tmp_path, fmus, case):
 def test_injected_faults_fail_cleanly_naming_the_component(tmp_path, fmus, mode, blamed, words):
     """discard and NaN: the controller is named; inf: the vehicle refuses its out-of-range input
     at doStep (a discard naming the variable and the value)."""
-    ssd = _scenario(tmp_path, fmus, f'stepsStage1="20" stepsStage2="20"', fail_at_step=4,
+    ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"', fail_at_step=4,
                     fail_mode=mode)
     p = cli("run", ssd, "--out", tmp_path / "out", "--no-plot", cwd=tmp_path)
     assert p.returncode == 1, (p.returncode, p.stderr)
