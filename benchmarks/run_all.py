@@ -44,7 +44,6 @@ sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
 
-import fmus  # noqa: E402,F401  (pin the package before any pythonfmu FMU is instantiated)
 
 from orchestrator.comparison.orders import CHAPTER_7_ORDERS as ORDERS  # noqa: E402 (a selection of fmus.guidance.law.ORDERS)
 

@@ -13,7 +13,7 @@ Modules
 ``errors``          :class:`MasterError` (cannot start), :class:`StepFailure` (failed during a run)
 """
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.instance import FmuComponent, pin_fmus_package
+from orchestrator.master.instance import FmuComponent
 from orchestrator.master.result import RunResult
 from orchestrator.master.run import DEFAULT_STOP_TIME_S, run_gauss_seidel, run_jacobi
 from orchestrator.master.schedules import (MIN_STEP_S, FixedStepSchedule, ScheduleError, StagedAscentSchedule, Step,
@@ -25,5 +25,5 @@ from orchestrator.master.settings import (MASTER_ANNOTATION_TYPE, MASTER_NS, Eve
 __all__ = ["DEFAULT_STOP_TIME_S", "Event", "FixedStepSchedule", "FmuComponent", "MASTER_ANNOTATION_TYPE", "MASTER_NS",
            "MIN_STEP_S", "MasterError", "MasterSettings", "RunResult", "Scenario", "ScheduleError", "Session",
            "StagedAscentSchedule", "Step", "StepFailure", "check_settings", "jacobi_times", "load_scenario",
-           "parse_settings", "pin_fmus_package", "run_gauss_seidel", "run_jacobi", "settings_of", "stage1_times",
+           "parse_settings", "run_gauss_seidel", "run_jacobi", "settings_of", "stage1_times",
            "stage2_step"]

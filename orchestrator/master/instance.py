@@ -176,29 +176,3 @@ class FmuComponent:
             self.slave.freeInstance()
         except Exception:  # noqa: BLE001
             pass
-
-
-def pin_fmus_package() -> Optional[str]:
-    """Import the installed ``fmus`` package before any pythonfmu FMU is instantiated; return its folder.
-
-    pythonfmu FMUs run in this process's interpreter and share ``sys.modules``.
-    Each instantiation puts the FMU's extracted ``resources`` folder (holding a
-    copy of ``fmus``) first on ``sys.path``; without this, the first FMU's copy
-    would serve every FMU of every later run in the process, and would vanish
-    when its run's scratch folder is removed. Pinning makes all FMUs use one
-    copy, recorded in the summary (``fmus_package``). None if not installed
-    (or if ``fmus`` resolves to a namespace folder, e.g. a folder of FMUs named
-    ``fmus`` in the working directory: that is not imported).
-    """
-    import importlib
-    import importlib.util
-    import sys
-
-    mod = sys.modules.get("fmus")
-    if mod is None:
-        spec = importlib.util.find_spec("fmus")
-        if spec is None or spec.origin is None:  # not installed, or a namespace folder named fmus
-            return None
-        mod = importlib.import_module("fmus")
-    origin = getattr(mod, "__file__", None)
-    return str(Path(origin).resolve().parent) if origin else None

@@ -153,7 +153,6 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             session.open_recorder()
             session.initialize(start, overrides)
             result.scenario["parameters_applied"] = session.applied
-            result.scenario["fmus_package"] = session.fmus_package
             rec.write_summary(out_dir / "summary.json", result.summary())  # still running, with the parameters
             st = settings.start_time_parameter
             if st in session.plant.variables:

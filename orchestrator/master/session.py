@@ -10,7 +10,7 @@ from orchestrator.master import runtemp
 from orchestrator.master import recorder as rec
 from orchestrator.master.stopping import RunLimits, StepAbandoned, StepCaller, stop_message
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.instance import _STATUS_LABEL, FmuComponent, pin_fmus_package
+from orchestrator.master.instance import _STATUS_LABEL, FmuComponent
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure, effective_parameters
 
@@ -54,7 +54,6 @@ class Session:
 
     def _setup(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
                settings: MasterSettings) -> None:
-        self.fmus_package = pin_fmus_package()
         for c in structure.components:
             self.components[c.name] = FmuComponent(c.name, c.fmu, model_descriptions[c.name], Path(self._tmp),
                                                    self.log_sink)

@@ -46,14 +46,14 @@ from orchestrator.ssp.errors import SSPError
 from orchestrator.ssp.model import (Annotation, Component, Connection, Connector, ParameterValue, SystemStructure,
                                     Unit)
 from orchestrator.ssp.parameters import check_overrides, effective_parameters, read_ssv
-from orchestrator.ssp.resolve import (REPO_ROOT, check_against_fmus, convert_parameter, default_fmu_dirs, locate_fmus,
-                                      read_model_descriptions)
+from orchestrator.ssp.resolve import (REPO_ROOT, builtin_scenario, check_against_fmus, convert_parameter,
+                                      default_build_dir, default_fmu_dirs, locate_fmus, read_model_descriptions)
 from orchestrator.ssp.ssd import FMU_MIME, SSV_MIME, read_ssd
 from orchestrator.ssp.units import fmu_units, unit_conversion
 from orchestrator.ssp.xmlio import NS, load_schema, parse_fragment, parse_xml, refuse_doctype, secure_parser
 
 __all__ = ["Annotation", "Component", "Connection", "Connector", "FMU_MIME", "MAX_ENTRIES", "MAX_UNPACKED_BYTES",
-           "NS", "ParameterValue", "REPO_ROOT", "SSD_IN_ARCHIVE", "SSPError", "SSP_DIR", "SSV_MIME", "SystemStructure",
+           "NS", "ParameterValue", "REPO_ROOT", "builtin_scenario", "default_build_dir", "SSD_IN_ARCHIVE", "SSPError", "SSP_DIR", "SSV_MIME", "SystemStructure",
            "Unit", "check_against_fmus", "check_overrides", "convert_parameter", "default_fmu_dirs", "effective_parameters", "fmu_units",
            "load_schema", "locate_fmus", "pack_all", "pack_ssp", "parse_fragment", "parse_xml", "read_model_descriptions",
            "read_scenario", "read_ssd", "read_ssv", "refuse_doctype", "safe_extract", "secure_parser",

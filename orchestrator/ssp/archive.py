@@ -11,7 +11,8 @@ from typing import Optional, Sequence
 
 from orchestrator.ssp.errors import SSPError
 from orchestrator.ssp.model import SystemStructure
-from orchestrator.ssp.resolve import REPO_ROOT, check_against_fmus, default_fmu_dirs, locate_fmus, read_model_descriptions
+from orchestrator.ssp.resolve import (SSP_DIR, builtin_scenario, check_against_fmus, default_fmu_dirs, locate_fmus,
+                                      read_model_descriptions)
 from orchestrator.ssp.ssd import read_ssd
 
 
@@ -24,10 +25,6 @@ MAX_UNPACKED_BYTES = 512 * 1024 * 1024
 
 
 MAX_ENTRIES = 20000
-
-
-#: The project's scenario folder.
-SSP_DIR = REPO_ROOT / "ssp"
 
 
 def safe_extract(archive: Path, dest: Path, *, max_bytes: int = MAX_UNPACKED_BYTES,
@@ -122,9 +119,10 @@ def read_scenario(path: Path, workdir: Path, fmu_dirs: Optional[Sequence[Path]] 
     ------
     SSPError
     """
-    path = Path(path)
+    path = builtin_scenario(Path(path))
     if not path.exists():
-        raise SSPError(path, "", "file not found")
+        builtin = ", ".join(sorted(p.name for p in SSP_DIR.glob("*.ssd")))
+        raise SSPError(path, "", f"file not found (built-in scenarios, in {SSP_DIR}: {builtin})")
     if path.suffix.lower() == ".ssp":
         unpacked = safe_extract(path, Path(workdir) / "ssp")
         ssd = unpacked / SSD_IN_ARCHIVE

@@ -17,6 +17,41 @@ from orchestrator.ssp.xmlio import refuse_doctype
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
+def _scenario_dir() -> Path:
+    """The built-in scenarios: the package data ``orchestrator/scenarios`` of a regular install
+    (setup.py maps the repository's ``ssp/`` folder there), else ``<repository>/ssp``."""
+    import orchestrator
+
+    installed = Path(orchestrator.__file__).resolve().parent / "scenarios"
+    return installed if (installed / "closed_loop.ssd").is_file() else REPO_ROOT / "ssp"
+
+
+#: The project's scenario folder (built-in scenarios, parameter sets and dispersions).
+SSP_DIR = _scenario_dir()
+
+
+def default_build_dir() -> Path:
+    """Where ``compare`` builds by default: ``<repository>/build`` in a checkout, else ``./build``."""
+    return REPO_ROOT / "build" if (REPO_ROOT / "pyproject.toml").is_file() else Path.cwd() / "build"
+
+
+def builtin_scenario(path: Path) -> Path:
+    """``path``, or the built-in scenario it names when it does not exist.
+
+    A relative path that does not exist, written ``ssp/<file>`` (as in the
+    README) or ``<file>``, names the ``.ssd`` of :data:`SSP_DIR` if there is
+    one, so that ``run ssp/closed_loop.ssd`` works from any folder after an
+    install.
+    """
+    path = Path(path)
+    if path.exists() or path.is_absolute():
+        return path
+    parts = path.parts
+    rel = Path(*parts[1:]) if len(parts) > 1 and parts[0] == "ssp" else path
+    candidate = SSP_DIR / rel
+    return candidate if candidate.is_file() and candidate.suffix.lower() == ".ssd" else path
+
+
 def default_fmu_dirs() -> list[Path]:
     """Where FMUs of a bare ``.ssd`` are looked for after its own folder: ./build, <repo>/build."""
     out = [Path.cwd() / "build", REPO_ROOT / "build"]
