@@ -60,6 +60,18 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_MISSED_TARGET, EXIT_TIMEOUT, EXIT_IO = 0,
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
+#: The exit codes as the command-line help shows them.
+EXIT_CODES_HELP = """exit codes:
+  0    the cut-off was reached within the scenario's tolerances (status ok)
+  1    the run failed (an FMU refused or failed a step, a NaN, no cut-off): summary.json says why
+  2    a broken or unsupported scenario, or a refused option (usage, --set of an input, a limit on
+       work exceeded; campaign: a damaged store or a folder in use by another campaign)
+  3    missed target: cut-off reached, a terminal error outside its tolerance (status missed_target)
+  4    timeout: --max-wall-time or --max-step-wall-time exceeded (status timeout, rows kept)
+  5    a result file or folder could not be written (full disk, read-only): the message names it
+  130  SIGINT, 143 SIGTERM: status failed, kind interrupted / terminated, temp folders removed"""
+
+
 def exit_code(status: str, failure_kind: Optional[str] = None) -> int:
     """The exit code of a run's status (and failure kind)."""
     if status == "ok":
@@ -241,12 +253,14 @@ def build_parser(argv: Optional[Sequence[str]] = None) -> argparse.ArgumentParse
     from orchestrator import build
 
     parser = argparse.ArgumentParser(prog="python -m orchestrator",
-                                     description="FMI co-simulation of the ALS launch guidance (NASA CR-4568)")
+                                     description="FMI co-simulation of the ALS launch guidance (NASA CR-4568)",
+                                     epilog=EXIT_CODES_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("build", help="build the FMUs and pack the .ssp scenarios into build/")
     build.add_arguments(p)
     p.set_defaults(func=build.main)
-    p = sub.add_parser("run", help="run a scenario (.ssp or .ssd) with the Gauss-Seidel master")
+    p = sub.add_parser("run", help="run a scenario (.ssp or .ssd) with the Gauss-Seidel master",
+                       epilog=EXIT_CODES_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_arguments(p)
     p.set_defaults(func=run_main)
     p = sub.add_parser("jacobi", help="run a scenario with a plain fixed-step Jacobi master")

@@ -463,3 +463,12 @@ def test_campaign_summary_counts_verdicts_per_controller(tmp_path):
     assert per["ok"] == 2 and per["failed"] == 1
     assert per["verdicts"] == {"met": 1, "missed": 1, "not_judged": 0}
     assert "max-wall-time" in per["failures"][0]["error"]
+
+
+def test_cli_help_documents_every_exit_code(tmp_path):
+    p = cli("run", "--help", cwd=tmp_path)
+    assert p.returncode == 0
+    for code, word in (("0", "tolerances"), ("1", "failed"), ("2", "broken"), ("3", "missed"), ("4", "timeout"),
+                       ("5", "written"), ("130", "SIGINT"), ("143", "SIGTERM")):
+        assert any(ln.strip().startswith(code) and word in ln for ln in p.stdout.splitlines()) or \
+            f"{code} SIGTERM" in p.stdout, (code, p.stdout)
