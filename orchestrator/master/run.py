@@ -43,7 +43,7 @@ per-doStep wall-clock limit (status ``timeout``; a hung doStep is abandoned,
 no further FMI call is made), and a stop request (SIGTERM/SIGINT from the
 command line) honoured between steps (status ``failed``, kind ``terminated`` /
 ``interrupted``). A result file that cannot be written (full disk) fails the
-run with kind ``io``, naming the file. A run that reaches its cut-off is
+run with kind ``io``, naming the file. A staged run that reaches its cut-off is
 judged: terminal errors against the tolerances (``missed_target`` if outside).
 
 Terminal values are taken at the cut-off: time from the plant's
@@ -62,7 +62,8 @@ from typing import Any, Mapping, Optional
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.result import RunResult, _status_counts, finish_terminal, judge, plot_run, provenance
+from orchestrator.master.result import (RunResult, _status_counts, finish_terminal, judge, plot_outputs, plot_run,
+                                        provenance)
 from orchestrator.master.schedules import FixedStepSchedule, ScheduleError, StagedAscentSchedule
 from orchestrator.master.session import Session
 from orchestrator.master.settings import MasterSettings, settings_of
@@ -106,8 +107,13 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         :class:`~orchestrator.ssp.SSPError` if the run cannot start.
     """
     settings = settings if settings is not None else settings_of(structure, model_descriptions)
+    if settings.schedule == "fixed":
+        from orchestrator.master.fixed import run_fixed
+
+        return run_fixed(structure, model_descriptions, out_dir, settings=settings, overrides=overrides, plot=plot,
+                         limits=limits)
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
-                "gauss-seidel", _gauss_seidel_loop, limits)
+                "gauss-seidel", _gauss_seidel_loop, limits=limits)
 
 
 #: Failure kinds that make the status ``timeout`` (rows kept).
@@ -128,8 +134,29 @@ def _begin(out_dir: Path, result: RunResult) -> Path:
     return rec.write_summary(out_dir / "summary.json", result.summary())
 
 
+def _end(out_dir: Path, result: RunResult, wall0: float, failure: dict) -> None:
+    """Replace the ``running`` summary of a run that could not start by a ``failed`` one (never raises)."""
+    result.status, result.failure, result.message = "failed", failure, failure["message"]
+    result.verdict = not_judged("not judged: the run could not start")
+    result.wall_time_s = time.perf_counter() - wall0
+    try:
+        rec.write_summary(out_dir / "summary.json", result.summary())
+    except rec.OutputError:
+        _unlink(out_dir / "summary.json")
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop,
-         limits: Optional[RunLimits] = None) -> RunResult:
+         fixed: Optional[Any] = None, limits: Optional[RunLimits] = None) -> RunResult:
+    """The run frame shared by every schedule: session, recorder, initialization, the ``loop``,
+    failures, timings, plot and summary.json. ``fixed``: the :class:`~orchestrator.master.fixed.FixedPlan`
+    of a fixed-schedule run (no roles; inputs propagated at initialization), None for the staged ones."""
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
     limits = limits if limits is not None else RunLimits()
@@ -142,25 +169,39 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     interrupted: Optional[BaseException] = None
     try:
         session_cm = Session(structure, model_descriptions, out_dir, settings)
-    except BaseException as exc:  # cannot start (MasterError, an FMU that does not instantiate): say so, re-raise
+    except BaseException as exc:  # cannot start (an FMU that does not instantiate): say so, re-raise
         _end(out_dir, result, wall0, {"component": None, "variable": None, "time_s": None, "kind": "configuration",
                                       "message": f"{type(exc).__name__}: {exc}"})
         raise
     with session_cm as session:
         session.limits = limits
         session.caller = limits.caller()
+        if fixed is None:
+            try:
+                session.bind_roles()  # MasterError: the run cannot start
+            except BaseException as exc:
+                _end(out_dir, result, wall0, {"component": None, "variable": None, "time_s": None,
+                                              "kind": "configuration", "message": f"{type(exc).__name__}: {exc}"})
+                raise
         try:
             session.open_recorder()
-            session.initialize(start, overrides)
+            if fixed is None:
+                session.initialize(start, overrides)
+            else:
+                result.scenario["step_order"] = list(fixed.order)
+                session.initialize(start, overrides, order=fixed.order)
             result.scenario["parameters_applied"] = session.applied
             rec.write_summary(out_dir / "summary.json", result.summary())  # still running, with the parameters
             st = settings.start_time_parameter
-            if st in session.plant.variables:
+            if fixed is not None:
+                pass
+            elif st in session.plant.variables:
                 t0_plant = session.plant.get(st)
                 if abs(t0_plant - start) > 1e-9:
                     raise StepFailure(session.plant.name, start, f"the experiment starts at {start!r} s but the "
                                       f"plant's {st} = {t0_plant!r} s", st, kind="configuration")
-            result.staging_time_s = session.plant.get(settings.stage_time_parameter)
+            if fixed is None:
+                result.staging_time_s = session.plant.get(settings.stage_time_parameter)
             session.record(start)
             t_loop = time.perf_counter()
             result.setup_time_s = t_loop - wall0
@@ -172,7 +213,10 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                 result.notes.append(f"event at {ev.time_s!r} s not applied: the run ended before it "
                                     f"({ev.component}.{ev.variable} = {ev.value!r})")
             result.status = "ok"
-            judge(result, session)
+            if fixed is None:
+                judge(result, session)
+            else:
+                result.verdict = not_judged("not judged: the fixed schedule has no targets")
         except StepFailure as f:
             result.status = "timeout" if f.kind in TIMEOUT_KINDS else "failed"
             result.failure = {"component": f.component, "variable": f.variable, "time_s": f.time_s,
@@ -197,8 +241,10 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
         if result.verdict is None:
             result.verdict = not_judged(f"not judged: no cut-off (status {result.status})")
         result.rows = session.recorder.rows if session.recorder is not None else 0
-        result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
-        result.plant_time_s = session.plant.step_time_s
+        result.step_time_s = {n: c.step_time_s for n, c in session.components.items()}
+        if session.plant is not None:
+            result.guidance_time_s = sum(c.step_time_s for c in session.controllers)
+            result.plant_time_s = session.plant.step_time_s
         if session.fatal:
             result.notes.append("an FMU returned fmi2Fatal: as FMI 2.0 prescribes, no further FMI function was "
                                 "called on any instance (not even terminate/freeInstance); the instances are "
@@ -213,7 +259,8 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             session.recorder.close()
         if plot and result.rows >= 2 and (result.failure or {}).get("kind") != "io":
             try:
-                png = plot_run(result, session, out_dir / "trajectories.png")
+                png = plot_run(result, session, out_dir / "trajectories.png") if fixed is None else \
+                    plot_outputs(result, session, out_dir / "trajectories.png")
                 if png is not None:
                     result.files["plot"] = str(png)
             except Exception as exc:  # noqa: BLE001 -- a plot must not hide the run's outcome
@@ -227,24 +274,6 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     if interrupted is not None:
         raise interrupted
     return result
-
-
-def _end(out_dir: Path, result: RunResult, wall0: float, failure: dict) -> None:
-    """Replace the ``running`` summary of a run that could not start by a ``failed`` one (never raises)."""
-    result.status, result.failure, result.message = "failed", failure, failure["message"]
-    result.verdict = not_judged("not judged: the run could not start")
-    result.wall_time_s = time.perf_counter() - wall0
-    try:
-        rec.write_summary(out_dir / "summary.json", result.summary())
-    except rec.OutputError:
-        _unlink(out_dir / "summary.json")
-
-
-def _unlink(path: Path) -> None:
-    try:
-        path.unlink(missing_ok=True)
-    except OSError:
-        pass
 
 
 def _gauss_seidel_loop(session: Session, result: RunResult, t0: float) -> None:
@@ -336,7 +365,7 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
         result.notes.append(f"Jacobi master: constant step {step_size_s!r} s, every FMU stepped with the "
                             "outputs of the previous communication point")
         t = t0
-        schedule = FixedStepSchedule(t0, step_size_s, stop)
+        schedule = FixedStepSchedule(t0, step_size_s, stop, clip_to_stop=False)
         while not schedule.done:
             t_next = schedule.next_step(t).t_next_s
             snapshot = {n: dict(c.values) for n, c in session.components.items()}
@@ -359,4 +388,4 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
                           f"step {step_size_s!r} s)", burning, kind="no-cutoff")
 
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
-                "jacobi", loop, limits)
+                "jacobi", loop, limits=limits)
