@@ -190,7 +190,7 @@ def _limit_file_size(nbytes: int):
 
 def test_full_disk_leaves_whole_rows_names_the_file_and_exits_5(tmp_path, fmus):
     """Files limited to 400 kB (RLIMIT_FSIZE: writes past it fail as on a full disk; the largest
-    file unpacked from the FMUs is 346 kB), a CSV of 2,401 rows of ~210 bytes.
+    file unpacked from the FMUs is 346 kB), a CSV of 2,401 rows of a few hundred bytes.
 
     Before: the last CSV row was cut in half and the error ('[Errno 27] File too large',
     as '[Errno 28] No space left on device') named no file and exited 2."""
@@ -201,7 +201,9 @@ def test_full_disk_leaves_whole_rows_names_the_file_and_exits_5(tmp_path, fmus):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "trajectory.csv" in lines[0] and "Traceback" not in p.stderr, p.stderr
     rows = _rows_whole(out / "trajectory.csv")
-    assert 1000 < rows < 2401
+    data = (out / "trajectory.csv").read_bytes()
+    row_bytes = max(len(ln) for ln in data.splitlines(keepends=True))
+    assert 5 < rows < 2401 and 400_000 - 2 * row_bytes < len(data) <= 400_000  # cut back to the last whole row
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed" and s["failure"]["kind"] == "io" and s["rows"] == rows
 
