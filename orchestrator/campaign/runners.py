@@ -123,14 +123,16 @@ def master_run(spec: dict) -> dict:
     Returns
     -------
     dict
-        The master's summary (``status`` ``ok``/``failed``, ``final_time_s``,
+        The master's summary (``status`` ``ok``/``missed_target``/``timeout``/``failed``, ``final_time_s``,
         ``final_weight_lb``, ``terminal_error``, ...). Raises only if the run cannot start
         (bad scenario or overrides), which :func:`execute_run` records as a failed run.
     """
-    import tempfile
+    import shutil
     from dataclasses import replace
 
     from orchestrator import master, ssp
+    from orchestrator.master import runtemp
+    from orchestrator.master.stopping import RunLimits
 
     scenario = spec["scenario"]
     label = spec.get("controller")
@@ -138,7 +140,8 @@ def master_run(spec: dict) -> dict:
         scenario = spec["scenario_for"][label]
     elif label == OPENLOOP:
         scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
-    with tempfile.TemporaryDirectory(prefix="campaign_run_") as work:
+    work = runtemp.make_temp_dir("campaign_run_")  # swept by a later start if this worker is killed
+    try:
         fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
         sc = master.load_scenario(Path(scenario), Path(work), fmu_dirs)
         structure, mds, settings = sc.structure, sc.model_descriptions, sc.settings
@@ -147,8 +150,11 @@ def master_run(spec: dict) -> dict:
         if n:
             settings = replace(settings, steps_stage1=int(n), steps_stage2=int(n))
         out = Path(spec["out_dir"]) if spec.get("out_dir") else Path(work) / "run"
+        limits = RunLimits(max_step_wall_time_s=spec.get("max_step_wall_time_s"))
         result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
-                                         plot=False)
+                                         plot=False, limits=limits)
         summary = result.summary()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     summary.setdefault("reason", summary.get("message", ""))
     return summary

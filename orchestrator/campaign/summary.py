@@ -43,6 +43,10 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
         ok = [r for r in rows if r.status == "ok"]
         keys = [k for k in TOLERANCES if k not in OPTIONAL_TOLERANCES or any(k in _checked(r.outputs) for r in ok)]
         errs = {k: [_terminal(r.outputs, k) for r in ok] for k in keys}
+        verdicts = {"met": 0, "missed": 0, "not_judged": 0}
+        for r in ok:
+            met = (r.outputs.get("verdict") or {}).get("met")
+            verdicts["met" if met is True else "missed" if met is False else "not_judged"] += 1
         within = [all(v is not None and abs(v) <= TOLERANCES[k] for k, v in
                       ((k, _terminal(r.outputs, k)) for k in _checked(r.outputs))) for r in ok]
         per[c] = {
@@ -53,6 +57,7 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
             "final_time_s": _stats([r.outputs.get("final_time_s") for r in ok]),
             "terminal_error": {k: _stats(v) for k, v in errs.items()},
             "within_tolerances": int(sum(within)),
+            "verdicts": verdicts,
             "wall_time_s": _stats([r.wall_time_s for r in rows]),
         }
     return {

@@ -87,7 +87,7 @@ def run_fixed(structure: SystemStructure, model_descriptions: Mapping[str, Any],
               settings: Optional[MasterSettings] = None, step_size_s: Optional[float] = None,
               stop_time_s: Optional[float] = None, algorithm: Optional[str] = None,
               overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
-              plot: bool = True) -> RunResult:
+              plot: bool = True, limits: Optional[Any] = None) -> RunResult:
     """Run any flat system on the fixed schedule: startTime to stopTime at a constant step.
 
     Gauss-Seidel: at each communication point, the components in the order of
@@ -137,4 +137,5 @@ def run_fixed(structure: SystemStructure, model_descriptions: Mapping[str, Any],
         result.final_time_s = t
         result.message = f"reached the stop time t = {t!r} s after {result.steps['fixed']} steps"
 
-    return _run(structure, model_descriptions, out_dir, settings, overrides, plot, plan.algorithm, loop, plan)
+    return _run(structure, model_descriptions, out_dir, settings, overrides, plot, plan.algorithm, loop, plan,
+                limits=limits)

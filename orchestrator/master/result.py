@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional
@@ -11,6 +13,7 @@ import numpy as np
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
+from orchestrator.master.verdict import default_tolerances, describe_missed, verdict
 from orchestrator.ssp.resolve import type_family
 from orchestrator.ssp.units import variable_unit
 
@@ -25,7 +28,10 @@ class RunResult:
     Attributes
     ----------
     status : str
-        ``"ok"`` (the engine cut off) or ``"failed"``.
+        ``"running"`` (written at the start; a summary left so is a killed run),
+        ``"ok"`` (cut-off within the tolerances), ``"missed_target"`` (cut-off,
+        a terminal error outside its tolerance), ``"timeout"`` (a wall-clock
+        limit; rows kept) or ``"failed"``.
     message : str
         What happened, one line.
     final_time_s, final_weight_lb : float
@@ -56,6 +62,13 @@ class RunResult:
         instantiation, initialization) and of the stepping loop, s.
     failure : dict or None
         ``component``, ``variable``, ``time_s``, ``kind``, ``message`` of a failure.
+    verdict : dict or None
+        Terminal errors against the tolerances (orchestrator/master/verdict.py); ``met`` None
+        when the run ended before the cut-off.
+    pid, started_at_unix_s : int, float
+        The process that ran it and when it started (UNIX time, s).
+    abandoned : bool
+        A doStep was abandoned over a wall-clock limit (its thread may still run).
     """
 
     status: str = "failed"
@@ -83,6 +96,10 @@ class RunResult:
     controller_status_counts: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     failure: Optional[dict] = None
+    verdict: Optional[dict] = None
+    abandoned: bool = False
+    pid: int = field(default_factory=os.getpid)
+    started_at_unix_s: float = field(default_factory=time.time)
     scenario: dict = field(default_factory=dict)
     fmus: dict = field(default_factory=dict)
     versions: dict = field(default_factory=dict)
@@ -103,7 +120,8 @@ class RunResult:
             "max_q_lbf_ft2": self.max_q_lbf_ft2, "max_q_time_s": self.max_q_time_s,
             "q_limit_lbf_ft2": self.q_limit_lbf_ft2,
             "controller_status_counts": self.controller_status_counts, "notes": self.notes,
-            "failure": self.failure, "scenario": self.scenario, "fmus": self.fmus,
+            "failure": self.failure, "verdict": self.verdict, "pid": self.pid,
+            "started_at_unix_s": self.started_at_unix_s, "scenario": self.scenario, "fmus": self.fmus,
             "versions": self.versions, "files": self.files,
         }
 
@@ -199,6 +217,27 @@ def dynamic_pressure(result: RunResult, session: Session) -> None:
         return
     k = int(np.nanargmax(q))
     result.max_q_lbf_ft2, result.max_q_time_s = float(q[k]), float(data[k, 0])
+
+
+def judge(result: RunResult, session: "Session") -> None:
+    """The verdict: terminal errors against the scenario's tolerances (or the order's defaults).
+
+    A verdict that is not met makes the status ``missed_target``.
+    """
+    s = session.settings
+    if s.tolerances:
+        tol, source = dict(s.tolerances), "scenario (MasterSettings tolerances)"
+    else:
+        v = session.controller.variables.get("order")
+        order = session.controller.get("order") if v is not None and v.type == "String" else None
+        tol = default_tolerances(order)
+        source = (f"default for the guidance order {order!r}" if order is not None
+                  else "default (first-order tolerances)")
+    tol = {k: x for k, x in tol.items() if k in result.terminal_error}
+    result.verdict = verdict(result.terminal_error, tol, source)
+    if result.verdict["met"] is False:
+        result.status = "missed_target"
+        result.message = f"{result.message}; {describe_missed(result.verdict)}"
 
 
 def _status_counts(session: Session, counts: dict) -> None:

@@ -36,7 +36,15 @@ that end at or before staging, ``steps.stage2`` the others).
 Failures (an FMI call that returns discard/error/fatal, an exception, a NaN
 output) stop the run cleanly: the rows so far stay on disk, the summary says
 ``failed`` with the component, the variable, the time and the FMU's last log
-message.
+message. ``summary.json`` says ``running`` from the first moment (a previous
+summary and plot are removed first) and is replaced atomically at the end.
+Limits (:class:`~orchestrator.master.stopping.RunLimits`): a wall-time limit and a
+per-doStep wall-clock limit (status ``timeout``; a hung doStep is abandoned,
+no further FMI call is made), and a stop request (SIGTERM/SIGINT from the
+command line) honoured between steps (status ``failed``, kind ``terminated`` /
+``interrupted``). A result file that cannot be written (full disk) fails the
+run with kind ``io``, naming the file. A staged run that reaches its cut-off is
+judged: terminal errors against the tolerances (``missed_target`` if outside).
 
 Terminal values are taken at the cut-off: time from the plant's
 ``cutoff_time_out_s``, weight, h, V, gamma from the plant's cut-off-state
@@ -54,11 +62,13 @@ from typing import Any, Mapping, Optional
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.result import (RunResult, _status_counts, finish_terminal, plot_outputs, plot_run,
+from orchestrator.master.result import (RunResult, _status_counts, finish_terminal, judge, plot_outputs, plot_run,
                                         provenance)
 from orchestrator.master.schedules import FixedStepSchedule, ScheduleError, StagedAscentSchedule
 from orchestrator.master.session import Session
 from orchestrator.master.settings import MasterSettings, settings_of
+from orchestrator.master.stopping import RunLimits
+from orchestrator.master.verdict import not_judged
 from orchestrator.ssp import SystemStructure
 
 #: Give-up time of the Jacobi master when the scenario has no stopTime, s.
@@ -68,7 +78,7 @@ DEFAULT_STOP_TIME_S = 600.0
 def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str, Any], out_dir: Path, *,
                      settings: Optional[MasterSettings] = None,
                      overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
-                     plot: bool = True) -> RunResult:
+                     plot: bool = True, limits: Optional[RunLimits] = None) -> RunResult:
     """Run a scenario with the fixed-step Gauss-Seidel master (module docstring).
 
     Parameters
@@ -83,11 +93,16 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         ``component -> {variable: value}`` applied after the parameter bindings.
     plot : bool, optional
         Write the PNG.
+    limits : RunLimits, optional
+        Wall-time and per-step limits, an outside stop request (orchestrator/master/stopping.py).
 
     Returns
     -------
     RunResult
-        Also written to ``out_dir/summary.json``. Never raises for a failure
+        Also written to ``out_dir/summary.json`` (``running`` from the start, replaced at the
+        end; any previous summary is removed first). Status ``ok``, ``missed_target``
+        (terminal errors outside the tolerances, :func:`~orchestrator.master.result.judge`),
+        ``timeout`` or ``failed``. Never raises for a failure
         during the run (status ``failed``); raises :class:`MasterError` or
         :class:`~orchestrator.ssp.SSPError` if the run cannot start.
     """
@@ -95,25 +110,79 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
     if settings.schedule == "fixed":
         from orchestrator.master.fixed import run_fixed
 
-        return run_fixed(structure, model_descriptions, out_dir, settings=settings, overrides=overrides, plot=plot)
+        return run_fixed(structure, model_descriptions, out_dir, settings=settings, overrides=overrides, plot=plot,
+                         limits=limits)
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
-                "gauss-seidel", _gauss_seidel_loop)
+                "gauss-seidel", _gauss_seidel_loop, limits=limits)
+
+
+#: Failure kinds that make the status ``timeout`` (rows kept).
+TIMEOUT_KINDS = ("wall_timeout", "step_timeout")
+
+
+def _begin(out_dir: Path, result: RunResult) -> Path:
+    """Mark ``out_dir`` as holding a running run: the previous summary and plot removed, a ``running`` summary."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for stale in ("summary.json", "trajectories.png"):
+            (out_dir / stale).unlink(missing_ok=True)
+    except OSError as exc:
+        raise rec.OutputError(exc.errno, f"cannot use the output folder {out_dir}: {exc.strerror or exc}") from None
+    result.status = "running"
+    result.message = (f"running since {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime(result.started_at_unix_s))} "
+                      f"in process {result.pid}; a summary that stays 'running' belongs to a run that was killed")
+    return rec.write_summary(out_dir / "summary.json", result.summary())
+
+
+def _end(out_dir: Path, result: RunResult, wall0: float, failure: dict) -> None:
+    """Replace the ``running`` summary of a run that could not start by a ``failed`` one (never raises)."""
+    result.status, result.failure, result.message = "failed", failure, failure["message"]
+    result.verdict = not_judged("not judged: the run could not start")
+    result.wall_time_s = time.perf_counter() - wall0
+    try:
+        rec.write_summary(out_dir / "summary.json", result.summary())
+    except rec.OutputError:
+        _unlink(out_dir / "summary.json")
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop,
-         fixed: Optional[Any] = None) -> RunResult:
+         fixed: Optional[Any] = None, limits: Optional[RunLimits] = None) -> RunResult:
     """The run frame shared by every schedule: session, recorder, initialization, the ``loop``,
     failures, timings, plot and summary.json. ``fixed``: the :class:`~orchestrator.master.fixed.FixedPlan`
     of a fixed-schedule run (no roles; inputs propagated at initialization), None for the staged ones."""
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
+    limits = limits if limits is not None else RunLimits()
     result = RunResult(master=master_name)
     result.scenario, result.fmus, result.versions = provenance(structure, settings)
     result.files = {"csv": str(out_dir / "trajectory.csv"), "summary": str(out_dir / "summary.json")}
+    _begin(out_dir, result)
+    limits.start()
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
-    with Session(structure, model_descriptions, out_dir, settings) as session:
+    interrupted: Optional[BaseException] = None
+    try:
+        session_cm = Session(structure, model_descriptions, out_dir, settings)
+    except BaseException as exc:  # cannot start (an FMU that does not instantiate): say so, re-raise
+        _end(out_dir, result, wall0, {"component": None, "variable": None, "time_s": None, "kind": "configuration",
+                                      "message": f"{type(exc).__name__}: {exc}"})
+        raise
+    with session_cm as session:
+        session.limits = limits
+        session.caller = limits.caller()
         if fixed is None:
-            session.bind_roles()  # MasterError: the run cannot start
+            try:
+                session.bind_roles()  # MasterError: the run cannot start
+            except BaseException as exc:
+                _end(out_dir, result, wall0, {"component": None, "variable": None, "time_s": None,
+                                              "kind": "configuration", "message": f"{type(exc).__name__}: {exc}"})
+                raise
         try:
             session.open_recorder()
             if fixed is None:
@@ -122,6 +191,7 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                 result.scenario["step_order"] = list(fixed.order)
                 session.initialize(start, overrides, order=fixed.order)
             result.scenario["parameters_applied"] = session.applied
+            rec.write_summary(out_dir / "summary.json", result.summary())  # still running, with the parameters
             st = settings.start_time_parameter
             if fixed is not None:
                 pass
@@ -143,16 +213,33 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                 result.notes.append(f"event at {ev.time_s!r} s not applied: the run ended before it "
                                     f"({ev.component}.{ev.variable} = {ev.value!r})")
             result.status = "ok"
+            if fixed is None:
+                judge(result, session)
+            else:
+                result.verdict = not_judged("not judged: the fixed schedule has no targets")
         except StepFailure as f:
-            result.status = "failed"
+            result.status = "timeout" if f.kind in TIMEOUT_KINDS else "failed"
             result.failure = {"component": f.component, "variable": f.variable, "time_s": f.time_s,
                               "kind": f.kind, "message": str(f)}
             result.message = str(f)
+        except rec.OutputError as exc:
+            result.status = "failed"
+            result.failure = {"component": None, "variable": None, "time_s": None, "kind": "io",
+                              "message": str(exc)}
+            result.message = str(exc)
+        except KeyboardInterrupt as exc:  # a SIGINT without (or past) the CLI's handler
+            interrupted = exc
+            result.status = "failed"
+            result.failure = {"component": None, "variable": None, "time_s": None, "kind": "interrupted",
+                              "message": "interrupted (KeyboardInterrupt)"}
+            result.message = "interrupted (KeyboardInterrupt)"
         except Exception as exc:  # noqa: BLE001 -- keep what was done, report the rest
             result.status = "failed"
             result.failure = {"component": None, "variable": None, "time_s": None, "kind": "exception",
                               "message": f"{type(exc).__name__}: {exc}"}
             result.message = f"master failed: {type(exc).__name__}: {exc}"
+        if result.verdict is None:
+            result.verdict = not_judged(f"not judged: no cut-off (status {result.status})")
         result.rows = session.recorder.rows if session.recorder is not None else 0
         result.step_time_s = {n: c.step_time_s for n, c in session.components.items()}
         if session.plant is not None:
@@ -163,9 +250,14 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                                 "called on any instance (not even terminate/freeInstance); the instances are "
                                 "left allocated (freeing a pythonfmu 0.7.0 instance after fmi2Fatal corrupts "
                                 "the process's memory)")
+        if session.abandoned:
+            result.notes.append("a doStep did not return in time and was abandoned: no further FMI function was "
+                                "called on any instance; the instances are left allocated and the call may still "
+                                "run in its thread (a command-line run exits without waiting for it)")
+        result.abandoned = session.abandoned
         if session.recorder is not None:
             session.recorder.close()
-        if plot and result.rows >= 2:
+        if plot and result.rows >= 2 and (result.failure or {}).get("kind") != "io":
             try:
                 png = plot_run(result, session, out_dir / "trajectories.png") if fixed is None else \
                     plot_outputs(result, session, out_dir / "trajectories.png")
@@ -174,7 +266,13 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             except Exception as exc:  # noqa: BLE001 -- a plot must not hide the run's outcome
                 result.notes.append(f"plot failed: {type(exc).__name__}: {exc}")
     result.wall_time_s = time.perf_counter() - wall0
-    rec.write_summary(out_dir / "summary.json", result.summary())
+    try:
+        rec.write_summary(out_dir / "summary.json", result.summary())
+    except rec.OutputError:
+        _unlink(out_dir / "summary.json")  # no 'running' summary may outlive the run
+        raise
+    if interrupted is not None:
+        raise interrupted
     return result
 
 
@@ -229,7 +327,7 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
                step_size_s: float = 0.5, stop_time_s: Optional[float] = None,
                settings: Optional[MasterSettings] = None,
                overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
-               plot: bool = True) -> RunResult:
+               plot: bool = True, limits: Optional[RunLimits] = None) -> RunResult:
     """Run a scenario with a constant step in Jacobi order (module docstring).
 
     Parameters
@@ -290,4 +388,4 @@ def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any]
                           f"step {step_size_s!r} s)", burning, kind="no-cutoff")
 
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
-                "jacobi", loop)
+                "jacobi", loop, limits=limits)

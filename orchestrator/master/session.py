@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import math
 import shutil
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
+from orchestrator.master import runtemp
 from orchestrator.master import recorder as rec
+from orchestrator.master.stopping import RunLimits, StepAbandoned, StepCaller, stop_message
 from orchestrator.master.errors import MasterError, StepFailure
 from orchestrator.master.instance import _STATUS_LABEL, FmuComponent, real_type
 from orchestrator.master.settings import MasterSettings
@@ -23,7 +24,8 @@ class Session:
 
     Use as a context manager; :meth:`close` terminates and frees every
     instance and removes the scratch folder -- except after an fmi2Fatal
-    (:attr:`fatal`), when no FMI function may be called on any instance (FMI
+    (:attr:`fatal`) or an abandoned doStep (:attr:`abandoned`, over a
+    wall-clock limit), when no FMI function may be called on any instance (FMI
     2.0): then the instances are left allocated. (With pythonfmu 0.7.0,
     ``fmi2FreeInstance`` after a Python exception in ``do_step`` corrupts the
     host process's memory: a later garbage collection segfaults.)
@@ -35,7 +37,10 @@ class Session:
         self.settings = settings
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self._tmp = tempfile.mkdtemp(prefix="orchestrator_")
+        self._tmp = str(runtemp.make_temp_dir("orchestrator_"))
+        self.limits: Optional[RunLimits] = None
+        self.caller = StepCaller()  # direct calls unless limits are set (the run: limits.caller())
+        self.abandoned = False
         self.components: dict[str, FmuComponent] = {}
         self.recorder: Optional[rec.CsvRecorder] = None
         self.applied: dict[str, dict[str, Any]] = {}
@@ -168,7 +173,12 @@ class Session:
         self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols)
 
     def record(self, t: float) -> None:
+        """Record the row of ``t``; then stop (StepFailure) if a limit or a stop request says so."""
         self.recorder.record(t, [self.components[n].values[var] for n, var in self.columns])
+        why = self.limits.check() if self.limits is not None else None
+        if why is not None:
+            who = self.plant.name if self.plant is not None else "master"
+            raise StepFailure(who, t, stop_message(why, t, self.limits, self.recorder.rows), kind=why)
 
     # -- stepping ---------------------------------------------------------
     def set_inputs(self, comp: FmuComponent, source: Optional[Mapping[str, Mapping[str, Any]]] = None,
@@ -204,7 +214,12 @@ class Session:
     def step_component(self, comp: FmuComponent, t: float, dt: float) -> None:
         """doStep and read the outputs; a failure or a NaN output raises :class:`StepFailure`."""
         try:
-            comp.do_step(t, dt)
+            self.caller.call(comp.do_step, t, dt)
+        except StepAbandoned as exc:
+            self.abandoned = True
+            raise StepFailure(comp.name, t, f"{comp.name}.doStep(t = {t!r} s, dt = {dt!r} s) did not return: "
+                              + stop_message(exc.kind, t, self.limits, self.recorder.rows if self.recorder else 0,
+                                             exc.elapsed_s), kind=exc.kind) from None
         except Exception as exc:  # noqa: BLE001 -- FMICallException or anything from ctypes
             status = getattr(exc, "status", None)
             label = _STATUS_LABEL.get(status, "exception") if status is not None else "exception"
@@ -228,9 +243,10 @@ class Session:
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
-        if not self.fatal:
+        if not self.fatal and not self.abandoned:
             for comp in getattr(self, "components", {}).values():
                 comp.free()
+        self.caller.close()
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self) -> "Session":

@@ -15,8 +15,11 @@ role names of the few variables the master must know: ``tfPredOutput``
 ``weightOutput`` (lb), ``cutoffTimeOutput`` (s), ``stageTimeParameter`` (s),
 ``startTimeParameter`` (s) of the plant, ``statusOutput`` of the controller
 (counted per value in the summary), ``cutoffStateOutputs`` and ``targets``
-(``name:name`` pairs, comma-separated). ``Event`` children change a variable at a
-time (:class:`Event`). ssp/README.md documents them all. Example::
+(``name:name`` pairs, comma-separated), ``tolerances`` of the verdict
+(``"h_ft=1 V_ft_s=0.1 gamma_deg=0.001"``; default: orchestrator/master/verdict.py, by
+the controller's guidance order). Steps per stage are at most
+:data:`MAX_STEPS_PER_STAGE`, extra steps at most :data:`MAX_EXTRA_STEPS`. ``Event``
+children change a variable at a time (:class:`Event`). ssp/README.md documents them all. Example::
 
     <ssc:Annotation type="org.als-hjb-guidance.master">
       <m:MasterSettings xmlns:m="urn:als-hjb-guidance:master:1"
@@ -35,6 +38,7 @@ from lxml import etree
 from orchestrator.ssp import SSPError, SystemStructure, parse_fragment, read_scenario
 from orchestrator.ssp.parameters import coerce_value
 from orchestrator.ssp.xmlio import _tag
+from orchestrator.master.verdict import parse_tolerances
 
 #: Annotation type of the master settings.
 MASTER_ANNOTATION_TYPE = "org.als-hjb-guidance.master"
@@ -99,6 +103,15 @@ class MasterSettings:
                                             ("gamma_deg", "gamma_f_deg"))
     #: Scenario events (``Event`` children of MasterSettings), by time.
     events: tuple[Event, ...] = ()
+    #: Verdict tolerances ``((plant output, largest |terminal error|), ...)``; () = the defaults of
+    #: orchestrator/master/verdict.py (by the controller's guidance order).
+    tolerances: tuple[tuple[str, float], ...] = ()
+
+
+#: Largest accepted steps per stage (the report: 400) and extra steps (default 50): more is a typo
+#: that would run for hours.
+MAX_STEPS_PER_STAGE = 100_000
+MAX_EXTRA_STEPS = 100_000
 
 #: Schedules (``schedule`` attribute) and algorithms of the fixed schedule (``algorithm``).
 SCHEDULES: tuple[str, ...] = ("fixed", "staged-ascent")
@@ -127,6 +140,7 @@ _MASTER_ATTRS: dict[str, tuple[str, Any]] = {
     "statusOutput": ("status_output", str),
     "cutoffStateOutputs": ("cutoff_state_outputs", "pairs"),
     "targets": ("targets", "pairs"),
+    "tolerances": ("tolerances", "tolerances"),
 }
 
 
@@ -170,9 +184,15 @@ def parse_settings(structure: SystemStructure) -> MasterSettings:
                 v = int(raw)
             except ValueError:
                 raise SSPError(display, _describe(el, attr), f"{attr} must be an integer") from None
-            if v < (0 if attr == "maxExtraSteps" else 1):
-                raise SSPError(display, _describe(el, attr), f"{attr} = {v} is out of range")
+            lo, hi = (0, MAX_EXTRA_STEPS) if attr == "maxExtraSteps" else (1, MAX_STEPS_PER_STAGE)
+            if not lo <= v <= hi:
+                raise SSPError(display, _describe(el, attr), f"{attr} = {v} is out of range (expected {lo} to {hi})")
             changes[fname] = v
+        elif typ == "tolerances":
+            try:
+                changes[fname] = parse_tolerances(raw)
+            except ValueError as exc:
+                raise SSPError(display, _describe(el, attr), str(exc)) from None
         elif typ is float:
             try:
                 x = float(raw)
