@@ -50,3 +50,15 @@ def test_parse_tolerances():
     for bad in ("", "h_ft", "h_ft=x", "h_ft=-1", "h_ft=nan", "=1"):
         with pytest.raises(ValueError, match="tolerances"):
             parse_tolerances(bad)
+
+
+def test_plane_tolerance_of_3d_runs_issue_14_goal():
+    """Issue 14: first-order orders must meet the plane within 0.001 deg; zeroth is given 0.01 deg."""
+    from orchestrator.master.verdict import plane_tolerance_deg
+
+    assert plane_tolerance_deg("first_pulse") == 0.001
+    assert plane_tolerance_deg(None) == 0.001
+    assert plane_tolerance_deg("zeroth") == 0.01
+    assert verdict({"h_ft": 0.0, "V_ft_s": 0.0, "gamma_deg": 0.0, "inclination_deg": 0.002},
+                   {**FIRST_ORDER_TOLERANCES, "inclination_deg": plane_tolerance_deg("first")})["missed"] \
+        == ["inclination_deg"]

@@ -13,7 +13,7 @@ import numpy as np
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
-from orchestrator.master.verdict import default_tolerances, describe_missed, verdict
+from orchestrator.master.verdict import default_tolerances, describe_missed, plane_tolerance_deg, verdict
 from orchestrator.ssp.resolve import type_family
 from orchestrator.ssp.units import variable_unit
 
@@ -231,6 +231,8 @@ def judge(result: RunResult, session: "Session") -> None:
         v = session.controller.variables.get("order")
         order = session.controller.get("order") if v is not None and v.type == "String" else None
         tol = default_tolerances(order)
+        if "inclination_deg" in result.terminal_error:  # a 3-D run: the orbit plane too
+            tol["inclination_deg"] = plane_tolerance_deg(order)
         source = (f"default for the guidance order {order!r}" if order is not None
                   else "default (first-order tolerances)")
     tol = {k: x for k, x in tol.items() if k in result.terminal_error}

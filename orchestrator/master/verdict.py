@@ -19,6 +19,12 @@ Default tolerances (used where the scenario's master annotation gives no ``toler
   0.5 deg are about twice the largest of those, while an unreachable target (h_f = 3e6 ft:
   41,426 ft and 21.5 deg off) or a diverging guidance is still reported as missed. The velocity
   tolerance is the same: the engine is cut on velocity, the velocity error is ~0.
+
+The orbit plane of a 3-D run is judged where the run reports ``inclination_deg`` (where the
+scenario's ``targets`` role names it), with :func:`plane_tolerance_deg`: 0.001 deg for the
+first-order orders (issue 14's goal; first_pulse ends within 2e-7 deg from 28.5 deg N, due east
+and into 51.6 deg), 0.01 deg for ``zeroth`` (it ends within 1.4e-5 deg: the plane is a condition
+of the zeroth-order boundary-value problem itself, so its error stays small).
 """
 from __future__ import annotations
 
@@ -31,6 +37,15 @@ FIRST_ORDER_TOLERANCES: Mapping[str, float] = {"h_ft": 1.0, "V_ft_s": 0.1, "gamm
 ZEROTH_ORDER_TOLERANCES: Mapping[str, float] = {"h_ft": 100.0, "V_ft_s": 0.1, "gamma_deg": 0.5}
 #: Default tolerances by the controller's ``order`` parameter; other orders: FIRST_ORDER_TOLERANCES.
 DEFAULT_TOLERANCES_BY_ORDER: Mapping[str, Mapping[str, float]] = {"zeroth": ZEROTH_ORDER_TOLERANCES}
+
+
+#: Default tolerance of the orbit plane (inclination, deg) by guidance order; others: 0.001 deg.
+PLANE_TOLERANCE_DEG_BY_ORDER: Mapping[str, float] = {"zeroth": 0.01}
+
+
+def plane_tolerance_deg(order: Optional[str]) -> float:
+    """The default inclination tolerance, deg, of a 3-D run flown by guidance order ``order``."""
+    return PLANE_TOLERANCE_DEG_BY_ORDER.get(order or "", 0.001)
 
 
 def parse_tolerances(text: str) -> tuple[tuple[str, float], ...]:
