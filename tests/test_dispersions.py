@@ -17,7 +17,7 @@ from scipy import stats
 
 from fmus.vehicle.model import VehicleData
 from orchestrator.campaign.dispersions import (DispersionError, dispersion_from_dict, dispersion_set_from_dict,
-                                      load_dispersions, run_generator, to_parameter_unit)
+                                      load_dispersions, run_generator)
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT = REPO / "ssp" / "dispersions" / "default.json"
@@ -78,13 +78,6 @@ def test_relative_dispersion_scales_nominal():
     assert 430.0 * 0.99 <= v <= 430.0 * 1.01
     with pytest.raises(DispersionError, match="nominal"):
         d.draw(0, 0)
-
-
-def test_unit_conversion_agrees_with_numpy_deg2rad():
-    assert to_parameter_unit(58.0, "deg", "rad") == pytest.approx(np.deg2rad(58.0), rel=1e-15)
-    assert to_parameter_unit(1.0, "ft", "ft") == 1.0
-    with pytest.raises(DispersionError, match="not convertible"):
-        to_parameter_unit(1.0, "ft", "s")
 
 
 def test_default_file_names_and_units_match_vehicle_data_and_initial_state():
@@ -186,3 +179,23 @@ def test_property_arbitrary_documents_give_a_set_or_a_dispersion_error(doc):
         return
     for v in d.draw(0, 0, nominal={n: 1.0 for n in d.names()}).values():
         assert math.isfinite(v)
+
+
+def test_dispersed_values_take_the_ssp_unit_path_of_the_fmu(built_fmus):
+    """Issue 10: a dispersed value is converted like an SSV value (ssp.resolve.convert_parameter, the FMU's units).
+
+    Independent reference: the conversion factors written by hand (1 rad = 180/pi deg, 1 m = 1/0.3048 ft).
+    """
+    from fmpy import read_model_description
+
+    from orchestrator.campaign.runners import _to_variable_unit
+
+    md = read_model_description(str(built_fmus["Vehicle"]))
+    assert _to_variable_unit(0.5, "rad", "deg", "gamma0_deg", "vehicle", md) == pytest.approx(0.5 * 180.0 / np.pi,
+                                                                                               rel=1e-15)
+    assert _to_variable_unit(2.0, "deg", "deg", "gamma0_deg", "vehicle", md) == 2.0
+    assert _to_variable_unit(100.0, "ft", "ft", "h0_ft", "vehicle", md) == 100.0
+    with pytest.raises(ValueError, match="h0_ft"):
+        _to_variable_unit(1.0, "s", "ft", "h0_ft", "vehicle", md)
+    with pytest.raises(ValueError, match="h0_ft"):
+        _to_variable_unit(1.0, "furlong", "ft", "h0_ft", "vehicle", md)

@@ -2,6 +2,7 @@
 their 3-D options), against the same closed loop run in-process (fmus.guidance.simulate_3d.fly_3d), and
 in-flight retargeting of the inclination by a scenario event."""
 import json
+import re
 import math
 from pathlib import Path
 
@@ -44,9 +45,10 @@ def test_closed_loop_3d_scenario_equals_the_in_process_loop(built_fmus, tmp_path
 def test_inclination_retargeted_by_a_scenario_event(built_fmus, tmp_path):
     """<m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>: the plane moves."""
     text = (REPO / "ssp" / "closed_loop_3d.ssd").read_text()
-    text = text.replace('controller="guidance"/>', 'controller="guidance">\n'
-                        '          <m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>\n'
-                        '        </m:MasterSettings>')
+    text, n = re.subn(r'"/>(\s*</ssc:Annotation>)', '">\n'
+                      '          <m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>\n'
+                      '        </m:MasterSettings>\\1', text, count=1)
+    assert n == 1
     ssd = tmp_path / "closed_loop_3d_retarget.ssd"
     ssd.write_text(text)
     for f in (REPO / "ssp").glob("*.ssv"):

@@ -38,8 +38,9 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Li
 REPO = build.REPO_ROOT
 #: Distributions the foreign host has: what ``fmpy.simulate_fmu`` and our FMUs import.
 FOREIGN_DISTRIBUTIONS = ("numpy", "scipy", "fmpy", "lxml", "attrs")
-#: ``--steps-per-stage`` of the closed loops run as whole processes (a few seconds each).
-STEPS = "10"
+#: ``--steps-per-stage`` of the closed loops run as whole processes (a few seconds each): 60 is the coarsest
+#: grid on which the zeroth-order loop meets its verdict tolerances (64 ft, -0.19 deg; 40 steps: 106 ft, exit 3).
+STEPS = "60"
 
 
 # ----------------------------------------------------------------------

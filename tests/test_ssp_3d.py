@@ -14,6 +14,9 @@ def test_closed_loop_3d_ssd_connections_and_3d_roles():
     assert {("guidance", v, "vehicle", v) for v in ("alpha_deg", "bank_deg")} <= conns
     ms = master.parse_settings(s)
     assert ms.plant == "vehicle" and ms.controller == "guidance"
-    assert dict(ms.targets_3d) == {"inclination_deg": "inclination_f_deg"}  # the guidance's plane target
+    assert dict(ms.targets)["inclination_deg"] == "inclination_f_deg"  # the guidance's plane target
+    cut = dict(ms.cutoff_state_outputs)  # terminal V, gamma: the inertial values at the cut-off
+    assert cut["V_ft_s"] == "V_inertial_at_cutoff_ft_s" and cut["gamma_deg"] == "gamma_inertial_at_cutoff_deg"
+    assert cut["inclination_deg"] == "inclination_at_cutoff_deg"
     g = {p.name: p.value for p in s.component("guidance").parameters}
     assert g["model_3d"] is True and g["order"] == "zeroth"

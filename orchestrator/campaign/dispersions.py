@@ -25,8 +25,9 @@ value is ``nominal * (1 + x)`` with the nominal supplied by the caller.
 
 Units: ``unit`` is required and must have the same dimension as the FMU parameter's
 declared unit (the table :data:`fmus.common.fmi.UNITS`); values are converted to the
-parameter's unit (e.g. a sigma in ``ft`` or ``deg`` stays as is; one given in ``rad`` for a
-``deg`` parameter is converted).
+parameter's unit by the same path as every SSV value (``orchestrator.campaign.runners``;
+a sigma in ``ft`` or ``deg`` stays as is; one given in ``rad`` for a ``deg`` parameter is
+converted).
 
 ``apply_to`` (optional): the SSP component names (case-insensitive) whose parameter is
 set; default: every component of the scenario that has a parameter of that name.
@@ -339,24 +340,3 @@ def load_dispersions(path: Path | str) -> DispersionSet:
 
 def _reject_constant(name: str):
     raise DispersionError(f"non-standard JSON constant {name} (NaN/Infinity are not allowed)")
-
-
-def to_parameter_unit(value: float, unit_from: str, unit_to: str, *, name: str = "") -> float:
-    """Convert ``value`` from ``unit_from`` to ``unit_to`` (same dimension; table ``UNITS``).
-
-    Raises
-    ------
-    DispersionError
-        If the units differ in dimension or are unknown.
-    """
-    if unit_from == unit_to:
-        return float(value)
-    try:
-        dim_a, fa = UNITS[unit_from]
-        dim_b, fb = UNITS[unit_to]
-    except KeyError as exc:
-        raise DispersionError(f"parameter {name!r}: unknown unit {exc.args[0]!r}") from exc
-    if dim_a != dim_b:
-        raise DispersionError(f"parameter {name!r}: unit {unit_from!r} is not convertible to the "
-                              f"parameter's unit {unit_to!r}")
-    return float(value) * fa / fb

@@ -68,8 +68,6 @@ def master_overrides(spec: Mapping[str, Any], structure, model_descriptions) -> 
         An ``apply_to`` component that is not in the scenario or lacks the parameter,
         or a parameter that no component has.
     """
-    from orchestrator.campaign.dispersions import to_parameter_unit
-
     comps = {c.name.lower(): c.name for c in structure.components}
     variables = {c.name: {v.name: v for v in model_descriptions[c.name].modelVariables}
                  for c in structure.components}
@@ -92,7 +90,7 @@ def master_overrides(spec: Mapping[str, Any], structure, model_descriptions) -> 
             v = variables[c].get(name)
             if v is None or v.causality != "parameter":
                 raise ValueError(f"dispersion {name!r}: component {c!r} has no parameter of that name")
-            x = to_parameter_unit(float(value), units.get(name, v.unit or "1"), v.unit or "1", name=name) \
+            x = _to_variable_unit(float(value), units.get(name), v.unit, name, c, model_descriptions[c]) \
                 if v.unit and units.get(name) else float(value)
             out.setdefault(c, {})[name] = x
     controller = spec.get("controller")
@@ -105,6 +103,37 @@ def master_overrides(spec: Mapping[str, Any], structure, model_descriptions) -> 
                              f"{ctrl!r} has no parameter 'order'")
         out.setdefault(ctrl, {})["order"] = controller
     return out
+
+
+def _to_variable_unit(value: float, unit: str, to_unit: str, name: str, component: str,
+                      model_description: Any) -> float:
+    """A dispersed value in ``unit`` converted to the FMU variable's ``to_unit``, by the SSP path.
+
+    The same resolution as every SSV value (:func:`orchestrator.ssp.resolve.convert_parameter`):
+    the target unit from the FMU's UnitDefinitions, the dispersion's unit from them too, else from
+    the table the FMUs' UnitDefinitions are made from (``fmus.common.fmi.UNITS``).
+
+    Raises
+    ------
+    ValueError
+        Units of different dimensions, or a unit known to neither table (naming the dispersion).
+    """
+    from fmus.common.fmi import UNITS
+    from orchestrator.ssp import SSPError
+    from orchestrator.ssp.model import ParameterValue, Unit
+    from orchestrator.ssp.resolve import convert_parameter
+    from orchestrator.ssp.units import fmu_units
+
+    table = fmu_units(model_description)
+    own = table.get(unit)
+    if own is None and unit in UNITS:
+        exps, factor = UNITS[unit]
+        own = Unit(unit, tuple(sorted((k, int(e)) for k, e in exps.items() if e)), factor, 0.0)
+    pv = ParameterValue(name, "Real", value, unit, file=f"dispersion {name!r}", unit_definition=own)
+    try:
+        return float(convert_parameter(pv, to_unit, f"parameter {name!r} of component {component!r}", table))
+    except SSPError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def master_run(spec: dict) -> dict:
