@@ -278,3 +278,27 @@ def test_log_messages_reach_the_instance_that_sent_them(vehicle):
     first.set(alpha_deg=math.nan)
     _refused(first, 35.0, 0.5, ["alpha_deg", "nan"])
     assert not any(status == ERROR for status, _, _ in second.messages), second.messages
+
+
+def test_data_that_break_the_scalar_model_are_refused_not_raised():
+    """rho_s = 0 or 5e-324, h_s = 1e-300, h0 = 1e300 made math (not numpy) raise inside the adapter.
+
+    An exception escaping a pythonfmu 0.7.0 slave is fmi2Fatal and corrupts its reference counts (a
+    segfault at a later garbage collection, seen in tests/test_hardening.py with CI=true): every such
+    case must end in a logged refusal instead.
+    """
+    from fmus.vehicle.vehicle_fmu import Vehicle
+
+    for name, value in [("rho_s_slug_ft3", 0.0), ("rho_s_slug_ft3", 5e-324), ("h_s_ft", 1e-300),
+                        ("h0_ft", 1e300)]:
+        v = Vehicle(instance_name="v", resources=None)
+        setattr(v, name, value)
+        v.enter_initialization_mode()
+        v.exit_initialization_mode()
+        t, ok = 35.0, True
+        for _ in range(5):
+            ok = v.do_step(t, 30.0)  # raises on the defect
+            if ok is False:
+                break
+            t += 30.0
+        assert ok is False, (name, value)

@@ -147,7 +147,7 @@ class Guidance(UnitSlave):
                                       q_max_lbf_ft2=float(self.q_max_lbf_ft2))
                 except ValueError as exc:
                     raise ValueError(f"parameter {exc}") from None
-        except (ValueError, TypeError, OverflowError) as exc:
+        except (ValueError, TypeError, ArithmeticError) as exc:
             self._error = f"initialization failed: {exc}"
             self._law = None
             return

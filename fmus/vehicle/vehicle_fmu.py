@@ -194,7 +194,7 @@ class Vehicle(UnitSlave):
                                       math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
                                       model.mass_from_weight_slug(float(self.weight0_lb), data), data,
                                       float(self.max_below_ground_ft))
-        except (ValueError, TypeError, OverflowError) as exc:
+        except (ValueError, TypeError, ArithmeticError) as exc:
             self._error = f"initialization failed: {exc}"
             return
         self._data = data
@@ -205,7 +205,14 @@ class Vehicle(UnitSlave):
             alpha0_rad = math.radians(check_alpha_input_deg(self.alpha_deg))
         except ValueError:
             alpha0_rad = 0.0
-        self._publish(state, alpha0_rad)
+        try:  # scalar model functions raise (math, not numpy) where a parameter breaks them, e.g. rho_s = 0
+            self._publish(state, alpha0_rad)
+        except ArithmeticError as exc:  # an exception here would be fmi2Fatal (and corrupt pythonfmu 0.7.0)
+            self._state = None
+            self._error = (f"initialization failed: the outputs at t0 cannot be computed from the parameters "
+                           f"({type(exc).__name__}: {exc}); expected finite, positive vehicle data "
+                           f"(rho_s_slug_ft3 = {float(self.rho_s_slug_ft3)!r}, h_s_ft = {float(self.h_s_ft)!r}, "
+                           f"h0_ft = {float(self.h0_ft)!r})")
 
     def _publish(self, s: PlantState, alpha_rad: float) -> None:
         """Set every output from the state ``s`` (forces with ``alpha_rad``)."""
@@ -284,10 +291,17 @@ class Vehicle(UnitSlave):
         except Exception as exc:  # noqa: BLE001 (anything else would be fmi2Fatal)
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) failed: "
                               f"{type(exc).__name__}: {exc}")
+        previous = (self._state, self._cutoff_state)
         self._state = r.state
         if r.cutoff_state is not None:
             self._cutoff_state = r.cutoff_state
-        self._publish(r.state, alpha)
+        try:  # scalar model functions raise where the state or the data break them (an exception = fmi2Fatal)
+            self._publish(r.state, alpha)
+        except ArithmeticError as exc:
+            self._state, self._cutoff_state = previous  # the step is refused: keep the state of t
+            return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) failed: the outputs at "
+                              f"t = {r.state.t_s!r} s cannot be computed ({type(exc).__name__}: {exc}); expected "
+                              f"finite, positive vehicle data (rho_s_slug_ft3, h_s_ft)")
         if r.status:
             self.log(f"t = {r.state.t_s!r} s: {r.message}", Fmi2Status.ok)
         return True
