@@ -118,22 +118,30 @@ def test_fmu_derived_outputs_at_300_s_from_model_functions(vehicle_reference, fm
     assert any("staging at t = 153.54 s" in msg for _, _, msg in messages)
 
 
-def test_start_values_are_the_initial_state(built_fmus):
+def test_initial_values_are_the_initial_state(built_fmus, fmu_instance):
+    """Outputs read in initialization mode (FMI 2.0 initial="calculated") are the default initial state;
+    the model description gives start values only to the exact ones (no cut-off yet)."""
     from fmpy import read_model_description
 
     md = read_model_description(str(built_fmus["Vehicle"]))
-    start = {v.name: v.start for v in md.modelVariables if v.causality == "output"}
+    declared = {v.name: (v.initial, v.start) for v in md.modelVariables if v.causality == "output"}
+    assert declared["h_ft"] == ("calculated", None) and declared["stage"] == ("calculated", None)
+    assert declared["cutoff_time_out_s"] == ("exact", "-1.0") or float(declared["cutoff_time_out_s"][1]) == -1.0
+    inst = fmu_instance(built_fmus["Vehicle"], "initial")
+    inst.fmu.setupExperiment(startTime=35.0)
+    inst.fmu.enterInitializationMode()
+    start = inst.get_many(declared)
     m0 = model.mass_from_weight_slug(3021107.44, D)
-    assert float(start["h_ft"]) == 9406.0 and float(start["V_ft_s"]) == 660.0
-    assert float(start["gamma_deg"]) == pytest.approx(58.0, rel=1e-15)
-    assert float(start["theta_deg"]) == pytest.approx(-79.0, rel=1e-15)
-    assert float(start["weight_lb"]) == pytest.approx(3021107.44, rel=1e-15)
-    assert float(start["mass_slug"]) == pytest.approx(m0, rel=1e-15)
-    assert float(start["downrange_ft"]) == 0.0 and float(start["time_s"]) == 35.0
-    assert int(start["stage"]) == 1 and start["burning"] in ("true", True)
-    assert float(start["cutoff_time_out_s"]) == -1.0
-    assert float(start["V_at_cutoff_ft_s"]) == 0.0 and float(start["weight_at_cutoff_lb"]) == 0.0
-    assert float(start["thrust_lbf"]) == pytest.approx(model.thrust_lbf(9406.0, 10, D), rel=1e-12)
+    assert start["h_ft"] == 9406.0 and start["V_ft_s"] == 660.0
+    assert start["gamma_deg"] == pytest.approx(58.0, rel=1e-15)
+    assert start["theta_deg"] == pytest.approx(-79.0, rel=1e-15)
+    assert start["weight_lb"] == pytest.approx(3021107.44, rel=1e-15)
+    assert start["mass_slug"] == pytest.approx(m0, rel=1e-15)
+    assert start["downrange_ft"] == 0.0 and start["time_s"] == 35.0
+    assert start["stage"] == 1 and start["burning"] is True
+    assert start["cutoff_time_out_s"] == -1.0
+    assert start["V_at_cutoff_ft_s"] == 0.0 and start["weight_at_cutoff_lb"] == 0.0
+    assert start["thrust_lbf"] == pytest.approx(model.thrust_lbf(9406.0, 10, D), rel=1e-12)
 
 
 def test_velocity_cutoff_through_the_fmu(vehicle):

@@ -1,11 +1,19 @@
-"""Thin FMI 2.0 glue shared by our pythonfmu slaves: units, descriptions, start values.
+"""Thin FMI 2.0 glue shared by our pythonfmu slaves: units, descriptions, initial values, FMU state.
 
 pythonfmu 0.7.0 writes neither units nor ``UnitDefinitions`` and leaves
 ``ModelStructure/InitialUnknowns`` empty. :class:`UnitSlave` fixes both when the
 model description is generated: every variable is registered with a unit and a
-description, outputs are declared ``initial="exact"`` with the start value the
-slave holds after ``__init__`` (so no InitialUnknowns are needed), and the units
-used are declared with their SI base units so that other tools can convert.
+description; the units used are declared with their SI base units so that other
+tools can convert. Variables of a table (:mod:`fmus.common.slave`) are declared
+by :meth:`UnitSlave._register`: outputs are ``initial="calculated"`` (no start
+value) and listed in ``ModelStructure/InitialUnknowns`` with the parameters (and
+inputs) their initial value depends on, or ``initial="exact"`` with a start value
+that holds whatever the parameters. A slave that mixes in
+:class:`fmus.common.slave.SlaveCore` declares ``canGetAndSetFMUstate`` and
+``canSerializeFMUstate``.
+
+Host requirements: pythonfmu runs the slave in the Python that the FMU binary
+finds on the host; it needs numpy and scipy (:mod:`fmus.common.host`).
 
 No module-level mutable state: everything lives on the slave instance.
 """
@@ -16,6 +24,7 @@ from types import MappingProxyType
 from typing import Any, Callable, Mapping, Optional
 from xml.etree.ElementTree import Element, SubElement
 
+from fmus.common.slave import validate_vehicle_data, vehicle_data_from  # noqa: F401 (re-exported)
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
 from pythonfmu.enums import Fmi2Status
 
@@ -113,14 +122,60 @@ class UnitSlave(Fmi2Slave):
         self.log(message, Fmi2Status.error)
         return False
 
+    def _log_error(self, message: str) -> None:
+        self.log(message, Fmi2Status.error)
+
+    def _log_warning(self, message: str) -> None:
+        self.log(message, Fmi2Status.warning)
+
+    def _log_info(self, message: str) -> None:
+        self.log(message, Fmi2Status.ok)
+
+    def _register(self, var, getter: Optional[Callable[[], Any]] = None) -> None:
+        """Register a :class:`fmus.common.slave.Var` (calculated outputs read through ``getter``)."""
+        c = _CAUSALITY[var.causality]
+        cls = {float: Real, int: Integer, bool: Boolean, str: String}[var.type]
+        kw: dict[str, Any] = dict(causality=c, description=var.description)
+        if var.causality == "parameter":
+            kw["variability"] = Fmi2Variability.tunable if var.tunable else Fmi2Variability.fixed
+        elif var.causality in ("output", "input"):
+            kw["variability"] = Fmi2Variability.continuous if cls is Real else Fmi2Variability.discrete
+        if var.causality == "output":
+            kw["initial"] = Fmi2Initial.calculated if var.calculated else Fmi2Initial.exact
+        if getter is not None:
+            kw["getter"] = getter
+        if var.type is float:
+            if var.unit not in UNITS:
+                raise ValueError(f"unit {var.unit!r} of variable {var.name!r} is not declared in "
+                                 "fmus.common.fmi.UNITS")
+            self._units[var.name] = var.unit
+        self.register_variable(cls(var.name, **kw))
+
     # ------------------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu's signature)
-        """The model description with units, UnitDefinitions and ``dependencies=""`` on every output."""
-        root = super().to_xml(model_options)
+        """The model description with units, UnitDefinitions, ``dependencies=""`` on every output,
+        the initial unknowns with their dependencies, and the FMU-state capabilities of a table slave."""
+        options = dict(model_options)
+        if hasattr(self, "_capture_state"):
+            options.setdefault("canGetAndSetFMUstate", True)
+            options.setdefault("canSerializeFMUstate", True)
+        root = super().to_xml(options)
         outputs = root.find("ModelStructure/Outputs")
         if outputs is not None:
             for unknown in outputs.findall("Unknown"):
                 unknown.set("dependencies", "")
+        table = getattr(self, "VARIABLES", ())
+        calculated = [v for v in table if v.calculated]
+        if calculated:
+            from fmus.common.slave import initial_dependencies
+
+            index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
+            structure = root.find("ModelStructure")
+            initial = SubElement(structure, "InitialUnknowns")
+            for var in sorted(calculated, key=lambda v: index[v.name]):
+                deps = sorted(index[n] for n in initial_dependencies(table, var))
+                SubElement(initial, "Unknown", index=str(index[var.name]),
+                           dependencies=" ".join(str(d) for d in deps))
         used: list[str] = []
         for sv in root.iter("ScalarVariable"):
             unit = self._units.get(sv.get("name"))
@@ -148,6 +203,25 @@ class UnitSlave(Fmi2Slave):
 
 
 # ----------------------------------------------------------------------
+def hold_script_namespace(namespace: dict) -> None:
+    """Give the FMU script's module namespace the reference that pythonfmu 0.7.0 takes from it.
+
+    pythonfmu 0.7.0's ``fmi2Instantiate`` imports the FMU script, executes it
+    again with the module's ``__dict__`` as globals, and then releases that
+    ``__dict__`` once although ``PyModule_GetDict`` lent it (a ``Py_DECREF`` of a
+    borrowed reference): every instantiation takes one reference that it does
+    not own. A script whose classes are defined in other modules holds few
+    references to its own namespace, so the second instantiation in a process
+    crashed the host. The FMU scripts call this at their top level, which runs
+    at every instantiation: one reference more per execution balances the one
+    taken. (pythonfmu3 does not have this defect.)
+    """
+    import ctypes
+
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
+
+
+# ----------------------------------------------------------------------
 # Vehicle data as FMI parameters: one naming for every FMU and SSP file.
 
 def register_vehicle_parameters(slave: UnitSlave, prefix: str = "") -> None:
@@ -169,48 +243,3 @@ def register_vehicle_parameters(slave: UnitSlave, prefix: str = "") -> None:
             slave.add_integer(attr, "parameter", description)
         else:
             slave.add_real(attr, "parameter", unit, description)
-
-
-def vehicle_data_from(slave: UnitSlave, prefix: str = ""):
-    """The :class:`~fmus.vehicle.model.VehicleData` held by ``slave``'s parameters.
-
-    Raises
-    ------
-    ValueError
-        If a value is not finite or not of the expected sign, naming the
-        parameter and the value.
-    """
-    from fmus.vehicle.model import VehicleData
-
-    values = {}
-    for name, typ, unit, _ in VehicleData.field_specs():
-        v = getattr(slave, prefix + name)
-        if typ is float:
-            v = float(v)
-            if not math.isfinite(v):
-                raise ValueError(f"parameter {prefix + name} = {v!r} [{unit}]: expected a finite number")
-        elif typ is int:
-            v = int(v)
-        else:
-            v = bool(v)
-        values[name] = v
-    data = VehicleData(**values)
-    validate_vehicle_data(data, prefix)
-    return data
-
-
-def validate_vehicle_data(data, prefix: str = "") -> None:
-    """Raise ``ValueError`` naming the first physically impossible vehicle datum."""
-    positive = ["thrust_vac_per_engine_lbf", "isp_s", "g_s_ft_s2", "r_e_ft", "h_s_ft", "h_p_ft",
-                "gamma_air", "t_stage_s", "liftoff_weight_lb", "s_ref_ft2", "engines_stage1",
-                "engines_stage2", "booster_propellant_weight_lb"]
-    non_negative = ["nozzle_exit_area_per_engine_ft2", "rho_s_slug_ft3", "p_s_lbf_ft2",
-                    "staging_drop_weight_lb"]
-    for name in positive:
-        v = getattr(data, name)
-        if not v > 0:
-            raise ValueError(f"parameter {prefix + name} = {v!r}: expected > 0")
-    for name in non_negative:
-        v = getattr(data, name)
-        if not v >= 0:
-            raise ValueError(f"parameter {prefix + name} = {v!r}: expected >= 0")

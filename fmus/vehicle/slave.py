@@ -1,0 +1,255 @@
+"""The vehicle plant's FMU behaviour, for the FMI 2.0 and FMI 3.0 adapters: class :class:`VehicleSlave`.
+
+A thin layer over :func:`fmus.vehicle.integrate.step`: every ``do_step``
+holds the input ``alpha_deg`` over the step and integrates with RK4
+(``substeps`` equal sub-steps), splitting exactly at staging and at the
+backstop cut-off time and locating the velocity cut-off inside the step.
+:data:`VARIABLES` is the one table of its FMI variables (adding one is one
+line); ``fmus/vehicle/vehicle_fmu.py`` (FMI 2.0, pythonfmu) and
+``fmus/vehicle/vehicle_fmu3.py`` (FMI 3.0, pythonfmu3) only put it on their
+FMI base class.
+
+Time axis: time from lift-off, s. The state starts at parameter ``t0_s``;
+the experiment's start time must equal ``t0_s`` (within 1e-9 s), else
+initialization is flagged as failed and every ``doStep`` is refused with a
+message naming both. A ``doStep`` whose ``currentCommunicationPoint`` is more
+than 1e-6 s away from the vehicle's time is refused as well; to go back in
+time, set an FMU state (``canGetAndSetFMUstate``): within that tolerance the
+master's time is adopted.
+
+Initial values: the outputs that the parameters determine (state, mass,
+stage, q, Mach, forces: the forces with the input ``alpha_deg`` too) are
+``initial="calculated"`` and computed from the current parameters whenever
+they are read in initialization mode; "no cut-off yet" (``burning`` true,
+``cutoff_time_out_s`` = -1, the ``*_at_cutoff_*`` outputs 0) is exact.
+
+FMU state: the table variables plus the plant state, the state at cut-off,
+the vehicle data, the experiment start time and the initialization error
+(:data:`VehicleSlave.STATE_ATTRS`).
+
+Errors. pythonfmu 0.7.0 maps ``do_step`` returning False to fmi2Discard and
+any Python exception to fmi2Fatal; fmi2Error cannot be returned from Python.
+So every bad input or failure (NaN/inf or out-of-range ``alpha_deg``, NaN
+``cutoff_time_s``, an invalid parameter, a step that would end in an
+impossible state such as more than ``max_below_ground_ft`` below the ground)
+is logged at error level naming the variable and
+its value, ``do_step`` returns False (fmi2Discard) and the state is left
+unchanged, so the master may retry with another input or step. Invalid
+parameters are detected in ``exit_initialization_mode`` (logged there) and
+make every later ``do_step`` discard with the same message.
+
+Outputs are updated only in ``do_step`` (and at initialization), never when an
+input is set, so no output depends directly on an input at the same
+communication point: every ``ModelStructure/Outputs/Unknown`` is declared with
+``dependencies=""`` (no direct feedthrough). ``thrust_lbf``, ``lift_lbf`` and
+``drag_lbf`` are evaluated at the end of the step with the alpha of that step.
+The state at the cut-off instant itself (inside a step, before the coast to the
+end of the step) is output as ``*_at_cutoff_*`` (0 before cut-off), so that a
+master can read the terminal conditions and the final weight at the cut-off.
+
+No module-level mutable state: two instances in one process are independent.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+from fmus.common.slave import vehicle_data_from
+from fmus.common.slave import SlaveCore, input_, output, parameter, vehicle_parameters
+from fmus.vehicle import model
+from fmus.vehicle.integrate import (MAX_BELOW_GROUND_FT, PlantState, check_finite, initial_state,
+                                    step)
+
+#: |startTime - t0_s| accepted by setupExperiment, s.
+START_TIME_TOL_S = 1e-9
+#: |currentCommunicationPoint - vehicle time| accepted by doStep, s.
+TIME_TOL_S = 1e-6
+
+DESCRIPTION = ("ALS vehicle of NASA CR-4568 ch. 3: point mass over a spherical non-rotating Earth, "
+               "RK4 with alpha held over each step, exact staging and velocity cut-off inside the step. "
+               "Needs a Python 3 with numpy and scipy on the host")
+
+#: The FMI variables: inputs, parameters (initial state ERRATA 1-2, cut-off, vehicle data), outputs.
+VARIABLES = (
+    input_("alpha_deg", "deg", "angle of attack alpha, held over each step", 0.0),
+    input_("cutoff_time_s", "s", "backstop engine cut-off time from lift-off (1e9: never); the engines are cut "
+           "at this time if the velocity cut-off has not happened before", 1e9),
+    parameter("t0_s", "s", "initial time from lift-off (must equal the experiment start time)", 35.0),
+    parameter("h0_ft", "ft", "initial altitude (ERRATA 1)", 9406.0),
+    parameter("V0_ft_s", "ft/s", "initial speed (ERRATA 1)", 660.0),
+    parameter("gamma0_deg", "deg", "initial flight-path angle", 58.0),
+    parameter("theta0_deg", "deg", "initial longitude (range angle)", -79.0),
+    parameter("weight0_lb", "lb", "initial sea-level weight at t0_s (a stage-2 weight if t0_s >= t_stage_s)",
+              3021107.44),
+    parameter("cutoff_velocity_ft_s", "ft/s",
+              "engine cut-off when the speed reaches this value, located inside the step (DESIGN.md)", 25770.0),
+    parameter("substeps", "", "equal RK4 sub-steps per communication step (>= 1)", 1),
+    parameter("max_below_ground_ft", "ft",
+              "a step ending more than this below the ground (h < -max_below_ground_ft) is refused",
+              MAX_BELOW_GROUND_FT),
+    *vehicle_parameters(),
+    output("h_ft", "ft", "altitude h"),
+    output("V_ft_s", "ft/s", "speed V"),
+    output("gamma_deg", "deg", "flight-path angle gamma"),
+    output("theta_deg", "deg", "longitude (range angle) theta"),
+    output("downrange_ft", "ft", "downrange r_e (theta - theta0)"),
+    output("weight_lb", "lb", "sea-level weight m g_s"),
+    output("mass_slug", "slug", "mass m"),
+    output("stage", "", "stage: 1 before staging, 2 after", type=int),
+    output("q_lbf_ft2", "lbf/ft2", "dynamic pressure q = rho V^2 / 2"),
+    output("mach", "1", "Mach number V / speed of sound"),
+    output("thrust_lbf", "lbf", "thrust at the end of the step (0 after cut-off)"),
+    output("lift_lbf", "lbf", "lift at the end of the step, with the alpha of the step", initial_inputs=True),
+    output("drag_lbf", "lbf", "drag at the end of the step, with the alpha of the step", initial_inputs=True),
+    output("burning", "", "true while the engines burn (false after cut-off)", type=bool, exact=True),
+    output("cutoff_time_out_s", "s", "time of engine cut-off from lift-off (-1 before cut-off)", exact=-1.0),
+    output("time_s", "s", "time of the vehicle state from lift-off"),
+    output("h_at_cutoff_ft", "ft", "altitude at the engine cut-off instant (0 before cut-off)", exact=0.0),
+    output("V_at_cutoff_ft_s", "ft/s", "speed at the engine cut-off instant (0 before cut-off)", exact=0.0),
+    output("gamma_at_cutoff_deg", "deg", "flight-path angle at the engine cut-off instant (0 before cut-off)",
+           exact=0.0),
+    output("weight_at_cutoff_lb", "lb", "sea-level weight at the engine cut-off instant (0 before cut-off)",
+           exact=0.0),
+)
+
+
+class VehicleSlave(SlaveCore):
+    """ALS two-stage vehicle of NASA CR-4568 (point mass, equatorial plane, RK4 with alpha held)."""
+
+    VARIABLES = VARIABLES
+    STATE_ATTRS = ("_start_time_s", "_data", "_state", "_cutoff_state", "_error")
+    STATE_VERSION = 1
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self._declare_variables()
+        self._start_time_s: Optional[float] = None
+        self._data = model.VehicleData()
+        self._state: Optional[PlantState] = None
+        self._cutoff_state: Optional[PlantState] = None
+        self._error: Optional[str] = None
+
+    # ------------------------------------------------------------------
+    def _init_state(self) -> None:
+        """State and outputs from the parameters; on failure set ``self._error``."""
+        try:
+            data = vehicle_data_from(self)
+            for name, unit in (("t0_s", "s"), ("h0_ft", "ft"), ("V0_ft_s", "ft/s"),
+                               ("gamma0_deg", "deg"), ("theta0_deg", "deg"), ("weight0_lb", "lb"),
+                               ("max_below_ground_ft", "ft")):
+                check_finite(f"parameter {name}", getattr(self, name), unit)
+            if not float(self.weight0_lb) > 0.0:
+                raise ValueError(f"parameter weight0_lb = {float(self.weight0_lb)!r} [lb]: expected > 0")
+            if not float(self.V0_ft_s) > 0.0:
+                raise ValueError(f"parameter V0_ft_s = {float(self.V0_ft_s)!r} [ft/s]: expected > 0")
+            if not float(self.max_below_ground_ft) >= 0.0:
+                raise ValueError(f"parameter max_below_ground_ft = {float(self.max_below_ground_ft)!r} [ft]: "
+                                 "expected >= 0")
+            if math.isnan(float(self.cutoff_velocity_ft_s)):
+                raise ValueError(f"parameter cutoff_velocity_ft_s = {float(self.cutoff_velocity_ft_s)!r} "
+                                 "[ft/s]: expected a number")
+            if int(self.substeps) < 1:
+                raise ValueError(f"parameter substeps = {int(self.substeps)!r}: expected >= 1")
+            if float(self.h0_ft) < -float(self.max_below_ground_ft):
+                raise ValueError(f"parameter h0_ft = {float(self.h0_ft)!r} [ft]: expected >= "
+                                 f"-max_below_ground_ft = {-float(self.max_below_ground_ft)!r} ft "
+                                 "(no further below the ground)")
+            state = initial_state(float(self.t0_s), float(self.h0_ft), float(self.V0_ft_s),
+                                  math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
+                                  model.mass_from_weight_slug(float(self.weight0_lb), data), data,
+                                  float(self.max_below_ground_ft))
+        except (ValueError, TypeError, OverflowError) as exc:
+            self._error = f"initialization failed: {exc}"
+            return
+        self._data = data
+        self._state = state
+        self._cutoff_state = None
+        self._error = None
+        self._publish(state, math.radians(float(self.alpha_deg)) if math.isfinite(float(self.alpha_deg)) else 0.0)
+
+    def _publish(self, s: PlantState, alpha_rad: float) -> None:
+        """Set every output from the state ``s`` (forces with ``alpha_rad``)."""
+        d = self._data
+        self.h_ft = s.h_ft
+        self.V_ft_s = s.V_ft_s
+        self.gamma_deg = math.degrees(s.gamma_rad)
+        self.theta_deg = math.degrees(s.theta_rad)
+        self.downrange_ft = d.r_e_ft * (s.theta_rad - math.radians(float(self.theta0_deg)))
+        self.mass_slug = s.m_slug
+        self.weight_lb = float(model.weight_lb(s.m_slug, d))
+        self.stage = int(s.stage)
+        self.q_lbf_ft2 = float(model.dynamic_pressure_lbf_ft2(s.h_ft, s.V_ft_s, d))
+        self.mach = float(model.mach_number(s.h_ft, s.V_ft_s, d))
+        self.thrust_lbf = float(model.thrust_lbf(s.h_ft, d.engines(s.stage), d)) if s.burning else 0.0
+        lift, drag = model.aero_forces_lbf(s.h_ft, s.V_ft_s, alpha_rad, d)
+        self.lift_lbf = float(lift)
+        self.drag_lbf = float(drag)
+        self.burning = bool(s.burning)
+        self.cutoff_time_out_s = -1.0 if math.isnan(s.cutoff_time_s) else s.cutoff_time_s
+        self.time_s = s.t_s
+        c = self._cutoff_state
+        self.h_at_cutoff_ft = c.h_ft if c is not None else 0.0
+        self.V_at_cutoff_ft_s = c.V_ft_s if c is not None else 0.0
+        self.gamma_at_cutoff_deg = math.degrees(c.gamma_rad) if c is not None else 0.0
+        self.weight_at_cutoff_lb = float(model.weight_lb(c.m_slug, d)) if c is not None else 0.0
+
+    # ------------------------------------------------------------------
+    # FMI
+    def setup_experiment(self, start_time: float, stop_time: Optional[float] = None,
+                         tolerance: Optional[float] = None) -> None:
+        self._start_time_s = float(start_time)
+
+    def _initial_outputs(self) -> None:
+        self._init_state()
+
+    def exit_initialization_mode(self) -> None:
+        self._initialized = True
+        self._init_state()
+        if self._error is None and self._start_time_s is not None and \
+                abs(self._start_time_s - float(self.t0_s)) > START_TIME_TOL_S:
+            self._error = (f"initialization failed: setupExperiment startTime = {self._start_time_s!r} s "
+                           f"differs from parameter t0_s = {float(self.t0_s)!r} s (time from lift-off)")
+        if self._error is not None:
+            self._log_error(self._error)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._state_error is not None:
+            return self._fail(self._state_error)
+        if self._error is not None or self._state is None:
+            return self._fail(self._error or "doStep before initialization")
+        try:
+            alpha_deg = float(self.alpha_deg)
+            if not math.isfinite(alpha_deg):
+                raise ValueError(f"input alpha_deg = {alpha_deg!r} [deg]: expected a finite number")
+            if abs(alpha_deg) > 180.0:
+                raise ValueError(f"input alpha_deg = {alpha_deg!r} [deg]: expected |alpha_deg| <= 180")
+            t_cut = float(self.cutoff_time_s)
+            if math.isnan(t_cut):
+                raise ValueError(f"input cutoff_time_s = {t_cut!r} [s]: expected a number (1e9: never)")
+            t = check_finite("currentCommunicationPoint", current_time, "s")
+            dt = check_finite("communicationStepSize", step_size, "s")
+            if not dt > 0.0:
+                raise ValueError(f"communicationStepSize = {dt!r} [s]: expected > 0")
+            if abs(t - self._state.t_s) > TIME_TOL_S:
+                raise ValueError(f"currentCommunicationPoint = {t!r} s but the vehicle is at "
+                                 f"t = {self._state.t_s!r} s (no rollback)")
+            alpha = math.radians(alpha_deg)
+            start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
+                               self._state.theta_rad, self._state.m_slug, self._state.stage,
+                               self._state.burning, self._state.cutoff_time_s)
+            r = step(start, dt, alpha, self._data, substeps=int(self.substeps),
+                     cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
+                     max_below_ground_ft=float(self.max_below_ground_ft))
+        except ValueError as exc:
+            return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) refused: {exc}")
+        except Exception as exc:  # noqa: BLE001 (anything else would be fmi2Fatal)
+            return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) failed: "
+                              f"{type(exc).__name__}: {exc}")
+        self._state = r.state
+        if r.cutoff_state is not None:
+            self._cutoff_state = r.cutoff_state
+        self._publish(r.state, alpha)
+        if r.status:
+            self._log_info(f"t = {r.state.t_s!r} s: {r.message}")
+        return True
+
