@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -125,8 +126,22 @@ def existing_fmu(script: Path, out_dir: Path) -> Optional[Path]:
     return None
 
 
+def builder_options(script: Path) -> list[str]:
+    """Command-line options of the pythonfmu(3) build for ``script``.
+
+    A script that says ``FMU_STATE_CAPABLE = True`` (its slave mixes in
+    :class:`fmus.common.slave.SlaveCore`) gets ``--handle-state --serialize-state``:
+    the builder writes ``canGetAndSetFMUstate``/``canSerializeFMUstate`` from
+    these options, whatever the slave's model description says.
+    """
+    text = Path(script).read_text(encoding="utf-8")
+    if re.search(r"^FMU_STATE_CAPABLE\s*=\s*True\b", text, re.M):
+        return ["--handle-state", "--serialize-state"]
+    return []
+
+
 def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
-                     timeout_s: float = 300.0) -> BuildResult:
+                     timeout_s: float = 300.0, builder: str = "pythonfmu") -> BuildResult:
     """Build one FMU from ``script`` into ``out_dir`` (see the module docstring).
 
     Parameters
@@ -140,6 +155,8 @@ def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
         Rebuild even if the FMU is newer than every source file.
     timeout_s : float, optional
         Time limit of the pythonfmu subprocess, s.
+    builder : str, optional
+        The builder module: ``pythonfmu`` (FMI 2.0) or ``pythonfmu3`` (FMI 3.0).
 
     Returns
     -------
@@ -165,7 +182,8 @@ def build_fmu_result(script: Path, out_dir: Path, *, force: bool = False,
         shutil.copytree(package, staged, ignore=_IGNORE)
         dest = Path(tmp) / "out"
         dest.mkdir()
-        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), str(staged), "-d", str(dest)]
+        cmd = [sys.executable, "-m", builder, "build", "-f", str(script), str(staged), "-d", str(dest),
+               *builder_options(script)]
         env = dict(os.environ)
         # The script imports ``fmus``: make the package importable at build time
         # even without an installed project, and keep bytecode out of the sources.

@@ -44,6 +44,7 @@ _ROOT = __name__.split(".")[0]
 
 #: Modules (prefixes) whose classes a state may name, besides this package.
 _ALLOWED_MODULE_PREFIXES = ("numpy", "scipy.interpolate", "scipy.integrate", "scipy.optimize",
+                            "scipy._lib.array_api_compat",  # the array namespace held by scipy splines
                             "scipy.sparse")
 #: Builtins and standard-library names a state may name.
 _ALLOWED_GLOBALS = frozenset({

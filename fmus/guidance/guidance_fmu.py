@@ -18,6 +18,9 @@ from fmus.guidance.slave import DESCRIPTION, GuidanceSlave  # noqa: E402
 
 hold_script_namespace(globals())  # pythonfmu 0.7.0 releases one reference to it per instantiation
 
+#: The slave captures and restores its whole state (orchestrator/build.py declares it to pythonfmu).
+FMU_STATE_CAPABLE = True
+
 
 class Guidance(GuidanceSlave, UnitSlave):
     """Approximate optimal HJB launch guidance of NASA CR-4568 (FMI 2.0 co-simulation)."""

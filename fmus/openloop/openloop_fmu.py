@@ -18,6 +18,9 @@ from fmus.openloop.slave import CASE_PARAMETERS, DESCRIPTION, STATUS_FAILED, STA
 
 hold_script_namespace(globals())  # pythonfmu 0.7.0 releases one reference to it per instantiation
 
+#: The slave captures and restores its whole state (orchestrator/build.py declares it to pythonfmu).
+FMU_STATE_CAPABLE = True
+
 
 class OpenLoop(OpenLoopSlave, UnitSlave):
     """Open-loop playback of the shooting-optimal alpha(t) of NASA CR-4568 (FMI 2.0 co-simulation)."""

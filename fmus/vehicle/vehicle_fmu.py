@@ -18,6 +18,9 @@ from fmus.vehicle.slave import DESCRIPTION, VehicleSlave  # noqa: E402
 
 hold_script_namespace(globals())  # pythonfmu 0.7.0 releases one reference to it per instantiation
 
+#: The slave captures and restores its whole state (orchestrator/build.py declares it to pythonfmu).
+FMU_STATE_CAPABLE = True
+
 
 class Vehicle(VehicleSlave, UnitSlave):
     """ALS two-stage vehicle of NASA CR-4568 (FMI 2.0 co-simulation)."""
