@@ -45,6 +45,16 @@ FMU_SCRIPTS: tuple[str, ...] = (
     "fmus/openloop/openloop_fmu.py",
 )
 
+#: FMI 3.0 FMU scripts (pythonfmu3), built into ``<out_dir>/fmi3`` by :func:`build_all_fmi3`.
+FMU3_SCRIPTS: tuple[str, ...] = (
+    "fmus/vehicle/vehicle_fmu3.py",
+    "fmus/guidance/guidance_fmu3.py",
+    "fmus/openloop/openloop_fmu3.py",
+)
+
+#: Subfolder of the build folder for the FMI 3.0 FMUs and their SSP archives.
+FMI3_SUBDIR = "fmi3"
+
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.fmu", ".pytest_cache",
                                  ".hypothesis", "*.egg-info")
 
@@ -217,6 +227,22 @@ def build_fmu(script: Path, out_dir: Path, *, force: bool = False) -> Path:
     return build_fmu_result(script, out_dir, force=force).fmu
 
 
+def build_fmu3_result(script: Path, out_dir: Path, *, force: bool = False) -> BuildResult:
+    """Build one FMI 3.0 FMU from ``script`` with pythonfmu3 into ``out_dir``.
+
+    The same staging and packing of the ``fmus`` package as :func:`build_fmu_result`
+    (whose policy and errors apply), with pythonfmu3 as the builder.
+    """
+    return build_fmu_result(script, out_dir, force=force, builder="pythonfmu3")
+
+
+def build_all_fmi3(out_dir: Path = Path("build"), *, force: bool = False,
+                   repo: Path = REPO_ROOT) -> list[Path]:
+    """Build every FMI 3.0 script of :data:`FMU3_SCRIPTS` present in ``repo`` into ``out_dir/fmi3``."""
+    scripts = [repo / s for s in FMU3_SCRIPTS if (repo / s).is_file()]
+    return [build_fmu3_result(s, Path(out_dir) / FMI3_SUBDIR, force=force).fmu for s in scripts]
+
+
 def build_all(out_dir: Path = Path("build"), *, force: bool = False,
               repo: Path = REPO_ROOT) -> list[Path]:
     """Build every FMU script of :data:`FMU_SCRIPTS` present in ``repo``.
@@ -245,7 +271,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rebuild even when the FMUs are newer than their sources")
     parser.add_argument("scripts", nargs="*", type=Path,
                         help="FMU scripts to build (default: every one present of "
-                             + ", ".join(FMU_SCRIPTS) + ")")
+                             + ", ".join(FMU_SCRIPTS) + ", and the FMI 3.0 ones into <out-dir>/"
+                             + FMI3_SUBDIR + ")")
+    parser.add_argument("--no-fmi3", action="store_true",
+                        help="skip the FMI 3.0 FMUs (pythonfmu3) and their SSP archives")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -274,6 +303,35 @@ def main(args: argparse.Namespace) -> int:
         return 1
     for p in packed:
         print(f"{'packed':10s} {p}")
+    for line in skipped:
+        print(f"{'skipped':10s} {line}")
+    if not args.scripts and not getattr(args, "no_fmi3", False):
+        status = max(status, _build_fmi3(args))
+    return status
+
+
+def _build_fmi3(args: argparse.Namespace) -> int:
+    """The FMI 3.0 FMUs into ``<out_dir>/fmi3`` and the scenarios packed with them there."""
+    from orchestrator import ssp
+
+    status = 0
+    out3 = Path(args.out_dir) / FMI3_SUBDIR
+    for script in [REPO_ROOT / s for s in FMU3_SCRIPTS if (REPO_ROOT / s).is_file()]:
+        try:
+            r = build_fmu3_result(script, out3, force=args.force)
+        except BuildError as exc:
+            print(f"FAILED {script}: {exc}", file=sys.stderr)
+            status = 1
+            continue
+        what = "built" if r.rebuilt else "up to date"
+        print(f"{what:10s} {r.fmu}  (FMI 3.0, from {script}, {r.wall_time_s:.1f} s)")
+    try:
+        packed, skipped = ssp.pack_all(out3, fmi_versions=("3.0",))
+    except ssp.SSPError as exc:
+        print(f"FAILED packing the scenarios with the FMI 3.0 FMUs: {exc}", file=sys.stderr)
+        return 1
+    for p in packed:
+        print(f"{'packed':10s} {p}  (FMI 3.0)")
     for line in skipped:
         print(f"{'skipped':10s} {line}")
     return status

@@ -782,13 +782,32 @@ def locate_fmus(structure: SystemStructure, fmu_dirs: Sequence[Path] = ()) -> Sy
     return replace(structure, components=tuple(comps))
 
 
-def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
+#: FMI 3.0 type name -> SSP 1.0 type name (FMI 2.0 names are SSP's).
+_SSP_TYPE_OF_FMI3 = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer",
+                     "Int16": "Integer", "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer",
+                     "Int64": "Integer", "UInt64": "Integer"}
+
+
+def _as_ssp_typed(v: Any) -> Any:
+    """An fmpy variable with its type spelled as SSP 1.0 does (FMI 3.0 Float64 -> Real, Int32 -> Integer)."""
+    typ = _SSP_TYPE_OF_FMI3.get(v.type)
+    if typ is None:
+        return v
+    import copy
+
+    w = copy.copy(v)
+    w.type = typ
+    return w
+
+
+def read_model_descriptions(structure: SystemStructure, fmi_versions: Sequence[str] = ("2.0",)) -> dict[str, Any]:
     """fmpy model descriptions of every (located) component, by component name.
 
     Raises
     ------
     SSPError
-        If an FMU cannot be read or is not an FMI 2.0 co-simulation FMU.
+        If an FMU cannot be read or is not a co-simulation FMU of one of
+        ``fmi_versions`` (the master runs FMI 2.0; packing also accepts 3.0).
     """
     from fmpy import read_model_description
 
@@ -804,9 +823,9 @@ def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
             raise
         except Exception as exc:  # noqa: BLE001 -- fmpy raises plain Exceptions
             raise SSPError(c.fmu, "modelDescription.xml", f"cannot read the FMU: {exc}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if md.fmiVersion not in fmi_versions or md.coSimulation is None:
             raise SSPError(c.fmu, "modelDescription.xml",
-                           "not an FMI 2.0 co-simulation FMU (fmiVersion "
+                           f"not an FMI {'/'.join(fmi_versions)} co-simulation FMU (fmiVersion "
                            f"{md.fmiVersion}, coSimulation {'yes' if md.coSimulation else 'no'})")
         out[c.name] = md
     return out
@@ -873,6 +892,7 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
             v = variables.get(con.name)
             if v is None:
                 raise SSPError(d, cdesc, f"no variable {con.name!r} in {c.fmu.name}")
+            v = _as_ssp_typed(v)
             if v.causality not in causality_of_kind[con.kind]:
                 raise SSPError(d, cdesc, f"kind {con.kind!r} but {c.fmu.name} declares causality {v.causality!r}")
             if con.type is not None and con.type != v.type:
@@ -890,6 +910,7 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
             v = variables.get(p.name)
             if v is None:
                 raise SSPError(p.file, pdesc, f"unknown parameter: {c.fmu.name} has no variable {p.name!r}")
+            v = _as_ssp_typed(v)
             if v.causality not in ("parameter", "input") or v.variability == "constant":
                 raise SSPError(p.file, pdesc, f"{p.name!r} has causality {v.causality!r} and variability "
                                f"{v.variability!r}: not settable by a parameter binding")
@@ -1141,7 +1162,7 @@ def read_scenario(path: Path, workdir: Path, fmu_dirs: Optional[Sequence[Path]] 
     return structure, mds
 
 
-def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:
+def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path], fmi_versions: Sequence[str] = ("2.0",)) -> Path:
     """Pack an ``.ssp``: SystemStructure.ssd, its .ssv files and resources/*.fmu.
 
     The SSD is validated first (schema, supported subset; its FMUs are
@@ -1166,7 +1187,7 @@ def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:
     """
     ssd = Path(ssd)
     structure = locate_fmus(read_ssd(ssd), fmu_dirs)
-    check_against_fmus(structure, read_model_descriptions(structure))
+    check_against_fmus(structure, read_model_descriptions(structure, fmi_versions))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     part = out.with_name(out.name + ".part")
@@ -1181,7 +1202,8 @@ def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:
     return out
 
 
-def pack_all(out_dir: Path, fmu_dir: Optional[Path] = None, ssp_dir: Path = SSP_DIR) -> tuple[list[Path], list[str]]:
+def pack_all(out_dir: Path, fmu_dir: Optional[Path] = None, ssp_dir: Path = SSP_DIR,
+             fmi_versions: Sequence[str] = ("2.0",)) -> tuple[list[Path], list[str]]:
     """Pack every ``ssp_dir/*.ssd`` whose FMUs exist in ``fmu_dir`` into ``out_dir/<stem>.ssp``.
 
     Returns
@@ -1205,5 +1227,5 @@ def pack_all(out_dir: Path, fmu_dir: Optional[Path] = None, ssp_dir: Path = SSP_
         if missing:
             skipped.append(f"{ssd.name}: skipped, FMU {PurePosixPath(missing[0].source).name} not in {fmu_dir}")
             continue
-        written.append(pack_ssp(ssd, out_dir / f"{ssd.stem}.ssp", [fmu_dir]))
+        written.append(pack_ssp(ssd, out_dir / f"{ssd.stem}.ssp", [fmu_dir], fmi_versions))
     return written, skipped

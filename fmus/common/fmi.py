@@ -28,31 +28,7 @@ from fmus.common.slave import validate_vehicle_data, vehicle_data_from  # noqa: 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
 from pythonfmu.enums import Fmi2Status
 
-#: Unit name -> (SI base-unit exponents, factor to SI) for UnitDefinitions (read-only).
-UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
-    "1": ({}, 1.0),
-    "s": ({"s": 1}, 1.0),
-    "ft": ({"m": 1}, 0.3048),
-    "ft/s": ({"m": 1, "s": -1}, 0.3048),
-    "ft/s2": ({"m": 1, "s": -2}, 0.3048),
-    "ft2": ({"m": 2}, 0.3048 ** 2),
-    "lb": ({"kg": 1}, 0.45359237),  # weight in pounds (sea-level), as mass
-    "lbf": ({"kg": 1, "m": 1, "s": -2}, 4.4482216152605),
-    "lbf/ft2": ({"kg": 1, "m": -1, "s": -2}, 4.4482216152605 / 0.3048 ** 2),
-    "slug": ({"kg": 1}, 14.5939029372064),
-    "slug/ft3": ({"kg": 1, "m": -3}, 14.5939029372064 / 0.3048 ** 3),
-    "slug/s": ({"kg": 1, "s": -1}, 14.5939029372064),
-    "lb/s": ({"kg": 1, "s": -1}, 0.45359237),
-    "deg": ({"rad": 1}, math.pi / 180.0),
-    "rad": ({"rad": 1}, 1.0),
-    "1/deg": ({"rad": -1}, 180.0 / math.pi),
-    "1/deg2": ({"rad": -2}, (180.0 / math.pi) ** 2),
-    # Minimum-time costates (H(t_f) = -1): seconds per unit of the state.
-    "s2/ft": ({"s": 2, "m": -1}, 1.0 / 0.3048),
-    "s/ft": ({"s": 1, "m": -1}, 1.0 / 0.3048),
-    "s/deg": ({"s": 1, "rad": -1}, 180.0 / math.pi),
-    "s/rad": ({"s": 1, "rad": -1}, 1.0),
-})
+from fmus.common.units import UNITS  # noqa: E402,F401 (one table of units for FMI 2.0 and 3.0)
 
 _CAUSALITY: Mapping[str, Fmi2Causality] = MappingProxyType({
     "parameter": Fmi2Causality.parameter,

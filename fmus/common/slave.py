@@ -151,6 +151,13 @@ class SlaveCore:
         for var in self.VARIABLES:
             setattr(self, var.name, var.placeholder)
             self._register(var, self._output_getter(var.name) if var.calculated else None)
+        extra = getattr(self, "_register_independent", None)
+        if extra is not None:  # FMI 3.0: the independent variable (time)
+            extra(self._independent_time_s)
+
+    def _independent_time_s(self) -> float:
+        """The slave's current time, s (FMI 3.0's independent variable)."""
+        raise NotImplementedError
 
     def _output_getter(self, name: str) -> Callable[[], Any]:
         def get() -> Any:

@@ -115,6 +115,9 @@ class GuidanceSlave(SlaveCore):
         self._init_signature: Optional[tuple] = None
         self._init_message: Optional[str] = None
 
+    def _independent_time_s(self) -> float:
+        return self._time_s if self._time_s is not None else self._start_time_s
+
     # ------------------------------------------------------------------
     def _make_law(self) -> None:
         """The law from the parameters; on failure ``self._error`` names the bad parameter."""

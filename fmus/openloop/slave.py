@@ -85,7 +85,7 @@ class OpenLoopSlave(SlaveCore):
     """Open-loop playback of the shooting-optimal alpha(t) of NASA CR-4568's full launch problem."""
 
     VARIABLES = VARIABLES
-    STATE_ATTRS = ("_result", "_error", "_init_signature", "_init_messages")
+    STATE_ATTRS = ("_result", "_error", "_init_signature", "_init_messages", "_time_s")
     STATE_VERSION = 1
 
     def __init__(self, **kwargs) -> None:
@@ -95,6 +95,10 @@ class OpenLoopSlave(SlaveCore):
         self._error: Optional[str] = None
         self._init_signature: Optional[tuple] = None
         self._init_messages: tuple = ()
+        self._time_s: Optional[float] = None  # end of the last step, s
+
+    def _independent_time_s(self) -> float:
+        return self._time_s if self._time_s is not None else float(self.t0_s)
 
     # ------------------------------------------------------------------
     def _case_text(self) -> str:
@@ -198,6 +202,7 @@ class OpenLoopSlave(SlaveCore):
                               "and dt >= 0")
         try:
             self._publish(t, t + dt)
+            self._time_s = t + dt
         except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
             return self._fail(f"doStep(t = {t!r} s, dt = {dt!r} s) failed: {type(exc).__name__}: {exc}")
         return True

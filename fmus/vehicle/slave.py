@@ -129,6 +129,9 @@ class VehicleSlave(SlaveCore):
         self._cutoff_state: Optional[PlantState] = None
         self._error: Optional[str] = None
 
+    def _independent_time_s(self) -> float:
+        return self._state.t_s if self._state is not None else float(self.t0_s)
+
     # ------------------------------------------------------------------
     def _init_state(self) -> None:
         """State and outputs from the parameters; on failure set ``self._error``."""
