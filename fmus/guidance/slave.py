@@ -77,6 +77,7 @@ VARIABLES = (
               "end game: when the predicted time-to-go is below this, hold the last solution and fly "
               f"its open-loop law (default {DEFAULT_FREEZE_TIME_TO_GO_S} s: only a step starting closer "
               "than that to cut-off; 0: re-solve at every step)", DEFAULT_FREEZE_TIME_TO_GO_S),
+    parameter("q_max_lbf_ft2", "lbf/ft2", "dynamic-pressure limit on the predicted path (Appendix C; 0: none)", 0.0),
     *vehicle_parameters(),
     output("alpha_deg", "deg", "commanded angle of attack alpha = theta_p - gamma", initial_inputs=True),
     output("theta_p_deg", "deg", "commanded thrust pitch angle theta_p (Eq. 4.25)", initial_inputs=True),
@@ -93,6 +94,9 @@ VARIABLES = (
     output("iterations", "", "Newton iterations of the last update", type=int, initial_inputs=True),
     output("update_time_s", "s", "wall time of the last guidance update (a measurement, not reproducible)",
            initial_inputs=True),
+    output("q_limit_status", "", "dynamic-pressure limit: 0 off, 1 inactive (predicted peak below), 2 active (split "
+           "path, Appendix C), 3 passed (unconstrained law after the touch point), 4 infeasible "
+           "(unconstrained law flown)", type=int, initial_inputs=True),
 )
 
 
@@ -131,7 +135,8 @@ class GuidanceSlave(SlaveCore):
                 raise ValueError(f"parameter freeze_time_to_go_s = {freeze!r} [s]: expected a finite number >= 0")
             order = self.order.decode() if isinstance(self.order, bytes) else str(self.order)
             try:
-                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze)
+                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze,
+                                  q_max_lbf_ft2=float(self.q_max_lbf_ft2))
             except ValueError as exc:
                 raise ValueError(f"parameter {exc}") from None
         except (ValueError, TypeError, OverflowError) as exc:
@@ -207,6 +212,7 @@ class GuidanceSlave(SlaveCore):
         self.weight_f_pred_lb = out.weight_f_pred_lb
         self.status = int(out.status)
         self.iterations = int(out.iterations)
+        self.q_limit_status = int(getattr(self._law.strategy, "q_status_code", 0))
         self.update_time_s = time.perf_counter() - wall0
         if out.status in (1, 2):
             self._log_warning(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}")

@@ -87,6 +87,8 @@ VARIABLES = (
     parameter("max_below_ground_ft", "ft",
               "a step ending more than this below the ground (h < -max_below_ground_ft) is refused",
               MAX_BELOW_GROUND_FT),
+    parameter("q_max_lbf_ft2", "lbf/ft2",
+              "dynamic-pressure limit, for reporting only (the plant does not enforce it; 0: none)", 0.0),
     *vehicle_parameters(),
     output("h_ft", "ft", "altitude h"),
     output("V_ft_s", "ft/s", "speed V"),
