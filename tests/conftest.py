@@ -333,3 +333,19 @@ def vehicle_reference() -> VehicleReference:
     i150, i300 = 383, len(grid) - 1
     assert grid[i150] == 150.0 and grid[i300] == 300.0
     return VehicleReference(grid, alphas, states, i150, i300, y0)
+
+
+@pytest.fixture(scope="session")
+def built_fmus3(tmp_path_factory: pytest.TempPathFactory) -> BuiltFMUs:
+    """The FMI 3.0 FMUs (pythonfmu3), built once into a session temporary folder (``fmi3/``)."""
+    out = tmp_path_factory.mktemp("fmus3")
+    fmus: dict[str, Path] = {}
+    errors: dict[Path, Exception] = {}
+    for script in [build.REPO_ROOT / s for s in build.FMU3_SCRIPTS]:
+        try:
+            fmu = build.build_fmu3_result(script, out / build.FMI3_SUBDIR).fmu
+        except build.BuildError as exc:
+            errors[script] = exc
+            continue
+        fmus[fmu.stem] = fmu
+    return BuiltFMUs(fmus, errors)

@@ -5,7 +5,7 @@ pythonfmu 0.7.0 writes neither units nor ``UnitDefinitions`` and leaves
 model description is generated: every variable is registered with a unit and a
 description; the units used are declared with their SI base units so that other
 tools can convert. Variables of a table (:mod:`fmus.common.slave`) are declared
-by :meth:`UnitSlave._register`: outputs are ``initial="calculated"`` (no start
+by :meth:`UnitSlave._register_var`: outputs are ``initial="calculated"`` (no start
 value) and listed in ``ModelStructure/InitialUnknowns`` with the parameters (and
 inputs) their initial value depends on, or ``initial="exact"`` with a start value
 that holds whatever the parameters. A slave that mixes in
@@ -107,7 +107,7 @@ class UnitSlave(Fmi2Slave):
     def _log_info(self, message: str) -> None:
         self.log(message, Fmi2Status.ok)
 
-    def _register(self, var, getter: Optional[Callable[[], Any]] = None) -> None:
+    def _register_var(self, var, getter: Optional[Callable[[], Any]] = None) -> None:
         """Register a :class:`fmus.common.slave.Var` (calculated outputs read through ``getter``)."""
         c = _CAUSALITY[var.causality]
         cls = {float: Real, int: Integer, bool: Boolean, str: String}[var.type]

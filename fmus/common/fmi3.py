@@ -50,7 +50,7 @@ class UnitSlave3(Fmi3Slave):
         self.log(message, Fmi3Status.ok)
 
     # -- variables ----------------------------------------------------------
-    def _register(self, var, getter: Optional[Callable[[], Any]] = None) -> None:
+    def _register_var(self, var, getter: Optional[Callable[[], Any]] = None) -> None:
         """Register a :class:`fmus.common.slave.Var` (calculated outputs read through ``getter``)."""
         cls = _TYPES[var.type]
         kw: dict[str, Any] = dict(causality=_CAUSALITY[var.causality], description=var.description)

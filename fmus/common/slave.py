@@ -134,7 +134,7 @@ class SlaveCore:
     A slave class sets ``VARIABLES`` (its table), ``STATE_ATTRS`` (the names
     of its internal attributes), ``STATE_VERSION`` (bumped when their layout
     changes) and implements ``_initial_outputs()``. The FMI base class
-    provides ``_register(var, getter)`` and ``_log_error``/``_log_warning``/
+    provides ``_register_var(var, getter)`` and ``_log_error``/``_log_warning``/
     ``_log_info``.
     """
 
@@ -150,7 +150,7 @@ class SlaveCore:
         self._code_fingerprint: Optional[str] = None
         for var in self.VARIABLES:
             setattr(self, var.name, var.placeholder)
-            self._register(var, self._output_getter(var.name) if var.calculated else None)
+            self._register_var(var, self._output_getter(var.name) if var.calculated else None)
         extra = getattr(self, "_register_independent", None)
         if extra is not None:  # FMI 3.0: the independent variable (time)
             extra(self._independent_time_s)
