@@ -67,6 +67,13 @@ def add_run_arguments(parser: argparse.ArgumentParser, jacobi: bool = False) -> 
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="COMP.VAR=VALUE",
                         help="override a parameter after the scenario's bindings (repeatable)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the PNG plot")
+    if not jacobi:
+        parser.add_argument("--branch-at", type=float, default=None, metavar="T",
+                            help="fly to T s once, save every FMU's state, then fly each --branch from there "
+                                 "(out/prefix, out/branch_<i>; orchestrator/master/branch.py)")
+        parser.add_argument("--branch", dest="branches", action="append", default=[],
+                            metavar="COMP.VAR=VALUE[,COMP.VAR=VALUE]",
+                            help="one branch: inputs or tunable parameters set at the branch time (repeatable)")
     if jacobi:
         parser.add_argument("--step-size", type=float, default=0.5, help="constant step, s (default 0.5)")
         parser.add_argument("--stop-time", type=float, default=None,
@@ -123,6 +130,8 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
                                    steps_stage2=n2 or settings.steps_stage2,
                                    max_extra_steps=settings.max_extra_steps if args.max_extra_steps is None
                                    else args.max_extra_steps)
+                if getattr(args, "branches", None) or getattr(args, "branch_at", None) is not None:
+                    return _run_branches(args, structure, mds, out, settings, typed)
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=typed,
                                                  plot=not args.no_plot)
     except ssp.SSPError as exc:
@@ -139,6 +148,26 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
         print(f"error: run failed: {result.message}", file=sys.stderr)
         return 1
     return 0
+
+
+def _run_branches(args: argparse.Namespace, structure, mds, out: Path, settings, typed) -> int:
+    """``run --branch-at T --branch ...``: one flight to T, then every branch from the saved FMU states."""
+    from orchestrator import ssp
+    from orchestrator.master.branch import run_branches
+
+    if args.branch_at is None or not args.branches:
+        raise ValueError("--branch-at T and at least one --branch are needed together")
+    branches = [ssp.check_overrides(structure, mds, parse_set([i for i in spec.split(",") if i.strip()]))
+                for spec in args.branches]
+    results = run_branches(structure, mds, out, branch_at_s=args.branch_at, branches=branches,
+                           settings=settings, overrides=typed)
+    status = 0
+    for i, r in enumerate(results):
+        print(f"branch {i} ({args.branches[i]}): {r.status}: t_f = {r.final_time_s:.4f} s, "
+              f"weight = {r.final_weight_lb:,.1f} lb, errors {r.terminal_error}  -> {out / f'branch_{i}'}")
+        if r.status != "ok":
+            status = 1
+    return status
 
 
 def _unavailable(name: str, exc: Exception) -> int:

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
@@ -158,21 +159,44 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     return result
 
 
-def _gauss_seidel_loop(session: Session, result: RunResult, t0: float) -> None:
+@dataclass
+class LoopPoint:
+    """Where a paused Gauss-Seidel loop stands (to resume it, e.g. from a saved FMU state)."""
+
+    t_s: float
+    schedule: StagedAscentSchedule
+    counts: dict
+
+
+def _gauss_seidel_loop(session: Session, result: RunResult, t0: float, *, pause_at_s: Optional[float] = None,
+                       resume: Optional[LoopPoint] = None) -> Optional[LoopPoint]:
+    """The Gauss-Seidel loop from ``t0`` (or from ``resume``) to the cut-off.
+
+    With ``pause_at_s``: stop at the first communication point at or after it
+    (before stepping on) and return where the loop stands; None when the run
+    reached the cut-off.
+    """
     s = session.settings
     plant = session.plant
     ctrl = session.controller
     burning = s.burning_output
-    counts: dict[str, int] = {}
+    if resume is None:
+        counts: dict[str, int] = {}
+        schedule = StagedAscentSchedule(t0, result.staging_time_s, s.steps_stage1, s.steps_stage2,
+                                        s.max_extra_steps, prediction_label=f"{ctrl.name}.{s.tf_pred_output}",
+                                        notes=result.notes)
+        t = t0
+    else:
+        counts, schedule, t = resume.counts, resume.schedule, resume.t_s
+        schedule.notes = result.notes
     result.controller_status_counts = counts
-    schedule = StagedAscentSchedule(t0, result.staging_time_s, s.steps_stage1, s.steps_stage2, s.max_extra_steps,
-                                    prediction_label=f"{ctrl.name}.{s.tf_pred_output}", notes=result.notes)
     result.steps = schedule.steps
     if not plant.values[burning]:
-        raise StepFailure(plant.name, t0, f"the plant reports {burning} = false at the start", burning,
+        raise StepFailure(plant.name, t, f"the plant reports {burning} = false at the start", burning,
                           kind="configuration")
-    t = t0
     while True:
+        if pause_at_s is not None and t >= pause_at_s - 1e-9:
+            return LoopPoint(t, schedule, counts)
         try:
             step = schedule.next_step(t, ctrl.values[s.tf_pred_output])
         except ScheduleError as exc:
@@ -203,6 +227,7 @@ def _gauss_seidel_loop(session: Session, result: RunResult, t0: float) -> None:
                             "(the engine still burned)")
         result.message = (f"engine cut-off at t = {result.final_time_s:.6f} s after "
                           f"{n['stage1']} + {n['stage2']} + {n['extra']} (extra) steps")
+    return None
 
 
 def run_jacobi(structure: SystemStructure, model_descriptions: Mapping[str, Any], out_dir: Path, *,

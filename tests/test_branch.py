@@ -1,0 +1,71 @@
+"""What-if branches from a saved FMU state (orchestrator/master/branch.py; issue 11, report chapter 9).
+
+References: a straight run of the same scenario (a branch that changes nothing
+must equal it to the last bit, rows and terminal values), and a straight run
+with a scenario event at the branch time (a branch that retargets must equal
+it to the last bit), both flown without any FMU state.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import replace
+
+import pytest
+
+from orchestrator import master
+from orchestrator.master.branch import run_branches
+from orchestrator.master.settings import Event
+
+STEPS = 60  # per stage: a short schedule keeps the test fast; the branch logic does not depend on it
+T_BRANCH_S = 200.0
+
+
+@pytest.fixture(scope="module")
+def scenario(built_fmus, tmp_path_factory):
+    from orchestrator import ssp
+
+    ssp.pack_all(built_fmus["Vehicle"].parent)
+    work = tmp_path_factory.mktemp("branch_work")
+    sc = master.load_scenario(built_fmus["Vehicle"].parent / "closed_loop.ssp", work)
+    return sc, replace(sc.settings, steps_stage1=STEPS, steps_stage2=STEPS)
+
+
+def _rows(path):
+    """The CSV rows without the guidance's update_time_s column (a wall time, not reproducible)."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    drop = [i for i, name in enumerate(rows[0]) if "update_time_s" in name]
+    return [[x for i, x in enumerate(row) if i not in drop] for row in rows]
+
+
+def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_path):
+    sc, settings = scenario
+    branches = [{"guidance": {"h_f_ft": 486080.0}}, {"guidance": {"h_f_ft": 496080.0}}]
+    res = run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_BRANCH_S,
+                       branches=branches, settings=settings)
+    assert [r.status for r in res] == ["ok", "ok"]
+    straight = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "straight",
+                                       settings=settings, plot=False)
+    event = replace(settings, events=(Event(T_BRANCH_S, "guidance", "h_f_ft", 496080.0),))
+    retarget = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "event",
+                                       settings=event, plot=False)
+    for r, ref, name in ((res[0], straight, "straight"), (res[1], retarget, "event")):
+        assert (r.final_time_s, r.final_weight_lb, r.terminal_error) == \
+            (ref.final_time_s, ref.final_weight_lb, ref.terminal_error), name
+        rows, ref_rows = _rows(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv"), \
+            _rows(tmp_path / name / "trajectory.csv")
+        assert rows[0] == ref_rows[0]  # same columns
+        tail = ref_rows[-(len(rows) - 1):]
+        assert rows[1:] == tail, name  # every row from the branch point on, bit for bit
+        assert float(rows[1][0]) >= T_BRANCH_S - 1e-9
+    assert abs(res[1].terminal_error["h_ft"]) < 100.0  # against the new target, read back from the guidance
+    prefix = _rows(tmp_path / "br" / "prefix" / "trajectory.csv")
+    assert float(prefix[-1][0]) == float(_rows(tmp_path / "br" / "branch_0" / "trajectory.csv")[1][0])
+
+
+def test_a_branch_on_a_fixed_parameter_is_refused_before_flying(scenario, tmp_path):
+    sc, settings = scenario
+    with pytest.raises(master.MasterError, match=r"vehicle\.isp_s is a fixed parameter; a branch can set only"):
+        run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_BRANCH_S,
+                     branches=[{"vehicle": {"isp_s": 425.0}}], settings=settings)
+    assert not (tmp_path / "br").exists()
