@@ -271,7 +271,7 @@ class GuidanceSlave(SlaveCore):
                 raise ValueError(f"communicationStepSize = {step_size!r} [s]: expected a finite number > 0")
             if not (math.isfinite(t) and abs(t - self._time_s) <= TIME_TOL_S):
                 raise ValueError(f"currentCommunicationPoint = {current_time!r} s but the guidance is at "
-                                 f"t = {self._time_s!r} s (no rollback)")
+                                 f"t = {self._time_s!r} s (to go back in time, set an FMU state)")
             self._retarget(self._time_s)
             self._update(self._time_s)
         except ValueError as exc:

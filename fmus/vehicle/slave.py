@@ -237,7 +237,7 @@ class VehicleSlave(SlaveCore):
                 raise ValueError(f"communicationStepSize = {dt!r} [s]: expected > 0")
             if abs(t - self._state.t_s) > TIME_TOL_S:
                 raise ValueError(f"currentCommunicationPoint = {t!r} s but the vehicle is at "
-                                 f"t = {self._state.t_s!r} s (no rollback)")
+                                 f"t = {self._state.t_s!r} s (to go back in time, set an FMU state)")
             alpha = math.radians(alpha_deg)
             start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
                                self._state.theta_rad, self._state.m_slug, self._state.stage,
