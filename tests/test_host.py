@@ -12,7 +12,7 @@ import textwrap
 
 import pytest
 
-from fmus.common import host
+from fmus.common import requirements as host
 
 
 def test_missing_packages_names_exactly_the_missing_ones():

@@ -13,7 +13,7 @@ that holds whatever the parameters. A slave that mixes in
 ``canSerializeFMUstate``.
 
 Host requirements: pythonfmu runs the slave in the Python that the FMU binary
-finds on the host; it needs numpy and scipy (:mod:`fmus.common.host`).
+finds on the host; it needs numpy and scipy (:mod:`fmus.common.requirements`).
 
 No module-level mutable state: everything lives on the slave instance.
 """
@@ -28,6 +28,7 @@ from fmus.common.slave import validate_vehicle_data, vehicle_data_from  # noqa: 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String, Boolean
 from pythonfmu.enums import Fmi2Status
 
+from fmus.common.host import settle
 from fmus.common.units import UNITS  # noqa: E402,F401 (one table of units for FMI 2.0 and 3.0)
 
 _CAUSALITY: Mapping[str, Fmi2Causality] = MappingProxyType({
@@ -50,6 +51,8 @@ class UnitSlave(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._units: dict[str, str] = {}
+        # In a built FMU: isolate its code from the host's and from other FMUs' (fmus/common/host.py).
+        settle(self, kwargs.get("resources"))
 
     # ------------------------------------------------------------------
     def add_real(self, name: str, causality: str, unit: str, description: str, *,
@@ -179,24 +182,6 @@ class UnitSlave(Fmi2Slave):
 
 
 # ----------------------------------------------------------------------
-def hold_script_namespace(namespace: dict) -> None:
-    """Give the FMU script's module namespace the reference that pythonfmu 0.7.0 takes from it.
-
-    pythonfmu 0.7.0's ``fmi2Instantiate`` imports the FMU script, executes it
-    again with the module's ``__dict__`` as globals, and then releases that
-    ``__dict__`` once although ``PyModule_GetDict`` lent it (a ``Py_DECREF`` of a
-    borrowed reference): every instantiation takes one reference that it does
-    not own. A script whose classes are defined in other modules holds few
-    references to its own namespace, so the second instantiation in a process
-    crashed the host. The FMU scripts call this at their top level, which runs
-    at every instantiation: one reference more per execution balances the one
-    taken. (pythonfmu3 does not have this defect.)
-    """
-    import ctypes
-
-    ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
-
-
 # ----------------------------------------------------------------------
 # Vehicle data as FMI parameters: one naming for every FMU and SSP file.
 

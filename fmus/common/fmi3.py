@@ -24,6 +24,7 @@ from pythonfmu3 import Fmi3Slave
 from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
 from pythonfmu3.variables import Boolean, Float64, Int32, String
 
+from fmus.common.host import settle
 from fmus.common.slave import initial_dependencies
 from fmus.common.units import UNITS
 
@@ -38,6 +39,8 @@ class UnitSlave3(Fmi3Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._units3: dict[str, str] = {}
+        # In a built FMU: isolate its code from the host's and from other FMUs' (fmus/common/host.py).
+        settle(self, kwargs.get("resources"))
 
     # -- logging (SlaveCore's interface) ---------------------------------
     def _log_error(self, message: str) -> None:

@@ -6,7 +6,7 @@ pythonfmu3's ``Fmi3Slave`` (units, initial unknowns, FMU state).
 """
 from __future__ import annotations
 
-from fmus.common.host import require_host_packages
+from fmus.common.requirements import require_host_packages
 
 require_host_packages("Guidance")
 

@@ -7,16 +7,14 @@ on pythonfmu's ``Fmi2Slave`` (units, initial unknowns, FMU state).
 """
 from __future__ import annotations
 
-from fmus.common.host import require_host_packages
+from fmus.common.requirements import require_host_packages
 
 require_host_packages("OpenLoop")
 
 from pythonfmu.default_experiment import DefaultExperiment  # noqa: E402
 
-from fmus.common.fmi import UnitSlave, hold_script_namespace  # noqa: E402
+from fmus.common.fmi import UnitSlave  # noqa: E402
 from fmus.openloop.slave import CASE_PARAMETERS, DESCRIPTION, STATUS_FAILED, STATUS_OK, OpenLoopSlave  # noqa: E402,F401
-
-hold_script_namespace(globals())  # pythonfmu 0.7.0 releases one reference to it per instantiation
 
 #: The slave captures and restores its whole state (orchestrator/build.py declares it to pythonfmu).
 FMU_STATE_CAPABLE = True

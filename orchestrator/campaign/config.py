@@ -6,9 +6,10 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from orchestrator.campaign.dispersions import DispersionSet
+from orchestrator.ssp.resolve import SSP_DIR
 
-#: Default dispersion file (relative to the repository root).
-DEFAULT_DISPERSIONS = Path(__file__).resolve().parents[2] / "ssp" / "dispersions" / "default.json"
+#: Default dispersion file (of the built-in scenarios, orchestrator.ssp.SSP_DIR).
+DEFAULT_DISPERSIONS = SSP_DIR / "dispersions" / "default.json"
 
 
 #: Terminal tolerances of the acceptance criterion (issue #7).

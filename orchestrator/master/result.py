@@ -104,8 +104,11 @@ def provenance(structure: SystemStructure, settings: MasterSettings) -> tuple[di
         "master_settings": {k: (list(map(list, v)) if isinstance(v, tuple) else v)
                             for k, v in vars(settings).items()},
     }
+    from orchestrator.build import fmu_code_module
+
+    # "code": the FMU's slave module, named by the content tag of the code it ships (orchestrator/build.py).
     fmus = {c.name: {"file": f"{structure.archive}!{c.source}" if structure.archive else str(c.fmu),
-                     "source": c.source, "sha256": rec.sha256_file(c.fmu)}
+                     "source": c.source, "sha256": rec.sha256_file(c.fmu), "code": fmu_code_module(c.fmu)}
             for c in structure.components}
     return scenario, fmus, rec.environment_versions()
 

@@ -108,7 +108,6 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             session.open_recorder()
             session.initialize(start, overrides)
             result.scenario["parameters_applied"] = session.applied
-            result.scenario["fmus_package"] = session.fmus_package
             st = settings.start_time_parameter
             if st in session.plant.variables:
                 t0_plant = session.plant.get(st)
