@@ -21,7 +21,13 @@ item 7):
    host's modules.
 3. pythonfmu's ``findClass`` drops a reference it does not own (it
    ``Py_DECREF``s the borrowed dict of the slave module) once per
-   instantiation; the reference is given back here.
+   instantiation, right after executing the script again in that dict and
+   *before* the slave exists: the reference is given back by the script
+   itself while it executes (:func:`hold_slave_module_namespace`, called at
+   the top level of every FMI 2.0 script), not from :func:`settle`, which
+   would come too late for a thin script whose namespace holds no other
+   reference (its dict would already be freed: the second instantiation
+   crashed).
 4. The native wrapper's ``finalizePythonInterpreter`` runs as an ELF
    destructor at process exit *after* the C++ destructor of the static
    ``std::shared_ptr<PyState>`` it assigns: a use-after-free that decrements
@@ -82,7 +88,6 @@ def settle(slave: object, resources: Optional[str]) -> None:
     runtime = next((p for p in packages if _TAGGED.match(p).group("base").startswith("pythonfmu")), None)
     version = getattr(sys.modules.get(f"{runtime}._version"), "__version__", None) if runtime else None
     if runtime is not None and (_TAGGED.match(runtime).group("base"), version) in _NATIVE_DEFECTS:
-        _return_slave_module_reference(slave_module)
         _empty_native_interpreter_state(resources)
 
 
@@ -107,11 +112,15 @@ def _restore_sys_path(resources: str) -> None:
         pass
 
 
-def _return_slave_module_reference(slave_module: str) -> None:
-    """Item 3: one ``Py_IncRef`` of the slave module's dict per instantiation."""
-    mod = sys.modules.get(slave_module)
-    if mod is not None:
-        ctypes.pythonapi.Py_IncRef(ctypes.py_object(vars(mod)))
+def hold_slave_module_namespace(namespace: dict) -> None:
+    """Item 3: one ``Py_IncRef`` of the FMU script's module namespace each time the script executes.
+
+    pythonfmu 0.7.0 executes the script at its import and again at every
+    instantiation, and releases the namespace once per instantiation; the
+    scripts call this at their top level (``hold_slave_module_namespace(globals())``),
+    so every release is balanced before it happens.
+    """
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
 
 
 def _empty_native_interpreter_state(resources: str) -> None:

@@ -14,7 +14,10 @@ require_host_packages("OpenLoop")
 from pythonfmu.default_experiment import DefaultExperiment  # noqa: E402
 
 from fmus.common.fmi import UnitSlave  # noqa: E402
+from fmus.common.host import hold_slave_module_namespace  # noqa: E402
 from fmus.openloop.slave import CASE_PARAMETERS, DESCRIPTION, STATUS_FAILED, STATUS_OK, OpenLoopSlave  # noqa: E402,F401
+
+hold_slave_module_namespace(globals())  # pythonfmu 0.7.0 releases it once per instantiation (host.py item 3)
 
 #: The slave captures and restores its whole state (orchestrator/build.py declares it to pythonfmu).
 FMU_STATE_CAPABLE = True

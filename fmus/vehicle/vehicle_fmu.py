@@ -14,7 +14,10 @@ require_host_packages("Vehicle")
 from pythonfmu.default_experiment import DefaultExperiment  # noqa: E402
 
 from fmus.common.fmi import UnitSlave  # noqa: E402
+from fmus.common.host import hold_slave_module_namespace  # noqa: E402
 from fmus.vehicle.slave import DESCRIPTION, VehicleSlave  # noqa: E402
+
+hold_slave_module_namespace(globals())  # pythonfmu 0.7.0 releases it once per instantiation (host.py item 3)
 
 #: The slave captures and restores its whole state (orchestrator/build.py declares it to pythonfmu).
 FMU_STATE_CAPABLE = True

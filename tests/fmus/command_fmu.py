@@ -25,6 +25,9 @@ import math
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.fmi import UnitSlave
+from fmus.common.host import hold_slave_module_namespace
+
+hold_slave_module_namespace(globals())  # pythonfmu 0.7.0 releases it once per instantiation (host.py item 3)
 
 
 class Command(UnitSlave):
