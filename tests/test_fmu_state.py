@@ -289,7 +289,10 @@ _CHILD = textwrap.dedent('''
         for k, inputs in spec["steps"]:
             if inputs:
                 inst.set(**inputs)
-            inst.fmu.doStep(currentCommunicationPoint=35.0 + k * 0.5, communicationStepSize=0.5)
+            try:
+                inst.fmu.doStep(currentCommunicationPoint=35.0 + k * 0.5, communicationStepSize=0.5)
+            except Exception as exc:
+                raise RuntimeError(f"{kind} step {k}: {exc}; log: {inst.messages}") from None
             rows.append({v.name: inst.get(v.name) for v in inst.model_description.modelVariables
                          if v.causality == "output" and v.name != "update_time_s"})
         out[kind] = rows

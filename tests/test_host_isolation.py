@@ -234,16 +234,15 @@ def _vehicle_variant(root: Path, label: str) -> Path:
     """A copy of the fmus package whose Vehicle has another description and reports it (String output)."""
     pkg = root / "fmus"
     shutil.copytree(REPO / "fmus", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    script = pkg / "vehicle" / "vehicle_fmu.py"
-    text = script.read_text()
-    text, n1 = re.subn(r'description = \("', f'description = ("[{label}] ', text, count=1)
-    text, n2 = re.subn(r"(\n        super\(\).__init__\(\*\*kwargs\)\n)",
-                       r'\1        self.code_description = type(self).description\n'
-                       r'        self.add_string("code_description", "output", "the description of the code '
-                       r'that runs (test)")\n', text, count=1)
-    assert n1 == n2 == 1, "vehicle_fmu.py changed: update this test's patch"
-    script.write_text(text)
-    return script
+    table = pkg / "vehicle" / "slave.py"
+    text = table.read_text()
+    text, n1 = re.subn(r'DESCRIPTION = \("', f'DESCRIPTION = ("[{label}] ', text, count=1)
+    text, n2 = re.subn(r"(\nVARIABLES = \(\n)",
+                       r'\1    output("code_description", "", "the description of the code that runs (test)", '
+                       r'type=str, exact=DESCRIPTION),\n', text, count=1)
+    assert n1 == n2 == 1, "fmus/vehicle/slave.py changed: update this test's patch"
+    table.write_text(text)
+    return pkg / "vehicle" / "vehicle_fmu.py"
 
 
 TWO_VEHICLES_SCRIPT = r'''

@@ -6,9 +6,8 @@ An FMU state of our slaves is one self-describing byte string::
 
 The JSON header names the model (``Vehicle``, ``Guidance``, ``OpenLoop``), the
 model's state layout version, the format version, a fingerprint of the code
-(SHA-256 of the ``.py`` sources of the package that holds this module, names
-relative to it, so a renamed or relocated copy of the same code has the same
-fingerprint) and the SHA-256 and length of the payload. :func:`unpack`
+(:func:`code_fingerprint`: a built FMU's content tag, or the SHA-256 of the
+sources) and the SHA-256 and length of the payload. :func:`unpack`
 refuses, with :class:`FmuStateError` naming what differs, anything that is not
 such a string, is truncated or altered (payload hash), comes from another
 model, another layout version or other code.
@@ -31,6 +30,7 @@ import hashlib
 import io
 import json
 import pickle
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -61,15 +61,24 @@ class FmuStateError(ValueError):
 
 
 def code_fingerprint() -> str:
-    """SHA-256 of the ``.py`` sources of the package that holds this module (see the module docstring).
+    """A fingerprint of the code that holds this module.
 
-    A few milliseconds: a slave computes it once and passes it to :func:`pack` and :func:`unpack`.
+    In a built FMU the package is named ``<name>_<tag>`` (orchestrator/build.py),
+    the tag being derived from the content of everything the FMU ships: the
+    tag is the fingerprint (no file is read; the unpack folder this module was
+    first loaded from may be gone). For the sources (a checkout or an install),
+    the SHA-256 of the ``.py`` files of the package (names relative to it). A
+    slave computes it once and passes it to :func:`pack` and :func:`unpack`.
     """
+    tagged = re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*_([0-9a-f]{12})", _ROOT)
+    if tagged:
+        return f"tag:{tagged.group(1)}"
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent.parent
-    for path in sorted(root.rglob("*.py")):
-        if "__pycache__" in path.parts:
-            continue
+    files = sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+    if not files:
+        raise FmuStateError(f"cannot fingerprint the code: no sources under {root}")
+    for path in files:
         h.update(path.relative_to(root).as_posix().encode())
         h.update(b"\0")
         h.update(path.read_bytes())
