@@ -21,7 +21,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-import fmus  # noqa: E402,F401 (pin the package before an FMU puts its copy first on sys.path)
 from tests import engines  # noqa: E402
 
 

@@ -26,7 +26,6 @@ import zipfile
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-import fmus  # noqa: F401 (pin the package before an FMU puts its copy first on sys.path)
 
 #: Terminal outputs of the vehicle read at the end.
 TERMINAL = ("cutoff_time_out_s", "weight_at_cutoff_lb", "h_at_cutoff_ft", "V_at_cutoff_ft_s", "gamma_at_cutoff_deg")

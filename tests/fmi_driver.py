@@ -11,7 +11,6 @@ import shutil
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
-import fmus  # noqa: F401 (pin the package before an FMU puts its copy first on sys.path)
 
 
 class Fmu:

@@ -19,7 +19,6 @@ No module-level mutable state: everything lives on the slave instance.
 """
 from __future__ import annotations
 
-import math
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Optional
 from xml.etree.ElementTree import Element, SubElement
