@@ -15,8 +15,9 @@ body-axes variant (section 6.3, Eqs. 6.14-6.21, ERRATA.md item 13) averages the
 axial and normal components A_A, A_N instead; its zeroth-order control law then
 depends on the pulses (Eq. 6.16).
 
-This module holds the pulse schedule (:class:`PulseSchedule`), the averaging
-(:func:`average_pulses`) by Gauss-Legendre quadrature per interval, and the
+This module holds the averaging
+(:func:`average_pulses`) by Gauss-Legendre quadrature per interval (into a
+:class:`fmus.guidance.pulse_schedule.PulseSchedule`, the one pulse-schedule type), and the
 default interval layout (one pulse per remaining part of each stage). Pulses are
 held fixed when the first-order term is differentiated with respect to the
 initial state (ERRATA.md, "What the report leaves open").
@@ -24,84 +25,21 @@ initial state (ERRATA.md, "What the report leaves open").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import replace as dc_replace
 from typing import Callable, Sequence
 
 import numpy as np
 
+from fmus.guidance import bvp
 from fmus.guidance.perturbation import aerodynamic_force_components
-from fmus.vehicle.model import VehicleData
+from fmus.guidance.pulse_schedule import FRAMES, PulseSchedule
+from fmus.guidance.zeroth_order import ZerothOrderPath, make_arcs
+from fmus.vehicle.model import VehicleData, weight_lb
 
-#: Pulse frames: local horizon (A_x east, A_z down) or body axes (A_A axial, A_N normal).
-FRAMES = ("local", "body")
-
-
-@dataclass(frozen=True)
-class PulseSchedule:
-    """Constant aerodynamic forces per time interval.
-
-    Attributes
-    ----------
-    frame : str
-        ``"local"`` (A_x, A_z of Eq. 6.5) or ``"body"`` (A_A, A_N of Eq. 6.14).
-    t_edges_s : tuple of float
-        Interval edges, s from lift-off, increasing; interval i is
-        [t_edges_s[i], t_edges_s[i+1]). Times before the first edge use the first
-        interval, times after the last the last interval.
-    A1_lbf : tuple of float
-        A_x (local) or A_A (body) per interval, lbf.
-    A2_lbf : tuple of float
-        A_z (local) or A_N (body) per interval, lbf.
-    """
-
-    frame: str
-    t_edges_s: tuple[float, ...]
-    A1_lbf: tuple[float, ...]
-    A2_lbf: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        if self.frame not in FRAMES:
-            raise ValueError(f"frame = {self.frame!r}: expected one of {FRAMES}")
-        n = len(self.t_edges_s) - 1
-        if n < 1 or len(self.A1_lbf) != n or len(self.A2_lbf) != n:
-            raise ValueError(f"PulseSchedule: {len(self.t_edges_s)} edges need {n} values of A1 and A2, "
-                             f"got {len(self.A1_lbf)} and {len(self.A2_lbf)}")
-        if np.any(np.diff(self.t_edges_s) <= 0.0) or not np.all(np.isfinite(self.t_edges_s)):
-            raise ValueError(f"t_edges_s = {self.t_edges_s!r} [s]: expected finite, increasing")
-        if not (np.all(np.isfinite(self.A1_lbf)) and np.all(np.isfinite(self.A2_lbf))):
-            raise ValueError(f"pulse forces A1 = {self.A1_lbf!r}, A2 = {self.A2_lbf!r} [lbf]: not finite")
-
-    @classmethod
-    def zero(cls, t0_s: float, t_f_s: float, frame: str = "local") -> "PulseSchedule":
-        """No pulses (the vacuum zeroth-order problem) on [t0, t_f]."""
-        return cls(frame, (float(t0_s), float(t_f_s)), (0.0,), (0.0,))
-
-    @property
-    def n_intervals(self) -> int:
-        """Number of pulse intervals."""
-        return len(self.t_edges_s) - 1
-
-    def index(self, t_s) -> np.ndarray:
-        """Interval index of each time (clipped to the first and last interval)."""
-        t = np.real(np.asarray(t_s))
-        i = np.searchsorted(np.asarray(self.t_edges_s), t, side="right") - 1
-        return np.clip(i, 0, self.n_intervals - 1)
-
-    def values(self, t_s) -> tuple[np.ndarray, np.ndarray]:
-        """(A1, A2) in lbf at each time."""
-        i = self.index(t_s)
-        return np.asarray(self.A1_lbf)[i], np.asarray(self.A2_lbf)[i]
-
-    def kwargs(self, t_s) -> dict[str, np.ndarray]:
-        """Keyword arguments for :mod:`fmus.guidance.perturbation` at each time."""
-        a1, a2 = self.values(t_s)
-        if self.frame == "local":
-            return {"A_x_lbf": a1, "A_z_lbf": a2}
-        return {"A_A_lbf": a1, "A_N_lbf": a2}
-
-    def breakpoints(self, t_start_s: float, t_end_s: float) -> list[float]:
-        """Interior edges strictly inside (t_start, t_end), s."""
-        return [t for t in self.t_edges_s if t_start_s < t < t_end_s]
+__all__ = ["FRAMES", "PulseSchedule", "WEIGHTINGS", "default_edges", "reference_rule", "gauss_legendre",
+           "arc_nodes", "average_pulses", "to_bvp_pulses", "vacuum_path_sampler", "solve_with_pulses",
+           "body_arcs", "solve_body_bvp", "solve_with_body_pulses"]
 
 
 def default_edges(t0_s: float, t_f_s: float, data: VehicleData, pulses_per_stage: int = 1) -> tuple[float, ...]:
@@ -121,9 +59,27 @@ def default_edges(t0_s: float, t_f_s: float, data: VehicleData, pulses_per_stage
     return tuple(edges)
 
 
+def _reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x, w = np.polynomial.legendre.leggauss(int(n))
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
+#: Gauss-Legendre rules on [-1, 1] of the orders the guidance uses, computed once at import
+#: (``leggauss`` costs about 1 ms per call; read-only arrays, so no mutable module state).
+_RULES = {n: _reference_rule(n) for n in (4, 6, 8, 12, 16, 24, 32, 48)}
+
+
+def reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights of order ``n`` on [-1, 1] (read-only arrays)."""
+    rule = _RULES.get(int(n))
+    return rule if rule is not None else _reference_rule(n)
+
+
 def gauss_legendre(a: float, b: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights of order ``n`` on [a, b]."""
-    x, w = np.polynomial.legendre.leggauss(int(n))
+    x, w = reference_rule(n)
     half = 0.5 * (b - a)
     return a + half * (x + 1.0), half * w
 
@@ -135,8 +91,10 @@ def arc_nodes(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
     :class:`~fmus.guidance.zeroth_order.ZerothOrderPath`): the quadrature is split
     where the integrand is not smooth (staging, pulse edges).
     """
-    nodes = [gauss_legendre(arc.t_start_s, arc.t_end_s, n) for arc in arcs]
-    return np.concatenate([t for t, _ in nodes]), np.concatenate([w for _, w in nodes])
+    x, w = reference_rule(n)
+    a = np.array([arc.t_start_s for arc in arcs])
+    half = 0.5 * (np.array([arc.t_end_s for arc in arcs]) - a)
+    return (a[:, None] + half[:, None] * (x + 1.0)[None, :]).ravel(), (half[:, None] * w[None, :]).ravel()
 
 
 #: Averaging weights: the report's time average (6.6), or averages of the accelerations
@@ -182,14 +140,21 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
         raise ValueError("weighting = 'multiplier' is defined for local-horizon pulses only")
     k1, k2 = ("A_x_lbf", "A_z_lbf") if frame == "local" else ("A_A_lbf", "A_N_lbf")
     a1, a2 = [], []
-    for a, b in zip(t_edges_s[:-1], t_edges_s[1:]):
-        t, w = gauss_legendre(a, b, n_nodes)
-        p = path(t)
-        f = aerodynamic_force_components(p["h_ft"], p["V_ft_s"], p["gamma_rad"], p["alpha_rad"], data)
+    # Every node of every interval in one evaluation of the path and of the forces.
+    spans = list(zip(t_edges_s[:-1], t_edges_s[1:]))
+    rules = [gauss_legendre(a, b, n_nodes) for a, b in spans]
+    n = len(rules[0][0])
+    p_all = path(np.concatenate([t for t, _ in rules]))
+    f_all = aerodynamic_force_components(p_all["h_ft"], p_all["V_ft_s"], p_all["gamma_rad"], p_all["alpha_rad"],
+                                         data)
+    for i, ((a, b), (t, w)) in enumerate(zip(spans, rules)):
+        sl = slice(i * n, (i + 1) * n)
+        f = {k1: f_all[k1][sl], k2: f_all[k2][sl]}
         if weighting == "time":
             a1.append(float(np.sum(w * f[k1]) / (b - a)))  # Eq. (6.6), ERRATA 9
             a2.append(float(np.sum(w * f[k2]) / (b - a)))
             continue
+        p = {k: p_all[k][sl] for k in ("m_slug", "lambda_u", "lambda_w")}
         w1 = w / p["m_slug"]
         w2 = w1
         if weighting == "multiplier":
@@ -202,15 +167,13 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
 # ----------------------------------------------------------------------
 # The zeroth-order problem re-solved with the pulses (6.10)-(6.11)
 
-def to_bvp_pulses(schedule: PulseSchedule):
-    """The same local-horizon forces as :class:`fmus.guidance.zeroth_order.PulseSchedule` (G0's arcs)."""
-    from fmus.guidance.zeroth_order import PulseSchedule as ArcPulses
-
+def to_bvp_pulses(schedule: PulseSchedule) -> PulseSchedule:
+    """The schedule as the closed-form arcs take it (local-horizon forces; the same object: one
+    pulse-schedule type, :class:`fmus.guidance.pulse_schedule.PulseSchedule`)."""
     if schedule.frame != "local":
         raise ValueError(f"to_bvp_pulses: frame {schedule.frame!r}; the closed-form arcs take local-horizon "
                          "A_x, A_z only")
-    return ArcPulses(tuple(float(t) for t in schedule.t_edges_s[1:-1]), tuple(schedule.A1_lbf),
-                     tuple(schedule.A2_lbf))
+    return schedule
 
 
 def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
@@ -259,8 +222,6 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
         The pulse problem's solution and the forces it carries (to be removed
         from the perturbation, Eq. 6.12).
     """
-    from fmus.guidance import bvp
-
     edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
     schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "local", n_nodes, weighting)
     kw = {} if tol is None else {"tol": tol}
@@ -292,15 +253,10 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
 def body_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData, schedule: PulseSchedule,
               stage=None):
     """Burn arcs with the effective force T~ of body-axes pulses (6.14)-(6.17), split at the pulse edges."""
-    from dataclasses import replace as dc_replace
-
-    from fmus.guidance.zeroth_order import PulseSchedule as ArcPulses
-    from fmus.guidance.zeroth_order import make_arcs
-
     if schedule.frame != "body":
         raise ValueError(f"body_arcs: frame {schedule.frame!r}, expected 'body'")
     n = schedule.n_intervals
-    edges = ArcPulses(tuple(float(t) for t in schedule.t_edges_s[1:-1]), (0.0,) * n, (0.0,) * n)
+    edges = PulseSchedule("local", schedule.t_edges_s, (0.0,) * n, (0.0,) * n)  # the edges only
     arcs = make_arcs(t0_s, m0_slug, t_f_s, data, edges, stage)
     out = []
     for a in arcs:
@@ -313,32 +269,29 @@ def body_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData, sche
 
 
 def _body_residual(z, state, targets, data, schedule, jacobian=True):
-    from fmus.guidance.zeroth_order import ZerothOrderPath
-
     arcs = body_arcs(state.t0_s, state.m0_slug, float(z[3]), data, schedule, state.stage)
     path = ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
                            float(z[2]), data.g_s_ft_s2)
-    tf = np.array(path.t_f_s)
-    s, du, dw, dh = path.partials(tf)
+    s, du, dw, dh = path.terminal()  # the state at t_f and its partials from the chained arcs
     w_f = float(s.w_ft_s)
-    H_f = float(path.hamiltonian(tf, w_f))  # Eq. (5.29) with T~
+    H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29) with T~
     r = np.array([float(s.h_ft) - targets.h_f_ft, float(s.u_ft_s) - targets.u_f_ft_s,
                   w_f - targets.w_f_ft_s, H_f + 1.0])
     lh, cu = path.lambda_h, path.c_u
     last = path.arcs[-1]
     m_f = path.m_f_slug
-    lw = float(path.lambda_w(tf))
+    lw = path.c_w + lh * (path.t_f_s - path.t0_s)
     rho = math.hypot(cu, lw)
     dH_dlw = -last.thrust_lbf * lw / (rho * m_f) + data.g_s_ft_s2
     dH_dcu = -last.thrust_lbf * cu / (rho * m_f)
-    udot, wdot, hdot, _ = path.rates(tf)
-    J = np.empty((4, 4))
-    J[0, :3], J[1, :3], J[2, :3] = dh, du, dw
-    J[3, 0] = -w_f - lh * dw[0] + (path.t_f_s - path.t0_s) * dH_dlw  # (5.32)
-    J[3, 1] = -lh * dw[1] + dH_dcu  # (5.33)
-    J[3, 2] = -lh * dw[2] + dH_dlw  # (5.34)
-    J[:3, 3] = [float(hdot), float(udot), float(wdot)]
-    J[3, 3] = float(path.hamiltonian_rate(tf))  # (5.35)
+    udot, wdot, hdot, _ = path.terminal_rates()
+    J = np.array([[dh[0], dh[1], dh[2], hdot],
+                  [du[0], du[1], du[2], udot],
+                  [dw[0], dw[1], dw[2], wdot],
+                  [-w_f - lh * dw[0] + (path.t_f_s - path.t0_s) * dH_dlw,  # (5.32)
+                   -lh * dw[1] + dH_dcu,  # (5.33)
+                   -lh * dw[2] + dH_dlw,  # (5.34)
+                   path.terminal_hamiltonian_rate()]])  # (5.35)
     return r, J, path
 
 
@@ -351,12 +304,7 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     :class:`fmus.guidance.bvp.BVPResult` (so ``sensitivity()`` and the first-order
     quadratures work on it); failures are a status.
     """
-    import time as _time
-
-    from fmus.guidance import bvp
-    from fmus.vehicle.model import weight_lb
-
-    wall0 = _time.perf_counter()
+    wall0 = time.perf_counter()
     tolv = (tol or bvp.Tolerances()).vector()
     g = guess.unknowns() if isinstance(guess, bvp.BVPResult) else guess
     z = g.at(state.t0_s).vector()
@@ -367,7 +315,7 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     except ValueError as exc:
         return bvp.BVPResult(*(math.nan,) * 6, status="failed", message=f"body-axes BVP: {exc}", iterations=0,
                              residual=np.full(4, math.nan), residual_norm=math.nan, nfev=nfev,
-                             wall_time_s=_time.perf_counter() - wall0, t0_s=state.t0_s, state=state)
+                             wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, state=state)
     while True:
         if np.all(np.abs(r) < tolv):
             ok, msg = True, f"body-axes BVP converged in {it} iterations"
@@ -407,7 +355,7 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
                          status="converged" if ok else "failed", message=msg, iterations=it,
                          residual=np.asarray(r, dtype=float),
                          residual_norm=float(np.max(np.abs(r) / tolv)), nfev=nfev,
-                         wall_time_s=_time.perf_counter() - wall0, t0_s=state.t0_s, path=path, jacobian=J,
+                         wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, path=path, jacobian=J,
                          state=state)
 
 

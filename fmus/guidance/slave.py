@@ -22,7 +22,17 @@ time of that update (a measurement of this run, not a start value).
 
 FMU state: the table variables plus the law (its last solution, the order's
 warm start, solution history and pulse data), the time, the experiment start
-time and the initialization bookkeeping (:data:`GuidanceSlave.STATE_ATTRS`).
+time and the initialization bookkeeping (:data:`GuidanceSlave.STATE_ATTRS`); with the
+3-D option the law in ``_law`` is a :class:`~fmus.guidance.law_3d.GuidanceLaw3D`
+(its solution, warm start and pulse data are pickled with it), and with a
+dynamic-pressure limit the law's q-limit strategy (split path, touch point,
+status) is part of the law as well.
+
+3-D option (Appendix A, :mod:`fmus.guidance.guidance_fmu3d`): parameter
+``model_3d`` true flies :class:`~fmus.guidance.law_3d.GuidanceLaw3D` with the
+extra inputs ``latitude_deg``, ``longitude_deg``, ``heading_deg``, the
+parameters ``inclination_f_deg`` (tunable) and ``earth_rate_rad_s``, and the
+outputs ``bank_deg``, ``psi_deg``, ``node_deg``.
 
 Outputs change only in ``do_step`` and at initialization, never when an input
 is set: every output is declared with ``dependencies=""`` (no direct
@@ -45,7 +55,9 @@ import time
 from typing import Optional
 
 from fmus.common.slave import SlaveCore, input_, output, parameter, vehicle_data_from, vehicle_parameters
+from fmus.guidance import guidance_fmu3d
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
+from fmus.guidance.limits import check_state_inputs
 
 #: |currentCommunicationPoint - own time| accepted by doStep, s.
 TIME_TOL_S = 1e-6
@@ -97,6 +109,7 @@ VARIABLES = (
     output("q_limit_status", "", "dynamic-pressure limit: 0 off, 1 inactive (predicted peak below), 2 active (split "
            "path, Appendix C), 3 passed (unconstrained law after the touch point), 4 infeasible "
            "(unconstrained law flown)", type=int, initial_inputs=True),
+    *guidance_fmu3d.VARIABLES_3D,  # the 3-D option (Appendix A): off by default
 )
 
 
@@ -134,11 +147,14 @@ class GuidanceSlave(SlaveCore):
             if not (math.isfinite(freeze) and freeze >= 0.0):
                 raise ValueError(f"parameter freeze_time_to_go_s = {freeze!r} [s]: expected a finite number >= 0")
             order = self.order.decode() if isinstance(self.order, bytes) else str(self.order)
-            try:
-                law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze,
-                                  q_max_lbf_ft2=float(self.q_max_lbf_ft2))
-            except ValueError as exc:
-                raise ValueError(f"parameter {exc}") from None
+            if guidance_fmu3d.enabled(self):
+                law = guidance_fmu3d.make_law(self, order, targets, data, freeze)
+            else:
+                try:
+                    law = GuidanceLaw(order, targets, data, freeze_time_to_go_s=freeze,
+                                      q_max_lbf_ft2=float(self.q_max_lbf_ft2))
+                except ValueError as exc:
+                    raise ValueError(f"parameter {exc}") from None
         except (ValueError, TypeError, OverflowError) as exc:
             self._error = f"initialization failed: {exc}"
             self._law = None
@@ -163,21 +179,7 @@ class GuidanceSlave(SlaveCore):
 
     def _inputs(self) -> tuple[float, float, float, float]:
         """(h ft, V ft/s, gamma rad, m slug) from the inputs; ValueError naming a bad one."""
-        vals = {}
-        for name, unit in INPUT_UNITS:
-            try:
-                v = float(getattr(self, name))
-            except (TypeError, ValueError):
-                raise ValueError(f"input {name} = {getattr(self, name)!r} [{unit}]: expected a number") from None
-            if not math.isfinite(v):
-                raise ValueError(f"input {name} = {v!r} [{unit}]: expected a finite number")
-            vals[name] = v
-        if not vals["V_ft_s"] > 0.0:
-            raise ValueError(f"input V_ft_s = {vals['V_ft_s']!r} [ft/s]: expected > 0")
-        if not vals["weight_lb"] > 0.0:
-            raise ValueError(f"input weight_lb = {vals['weight_lb']!r} [lb]: expected > 0")
-        if abs(vals["gamma_deg"]) > 180.0:
-            raise ValueError(f"input gamma_deg = {vals['gamma_deg']!r} [deg]: expected |gamma_deg| <= 180")
+        vals = check_state_inputs({name: getattr(self, name) for name, _ in INPUT_UNITS})
         return (vals["h_ft"], vals["V_ft_s"], math.radians(vals["gamma_deg"]),
                 vals["weight_lb"] / self._data.g_s_ft_s2)
 
@@ -190,6 +192,10 @@ class GuidanceSlave(SlaveCore):
         non-finite target or V_f_ft_s <= 0 (the step is then refused, targets unchanged).
         """
         new = self._targets()
+        if guidance_fmu3d.enabled(self):
+            if guidance_fmu3d.retarget(self, new):
+                self._log_info(f"t = {t_s!r} s: new 3-D targets {self._law.targets!r}")
+            return
         if new != self._law.targets:
             self._law.targets = new
             self._log_info(f"t = {t_s!r} s: new targets h_f_ft = {float(self.h_f_ft)!r}, "
@@ -202,6 +208,12 @@ class GuidanceSlave(SlaveCore):
         """
         h, V, gamma, m = self._inputs()
         wall0 = time.perf_counter()
+        if guidance_fmu3d.enabled(self):
+            out = guidance_fmu3d.update(self, t_s, h, V, gamma, m)
+            self.update_time_s = time.perf_counter() - wall0
+            if out.status in (1, 2):
+                self._log_warning(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}")
+            return
         out = self._law.update(t_s, h, V, gamma, m)
         self.alpha_deg = math.degrees(out.alpha_rad)
         self.theta_p_deg = math.degrees(out.theta_p_rad)

@@ -10,7 +10,11 @@ parameters (initial state, targets, vehicle data), so that an SSP parameter
 set changes the case. With a non-empty ``cache_dir`` a stored solution is
 used only when the hash of all parameters matches exactly
 (:func:`fmus.openloop.io.load_or_solve`); a fresh converged solution is
-stored there.
+stored there. With ``q_max_lbf_ft2`` > 0 the optimum under that dynamic-pressure
+limit is solved from it (:func:`fmus.openloop.constrained.solve_q_limited`, not
+cached) and played back instead. With ``model_3d`` true the 3-D rotating-Earth
+optimum (:mod:`fmus.openloop.openloop3d`, started from the 2-D one) is played
+back, with the output ``bank_deg``.
 
 Sampled-data semantics (decided by the lead): ``do_step(t, dt)`` sets the
 outputs for the step [t, t + dt]: ``alpha_deg`` is the mean of the optimal
@@ -24,7 +28,8 @@ Initial values: every output is ``initial="calculated"`` from the parameters:
 reading one in initialization mode solves the case (kept while the parameters
 hold; ``exit_initialization_mode`` reuses it), so the values read there are the
 values after it. FMU state: the table variables plus the solution
-(:data:`OpenLoopSlave.STATE_ATTRS`): a restored instance plays the same optimum
+(:data:`OpenLoopSlave.STATE_ATTRS`; ``_result`` is the 2-D, the q-limited or the
+3-D solution, whichever is played back): a restored instance plays the same optimum
 back without solving again.
 
 No inputs: the command depends on time only. Declaring plant-state inputs
@@ -44,6 +49,7 @@ from pathlib import Path
 from typing import Optional
 
 from fmus.common.slave import SlaveCore, output, parameter, vehicle_data_from, vehicle_parameters
+from fmus.openloop import openloop3d
 
 #: Parameters of the case: (name, unit, description, default).
 CASE_PARAMETERS: tuple[tuple[str, str, str, float], ...] = (
@@ -67,6 +73,8 @@ DESCRIPTION = ("Shooting-optimal (minimum-time) open-loop angle of attack of the
 #: The FMI variables.
 VARIABLES = (
     *(parameter(name, unit, desc, default) for name, unit, desc, default in CASE_PARAMETERS),
+    parameter("q_max_lbf_ft2", "lbf/ft2", "dynamic-pressure limit of the optimum (CR-4568 App. C: a touch point, "
+              "fmus.openloop.constrained); 0 = none (the unconstrained optimum)", 0.0),
     parameter("cache_dir", "", "folder of cached solutions ('' = no cache); used only on an exact match of all "
               "parameters", ""),
     *vehicle_parameters(),
@@ -78,6 +86,7 @@ VARIABLES = (
     output("lambda_gamma", "s/rad", "the optimum's flight-path-angle costate d t_f / d gamma at t (per radian)"),
     output("status", "", "0: optimum available, 2: failed (see the log)", type=int),
     output("iterations", "", "Newton iterations of the shooting solve (all continuation steps)", type=int),
+    *openloop3d.VARIABLES_3D,  # the 3-D option: model_3d, its parameters, output bank_deg
 )
 
 
@@ -129,9 +138,18 @@ class OpenLoopSlave(SlaveCore):
             a = r.alpha_mean(t_s, t_end_s)
         lam = r.costates_at(t_s)
         self.alpha_deg = math.degrees(a)
+        if len(lam) == 5:  # 3-D: (h, lat, V, gamma, chi)
+            lam = (lam[0], lam[2], lam[3])
+            self.bank_deg = math.degrees(r.bank(t_s) if t_end_s is None else r.bank_mean(t_s, t_end_s))
         self.lambda_h, self.lambda_V, self.lambda_gamma = (float(v) for v in lam)
         self.t_f_pred_s = float(r.t_f_s)
         self.weight_f_pred_lb = float(r.weight_f_lb)
+
+    def _mark_failed(self, message: str) -> None:
+        """Initialization failed with ``message`` (logged at exit_initialization_mode)."""
+        self._error = message
+        self.status = STATUS_FAILED
+        self._init_messages = (("error", message),)
 
     # ------------------------------------------------------------------
     # Initialization
@@ -148,9 +166,16 @@ class OpenLoopSlave(SlaveCore):
         try:
             problem = self._problem()
         except ValueError as exc:
-            self._error = f"initialization failed: {exc}"
-            self.status = STATUS_FAILED
-            self._init_messages = (("error", self._error),)
+            self._mark_failed(f"initialization failed: {exc}")
+            return
+        q_max = float(self.q_max_lbf_ft2)
+        if not (math.isfinite(q_max) and q_max >= 0.0):
+            self._mark_failed(f"initialization failed: parameter q_max_lbf_ft2 = {q_max!r} [lbf/ft2]: "
+                              "expected a finite number >= 0 (0 = no limit)")
+            return
+        if q_max > 0.0 and bool(self.model_3d):
+            self._mark_failed(f"initialization failed: parameter q_max_lbf_ft2 = {q_max!r} [lbf/ft2] with "
+                              "model_3d: the q-limited optimum is 2-D only (expected q_max_lbf_ft2 = 0 in 3-D)")
             return
         try:
             from fmus.openloop.io import load_or_solve
@@ -158,21 +183,44 @@ class OpenLoopSlave(SlaveCore):
             cache = str(self.cache_dir).strip()
             result, cached = load_or_solve(problem, Path(cache) if cache else None)
         except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
-            self._error = f"shooting solve raised {type(exc).__name__}: {exc} (case: {self._case_text()})"
-            self.status = STATUS_FAILED
-            self._init_messages = (("error", self._error),)
+            self._mark_failed(f"shooting solve raised {type(exc).__name__}: {exc} (case: {self._case_text()})")
             return
+        if result.success and bool(self.model_3d):
+            try:
+                p3 = openloop3d.problem_3d(self, problem)
+                result, cached = openloop3d.solve_cached(p3, result, Path(cache) if cache else None)
+            except ValueError as exc:
+                self._mark_failed(f"initialization failed: {exc}")
+                return
+            except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
+                self._mark_failed(f"3-D shooting solve raised {type(exc).__name__}: {exc} "
+                                  f"(case: {self._case_text()})")
+                return
         self.iterations = int(result.iterations)
         if not result.success:
-            self._error = (f"shooting failed for the case {self._case_text()}: {result.message} "
-                           f"(iterations {result.iterations}, residuals {result.residuals})")
-            self.status = STATUS_FAILED
-            self._init_messages = (("error", self._error),)
+            self._mark_failed(f"shooting failed for the case {self._case_text()}: {result.message} "
+                              f"(iterations {result.iterations}, residuals {result.residuals})")
             return
+        how = "loaded from the cache" if cached else f"solved in {result.wall_time_s:.2f} s"
+        if q_max > 0.0:
+            try:
+                from fmus.openloop.constrained import solve_q_limited
+
+                con = solve_q_limited(problem, q_max, unconstrained=result)
+            except Exception as exc:  # noqa: BLE001 (an exception here would be fmi2Fatal)
+                self._mark_failed(f"q-limited solve (q_max_lbf_ft2 = {q_max!r}) raised {type(exc).__name__}: "
+                                  f"{exc} (case: {self._case_text()})")
+                return
+            if not con.success:
+                self._mark_failed(f"q-limited optimum (q_max_lbf_ft2 = {q_max!r}) failed for the case "
+                                  f"{self._case_text()}: {con.message}")
+                return
+            how = (f"unconstrained optimum {how}, q-limited optimum (q_max = {q_max:g} lbf/ft2: {con.message}, "
+                   f"peak {con.max_q_lbf_ft2:.4f} lbf/ft2 at {con.t_max_q_s:.3f} s) in {con.wall_time_s:.2f} s")
+            result = con.playback()
         self._result = result
         self.status = STATUS_OK
         self._publish(problem.t0_s, None)
-        how = "loaded from the cache" if cached else f"solved in {result.wall_time_s:.2f} s"
         msgs.append(("info", f"optimum {how}: t_f = {result.t_f_s:.6f} s, final weight = "
                              f"{result.weight_f_lb:.1f} lb, {result.iterations} iterations"))
         self._init_messages = tuple(msgs)

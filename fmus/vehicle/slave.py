@@ -25,7 +25,18 @@ they are read in initialization mode; "no cut-off yet" (``burning`` true,
 
 FMU state: the table variables plus the plant state, the state at cut-off,
 the vehicle data, the experiment start time and the initialization error
-(:data:`VehicleSlave.STATE_ATTRS`).
+(:data:`VehicleSlave.STATE_ATTRS`); in 3-D the plant state is a
+:class:`~fmus.vehicle.integrate3d.PlantState3D` in the same attributes.
+
+3-D option: parameter ``model_3d`` true flies the 3-D point mass over a
+rotating spherical Earth (:mod:`fmus.vehicle.fmu3d`, :mod:`fmus.vehicle.model3d`)
+with the input ``bank_deg``, the parameters ``launch_latitude_deg``,
+``launch_longitude_deg``, ``heading0_deg``, ``earth_rate_rad_s`` and the
+outputs ``latitude_deg``, ``longitude_deg``, ``heading_deg``,
+``V_inertial_ft_s``, ``gamma_inertial_deg``, ``heading_inertial_deg``,
+``inclination_deg`` (and their ``*_at_cutoff_*``); the cut-off is then on the
+inertial speed. With ``model_3d`` false (default) the 2-D path runs as before
+and the 3-D outputs describe the equatorial, due-east, non-rotating case.
 
 Errors. pythonfmu 0.7.0 maps ``do_step`` returning False to fmi2Discard and
 any Python exception to fmi2Fatal; fmi2Error cannot be returned from Python.
@@ -56,9 +67,10 @@ from typing import Optional
 
 from fmus.common.slave import vehicle_data_from
 from fmus.common.slave import SlaveCore, input_, output, parameter, vehicle_parameters
-from fmus.vehicle import model
+from fmus.vehicle import fmu3d, model
 from fmus.vehicle.integrate import (MAX_BELOW_GROUND_FT, PlantState, check_finite, initial_state,
                                     step)
+from fmus.vehicle.limits import check_alpha_input_deg, check_substeps
 
 #: |startTime - t0_s| accepted by setupExperiment, s.
 START_TIME_TOL_S = 1e-9
@@ -66,8 +78,8 @@ START_TIME_TOL_S = 1e-9
 TIME_TOL_S = 1e-6
 
 DESCRIPTION = ("ALS vehicle of NASA CR-4568 ch. 3: point mass over a spherical non-rotating Earth, "
-               "RK4 with alpha held over each step, exact staging and velocity cut-off inside the step. "
-               "Needs a Python 3 with numpy and scipy on the host")
+               "RK4 with alpha held over each step, exact staging and velocity cut-off inside the step; "
+               "option model_3d: 3-D flight over a rotating Earth with bank angle. Needs a Python 3 with numpy and scipy on the host")
 
 #: The FMI variables: inputs, parameters (initial state ERRATA 1-2, cut-off, vehicle data), outputs.
 VARIABLES = (
@@ -83,7 +95,7 @@ VARIABLES = (
               3021107.44),
     parameter("cutoff_velocity_ft_s", "ft/s",
               "engine cut-off when the speed reaches this value, located inside the step (DESIGN.md)", 25770.0),
-    parameter("substeps", "", "equal RK4 sub-steps per communication step (>= 1)", 1),
+    parameter("substeps", "", "equal RK4 sub-steps per communication step (1 to 1000)", 1),
     parameter("max_below_ground_ft", "ft",
               "a step ending more than this below the ground (h < -max_below_ground_ft) is refused",
               MAX_BELOW_GROUND_FT),
@@ -112,6 +124,7 @@ VARIABLES = (
            exact=0.0),
     output("weight_at_cutoff_lb", "lb", "sea-level weight at the engine cut-off instant (0 before cut-off)",
            exact=0.0),
+    *fmu3d.VARIABLES_3D,  # the 3-D option: model_3d, its parameters, bank_deg, its outputs
 )
 
 
@@ -153,16 +166,19 @@ class VehicleSlave(SlaveCore):
             if math.isnan(float(self.cutoff_velocity_ft_s)):
                 raise ValueError(f"parameter cutoff_velocity_ft_s = {float(self.cutoff_velocity_ft_s)!r} "
                                  "[ft/s]: expected a number")
-            if int(self.substeps) < 1:
-                raise ValueError(f"parameter substeps = {int(self.substeps)!r}: expected >= 1")
+            check_substeps(self.substeps)
             if float(self.h0_ft) < -float(self.max_below_ground_ft):
                 raise ValueError(f"parameter h0_ft = {float(self.h0_ft)!r} [ft]: expected >= "
                                  f"-max_below_ground_ft = {-float(self.max_below_ground_ft)!r} ft "
                                  "(no further below the ground)")
-            state = initial_state(float(self.t0_s), float(self.h0_ft), float(self.V0_ft_s),
-                                  math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
-                                  model.mass_from_weight_slug(float(self.weight0_lb), data), data,
-                                  float(self.max_below_ground_ft))
+            if bool(self.model_3d):
+                fmu3d.earth_rate(self)
+                state = fmu3d.initial_state(self, data, float(self.max_below_ground_ft))
+            else:
+                state = initial_state(float(self.t0_s), float(self.h0_ft), float(self.V0_ft_s),
+                                      math.radians(float(self.gamma0_deg)), math.radians(float(self.theta0_deg)),
+                                      model.mass_from_weight_slug(float(self.weight0_lb), data), data,
+                                      float(self.max_below_ground_ft))
         except (ValueError, TypeError, OverflowError) as exc:
             self._error = f"initialization failed: {exc}"
             return
@@ -170,7 +186,11 @@ class VehicleSlave(SlaveCore):
         self._state = state
         self._cutoff_state = None
         self._error = None
-        self._publish(state, math.radians(float(self.alpha_deg)) if math.isfinite(float(self.alpha_deg)) else 0.0)
+        try:  # an out-of-range alpha_deg is refused at doStep; the start outputs use 0 (no inf forces)
+            alpha0_rad = math.radians(check_alpha_input_deg(self.alpha_deg))
+        except ValueError:
+            alpha0_rad = 0.0
+        self._publish(state, alpha0_rad)
 
     def _publish(self, s: PlantState, alpha_rad: float) -> None:
         """Set every output from the state ``s`` (forces with ``alpha_rad``)."""
@@ -178,8 +198,15 @@ class VehicleSlave(SlaveCore):
         self.h_ft = s.h_ft
         self.V_ft_s = s.V_ft_s
         self.gamma_deg = math.degrees(s.gamma_rad)
-        self.theta_deg = math.degrees(s.theta_rad)
-        self.downrange_ft = d.r_e_ft * (s.theta_rad - math.radians(float(self.theta0_deg)))
+        if isinstance(s, fmu3d.PlantState3D):
+            self.theta_deg = math.degrees(s.lon_rad)
+            self.downrange_ft = fmu3d.downrange_ft(s, math.radians(float(self.launch_latitude_deg)),
+                                                   math.radians(float(self.launch_longitude_deg)), d)
+            fmu3d.publish(self, s, self._cutoff_state, d)
+        else:
+            self.theta_deg = math.degrees(s.theta_rad)
+            self.downrange_ft = d.r_e_ft * (s.theta_rad - math.radians(float(self.theta0_deg)))
+            fmu3d.publish_2d(self, s, self._cutoff_state)
         self.mass_slug = s.m_slug
         self.weight_lb = float(model.weight_lb(s.m_slug, d))
         self.stage = int(s.stage)
@@ -223,11 +250,7 @@ class VehicleSlave(SlaveCore):
         if self._error is not None or self._state is None:
             return self._fail(self._error or "doStep before initialization")
         try:
-            alpha_deg = float(self.alpha_deg)
-            if not math.isfinite(alpha_deg):
-                raise ValueError(f"input alpha_deg = {alpha_deg!r} [deg]: expected a finite number")
-            if abs(alpha_deg) > 180.0:
-                raise ValueError(f"input alpha_deg = {alpha_deg!r} [deg]: expected |alpha_deg| <= 180")
+            alpha_deg = check_alpha_input_deg(self.alpha_deg)
             t_cut = float(self.cutoff_time_s)
             if math.isnan(t_cut):
                 raise ValueError(f"input cutoff_time_s = {t_cut!r} [s]: expected a number (1e9: never)")
@@ -239,12 +262,15 @@ class VehicleSlave(SlaveCore):
                 raise ValueError(f"currentCommunicationPoint = {t!r} s but the vehicle is at "
                                  f"t = {self._state.t_s!r} s (to go back in time, set an FMU state)")
             alpha = math.radians(alpha_deg)
-            start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
-                               self._state.theta_rad, self._state.m_slug, self._state.stage,
-                               self._state.burning, self._state.cutoff_time_s)
-            r = step(start, dt, alpha, self._data, substeps=int(self.substeps),
-                     cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
-                     max_below_ground_ft=float(self.max_below_ground_ft))
+            if isinstance(self._state, fmu3d.PlantState3D):
+                r = fmu3d.step(self, fmu3d.restart_at(self._state, t), dt, alpha, self._data, t_cut)
+            else:
+                start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
+                                   self._state.theta_rad, self._state.m_slug, self._state.stage,
+                                   self._state.burning, self._state.cutoff_time_s)
+                r = step(start, dt, alpha, self._data, substeps=int(self.substeps),
+                         cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
+                         max_below_ground_ft=float(self.max_below_ground_ft))
         except ValueError as exc:
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) refused: {exc}")
         except Exception as exc:  # noqa: BLE001 (anything else would be fmi2Fatal)

@@ -11,13 +11,14 @@ Modules
 ``cli``          the command line
 """
 from orchestrator.campaign.cli import _cli, add_arguments, main, parse_controllers
-from orchestrator.campaign.config import DEFAULT_DISPERSIONS, TOLERANCES, CampaignConfig, CampaignResult, Runner
+from orchestrator.campaign.config import (DEFAULT_DISPERSIONS, STORE_NAME, TOLERANCES, CampaignConfig, CampaignResult,
+                                         Runner)
 from orchestrator.campaign.executor import execute_run, make_client, run_campaign
 from orchestrator.campaign.runners import (OPENLOOP, RUNNERS, default_openloop_scenario, master_overrides, master_run,
                                            resolve_runner, synthetic_run)
 from orchestrator.campaign.summary import plot_campaign, summarize
 
-__all__ = ["CampaignConfig", "CampaignResult", "DEFAULT_DISPERSIONS", "OPENLOOP", "RUNNERS", "Runner", "TOLERANCES",
+__all__ = ["CampaignConfig", "CampaignResult", "DEFAULT_DISPERSIONS", "OPENLOOP", "RUNNERS", "Runner", "STORE_NAME", "TOLERANCES",
            "_cli", "add_arguments", "default_openloop_scenario", "execute_run", "main", "make_client",
            "master_overrides", "master_run", "parse_controllers", "plot_campaign", "resolve_runner", "run_campaign",
            "summarize", "synthetic_run"]

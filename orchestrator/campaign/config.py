@@ -13,7 +13,13 @@ DEFAULT_DISPERSIONS = SSP_DIR / "dispersions" / "default.json"
 
 
 #: Terminal tolerances of the acceptance criterion (issue #7).
-TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001}
+TOLERANCES = {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001, "inclination_deg": 0.001}
+#: Tolerance keys checked only when the scenario reports them (the plane of a 3-D scenario).
+OPTIONAL_TOLERANCES = ("inclination_deg",)
+#: The store's file name in the campaign folder.
+STORE_NAME = "campaign.sqlite"
+#: Run statuses stored as failed (the others -- ok, missed_target -- are finished runs with a verdict).
+FAILED_STATUSES = ("failed", "error", "fatal", "discard", "timeout", "running")
 
 
 Runner = Callable[[dict], dict]

@@ -37,9 +37,9 @@ import traceback
 from pathlib import Path
 from typing import Mapping, Optional, TextIO
 
-from orchestrator.campaign.config import CampaignConfig, CampaignResult, Runner
+from orchestrator.campaign.config import FAILED_STATUSES, STORE_NAME, CampaignConfig, CampaignResult, Runner
 from orchestrator.campaign.runners import synthetic_run
-from orchestrator.campaign.store import RunStore
+from orchestrator.campaign.store import RunStore, StoreLock
 from orchestrator.campaign.summary import _write_json_atomic, plot_campaign, summarize
 
 
@@ -60,7 +60,7 @@ def execute_run(runner: Runner, spec: dict) -> dict:
             raise TypeError(f"runner returned {type(outputs).__name__}, expected a dict")
         outputs = dict(outputs)
         run_status = str(outputs.get("status", "ok"))
-        ok = run_status not in ("failed", "error", "fatal", "discard")
+        ok = run_status not in FAILED_STATUSES
         error = "" if ok else str(outputs.get("reason") or outputs.get("message") or outputs.get("error")
                                   or f"run status {run_status!r}")
     except Exception as exc:  # noqa: BLE001 -- recorded as a failed run, with its traceback
@@ -136,12 +136,27 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
     -------
     CampaignResult
     """
-    from distributed import as_completed
-
     t_start = time.perf_counter()
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    store = RunStore(out / "campaign.sqlite", identity=config.identity())
+    lock = StoreLock(out).acquire()  # a second campaign on this folder: StoreError, one line
+    try:
+        store = RunStore(out / STORE_NAME, identity=config.identity())
+    except BaseException:
+        lock.release()
+        raise
+    try:
+        return _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after,
+                             progress, plots)
+    finally:
+        store.close()
+        lock.release()
+
+
+def _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after, progress,
+                  plots) -> CampaignResult:
+    from distributed import as_completed
+
     own_client = client is None
     cluster = None
     run_ids = range(config.runs)
@@ -225,5 +240,4 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
     _write_json_atomic(result.summary_path, summary)
     if plots:
         result.plot_paths = plot_campaign(store, config.controllers, out)
-    store.close()
     return result

@@ -136,9 +136,23 @@ def read_scenario(path: Path, workdir: Path, fmu_dirs: Optional[Sequence[Path]] 
         structure = locate_fmus(structure, default_fmu_dirs() if fmu_dirs is None else fmu_dirs)
     else:
         raise SSPError(path, "", "expected an .ssp archive or an .ssd file")
-    mds = read_model_descriptions(structure)
-    structure = check_against_fmus(structure, mds)
+    try:
+        mds = read_model_descriptions(structure)
+        structure = check_against_fmus(structure, mds)
+    except SSPError as exc:
+        if structure.archive is not None:  # name the archive member, not the unpack folder (removed later)
+            raise _in_archive(exc, Path(workdir) / "ssp", path) from None
+        raise
     return structure, mds
+
+
+def _in_archive(exc: SSPError, unpacked: Path, archive: Path) -> SSPError:
+    """``exc`` with paths inside the unpack folder ``unpacked`` named as ``archive!member``."""
+    def fix(text: str) -> str:
+        for root in {str(unpacked), str(unpacked.resolve())}:
+            text = text.replace(root + "/", f"{archive}!")
+        return text
+    return SSPError(fix(exc.file), fix(exc.element), fix(exc.detail))
 
 
 def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path], fmi_versions: Sequence[str] = ("2.0",)) -> Path:

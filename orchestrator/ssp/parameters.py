@@ -101,8 +101,8 @@ def check_overrides(structure: SystemStructure, model_descriptions: Mapping[str,
     ------
     SSPError
         Naming ``component.variable`` (file ``overrides``) for an unknown
-        component or variable, a variable that is not a settable parameter or
-        input, or a value of the wrong type.
+        component or variable, a variable that is not a settable parameter (inputs
+        are refused: their values come from connections), or a value of the wrong type.
     """
     out: dict[str, dict[str, Any]] = {}
     names = [c.name for c in structure.components]
@@ -115,7 +115,10 @@ def check_overrides(structure: SystemStructure, model_descriptions: Mapping[str,
             where = f"{comp}.{var}"
             if v is None:
                 raise SSPError("overrides", where, "unknown parameter: no such variable in the FMU")
-            if v.causality not in ("parameter", "input") or v.variability == "constant":
+            if v.causality == "input":
+                raise SSPError("overrides", where, "an input, not a parameter: its value comes from its "
+                               "connection (or its start value); --set changes parameters only")
+            if v.causality != "parameter" or v.variability == "constant":
                 raise SSPError("overrides", where, f"causality {v.causality!r}: not a settable parameter")
             try:
                 out.setdefault(comp, {})[var] = coerce_value(value, v.type)
