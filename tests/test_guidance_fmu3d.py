@@ -44,9 +44,12 @@ def test_closed_loop_3d_scenario_equals_the_in_process_loop(built_fmus, tmp_path
 def test_inclination_retargeted_by_a_scenario_event(built_fmus, tmp_path):
     """<m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>: the plane moves."""
     text = (REPO / "ssp" / "closed_loop_3d.ssd").read_text()
-    text = text.replace('controller="guidance"/>', 'controller="guidance">\n'
-                        '          <m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>\n'
-                        '        </m:MasterSettings>')
+    head, sep, tail = text.partition("<m:MasterSettings")
+    settings_end = tail.index("/>")  # the MasterSettings element closes itself (no children yet)
+    text = head + sep + tail[:settings_end] + (
+        '>\n          <m:Event time="200" component="guidance" variable="inclination_f_deg" value="29"/>\n'
+        '        </m:MasterSettings>') + tail[settings_end + 2:]
+    assert 'variable="inclination_f_deg"' in text
     ssd = tmp_path / "closed_loop_3d_retarget.ssd"
     ssd.write_text(text)
     for f in (REPO / "ssp").glob("*.ssv"):
