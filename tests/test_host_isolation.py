@@ -38,8 +38,10 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Li
 REPO = build.REPO_ROOT
 #: Distributions the foreign host has: what ``fmpy.simulate_fmu`` and our FMUs import.
 FOREIGN_DISTRIBUTIONS = ("numpy", "scipy", "fmpy", "lxml", "attrs")
-#: ``--steps-per-stage`` of the closed loops run as whole processes (a few seconds each).
-STEPS = "10"
+#: ``--steps-per-stage`` of the closed loops run as whole processes (a few seconds each): 80, the
+#: coarsest that meets the scenario's terminal tolerances (10 steps miss h by ~960 ft: exit 3 since
+#: issue 15's verdict).
+STEPS = "80"
 
 
 # ----------------------------------------------------------------------
