@@ -109,6 +109,64 @@ def test_slave_rollback_is_bit_identical_in_process():
     assert again == straight
 
 
+#: The 3-D case of ssp/launch_3d.ssv and ssp/target_plane_3d.ssv (28.5 deg N due east into 28.5 deg).
+LAUNCH_3D = {"launch_latitude_deg": 28.5, "launch_longitude_deg": -80.6, "heading0_deg": 90.0,
+             "earth_rate_rad_s": 7.292115e-05}
+
+
+def _closed_loop_slaves_3d(order="first_pulse"):
+    from fmus.guidance.guidance_fmu import Guidance
+    from fmus.vehicle.vehicle_fmu import Vehicle
+
+    v, g = Vehicle(instance_name="v"), Guidance(instance_name="g")
+    v.model_3d = g.model_3d = True
+    for name, value in LAUNCH_3D.items():
+        setattr(v, name, value)
+    g.earth_rate_rad_s = LAUNCH_3D["earth_rate_rad_s"]
+    g.inclination_f_deg = 28.5
+    g.order = order
+    for s in (v, g):
+        s.setup_experiment(T0_S)
+        s.exit_initialization_mode()
+        assert s._error is None, s._error
+    return v, g
+
+
+def _slave_step_3d(v, g, t):
+    for n in ("h_ft", "V_ft_s", "gamma_deg", "weight_lb", "latitude_deg", "longitude_deg", "heading_deg"):
+        setattr(g, n, getattr(v, n))
+    assert g.do_step(t, DT_S)
+    v.alpha_deg, v.bank_deg = g.alpha_deg, g.bank_deg
+    assert v.do_step(t, DT_S)
+    return (v.h_ft, v.latitude_deg, v.longitude_deg, v.V_ft_s, v.gamma_deg, v.heading_deg, v.mass_slug,
+            v.V_inertial_ft_s, v.inclination_deg, g.alpha_deg, g.bank_deg, g.psi_deg, g.node_deg,
+            g.lambda_V, g.lambda_gamma, g.t_f_pred_s, g.weight_f_pred_lb, g.status)
+
+
+def test_slave_rollback_in_3d_is_bit_identical_in_process():
+    """3-D vehicle and guidance (issue 14) mid-flight: capture, fly on, restore, fly again: the same bits.
+
+    The 3-D plant state (PlantState3D) and the 3-D law (GuidanceLaw3D, its warm start and pulses)
+    are in the FMU state; a state that lost either would fly differently after the restore.
+    """
+    v, g = _closed_loop_slaves_3d()
+    t = T0_S
+    for _ in range(40):
+        _slave_step_3d(v, g, t)
+        t += DT_S
+    assert type(v._state).__name__ == "PlantState3D" and type(g._law).__name__ == "GuidanceLaw3D"
+    assert v.latitude_deg != pytest.approx(28.5, abs=1e-6) and g.bank_deg != 0.0  # a 3-D flight indeed
+    saved = v._capture_state(), g._capture_state()
+    straight = [_slave_step_3d(v, g, t + k * DT_S) for k in range(6)]
+    assert v._restore_state(saved[0]) is None and g._restore_state(saved[1]) is None
+    again = [_slave_step_3d(v, g, t + k * DT_S) for k in range(6)]
+    assert again == straight
+    # And into fresh instances (the state carries everything, nothing comes from the old objects).
+    v2, g2 = _closed_loop_slaves_3d()
+    assert v2._restore_state(saved[0]) is None and g2._restore_state(saved[1]) is None
+    assert [_slave_step_3d(v2, g2, t + k * DT_S) for k in range(6)] == straight
+
+
 def test_slave_refuses_a_foreign_state_keeps_its_own_and_blocks_do_step():
     v, g = _closed_loop_slaves("zeroth")
     before = v._capture_state()
