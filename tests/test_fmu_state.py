@@ -167,6 +167,23 @@ def test_slave_rollback_in_3d_is_bit_identical_in_process():
     assert [_slave_step_3d(v2, g2, t + k * DT_S) for k in range(6)] == straight
 
 
+def test_slave_rollback_under_a_q_limit_is_bit_identical_in_process():
+    """Guidance with q_max_lbf_ft2 = 750 (issue 13, Appendix C): the q-limit strategy is in the state."""
+    v, g = _closed_loop_slaves()
+    g.q_max_lbf_ft2 = v.q_max_lbf_ft2 = 750.0
+    for s in (v, g):
+        s.exit_initialization_mode()
+    t = T0_S
+    for _ in range(30):
+        _slave_step(v, g, t)
+        t += DT_S
+    assert g.q_limit_status in (1, 2, 3), g.q_limit_status  # the limit is on (not 0 off, not 4 infeasible)
+    saved = v._capture_state(), g._capture_state()
+    straight = [_slave_step(v, g, t + k * DT_S) + (g.q_limit_status,) for k in range(6)]
+    assert v._restore_state(saved[0]) is None and g._restore_state(saved[1]) is None
+    assert [_slave_step(v, g, t + k * DT_S) + (g.q_limit_status,) for k in range(6)] == straight
+
+
 def test_slave_refuses_a_foreign_state_keeps_its_own_and_blocks_do_step():
     v, g = _closed_loop_slaves("zeroth")
     before = v._capture_state()
