@@ -110,14 +110,15 @@ def _plant_q(out: Path) -> tuple[np.ndarray, np.ndarray]:
 def test_summary_peak_q_is_the_plants_column_and_the_limit_its_parameter(built_fmus, tmp_path):
     build_dir = built_fmus["Vehicle"].parent
     built_fmus["Guidance"]
-    s = run_scenario(SSP / "closed_loop.ssd", tmp_path / "a", steps_stage1=40, steps_stage2=40, fmu_dirs=(build_dir,))
+    # 80 steps per stage: the coarsest that meets the scenario's terminal tolerances (issue 15's verdict).
+    s = run_scenario(SSP / "closed_loop.ssd", tmp_path / "a", steps_stage1=80, steps_stage2=80, fmu_dirs=(build_dir,))
     t, q = _plant_q(tmp_path / "a")
     assert s["status"] == "ok"
     assert s["max_q_lbf_ft2"] == float(np.max(q)) and s["max_q_time_s"] == float(t[np.argmax(q)])
     assert s["q_limit_lbf_ft2"] is None  # no limit in closed_loop.ssd (vehicle q_max_lbf_ft2 = 0)
     # A limit set on the plant only (reporting parameter): the summary reports it; the guidance is unconstrained,
     # so the flight is the same to the last digit.
-    s2 = run_scenario(SSP / "closed_loop.ssd", tmp_path / "b", steps_stage1=40, steps_stage2=40,
+    s2 = run_scenario(SSP / "closed_loop.ssd", tmp_path / "b", steps_stage1=80, steps_stage2=80,
                       fmu_dirs=(build_dir,), overrides={"vehicle": {"q_max_lbf_ft2": 900.0}})
     assert s2["q_limit_lbf_ft2"] == 900.0
     assert (s2["final_weight_lb"], s2["max_q_lbf_ft2"]) == (s["final_weight_lb"], s["max_q_lbf_ft2"])
