@@ -78,6 +78,7 @@ def run_branches(structure: SystemStructure, model_descriptions: Mapping[str, An
     results: list[RunResult] = []
     wall0 = time.perf_counter()
     with Session(structure, model_descriptions, out_dir / "prefix", settings) as session:
+        session.bind_roles()  # plant, controller (main's Session binds them explicitly)
         session.open_recorder()
         session.initialize(start, overrides)
         prefix.staging_time_s = session.plant.get(settings.stage_time_parameter)
