@@ -1,8 +1,8 @@
 """The 3-D option of the Guidance FMU (Appendix A, issue 14): its variables (one table), law and update.
 
-Kept apart from :mod:`fmus.guidance.guidance_fmu` so that the 2-D path stays as
-it is: with parameter ``model_3d`` false (the default) none of this runs and
-the 3-D outputs keep their start values. With ``model_3d`` true the law is
+Kept apart from :mod:`fmus.guidance.slave` (which appends :data:`VARIABLES_3D` to its
+table) so that the 2-D path stays as it is: with parameter ``model_3d`` false (the
+default) none of this runs and the 3-D outputs stay 0. With ``model_3d`` true the law is
 :class:`fmus.guidance.law_3d.GuidanceLaw3D` (orders zeroth, first,
 first_pulse), fed with the plant's Earth-relative state including
 ``latitude_deg``, ``longitude_deg`` and ``heading_deg``; it commands
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+from fmus.common.slave import Var, input_, output, parameter
 from fmus.vehicle.model3d import EARTH_RATE_RAD_S
 
 #: 3-D parameters: (name, default, unit, description, tunable).
@@ -42,21 +43,14 @@ OUTPUTS_3D = (
 )
 
 
-def register(slave) -> None:
-    """Register the 3-D switch, parameters, inputs and outputs on the Guidance slave."""
-    slave.model_3d = False
-    slave.add_boolean("model_3d", "parameter",
-                      "true: 3-D guidance to an orbit plane over a rotating Earth (Appendix A; inputs latitude_deg, "
-                      "longitude_deg, heading_deg; output bank_deg); false: the report's 2-D guidance")
-    for name, default, unit, desc, tunable in PARAMETERS_3D:
-        setattr(slave, name, default)
-        slave.add_real(name, "parameter", unit, desc, tunable=tunable)
-    for name, default, unit, desc in INPUTS_3D:
-        setattr(slave, name, default)
-        slave.add_real(name, "input", unit, desc)
-    for name, unit, desc, _ in OUTPUTS_3D:
-        setattr(slave, name, 0.0)
-        slave.add_real(name, "output", unit, desc)
+#: The 3-D option's FMI variables, appended to the guidance's table (fmus/guidance/slave.py).
+VARIABLES_3D: tuple[Var, ...] = (
+    parameter("model_3d", "", "true: 3-D guidance to an orbit plane over a rotating Earth (Appendix A; inputs "
+              "latitude_deg, longitude_deg, heading_deg; output bank_deg); false: the report's 2-D guidance", False),
+    *(parameter(name, unit, desc, default, tunable=tunable) for name, default, unit, desc, tunable in PARAMETERS_3D),
+    *(input_(name, unit, desc, default) for name, default, unit, desc in INPUTS_3D),
+    *(output(name, unit, desc, initial_inputs=True) for name, unit, desc, _ in OUTPUTS_3D),
+)
 
 
 def enabled(slave) -> bool:

@@ -23,6 +23,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Optional
 
+from fmus.common.slave import Var, output, parameter
 from fmus.vehicle import model3d
 
 #: Bumped whenever the numerics change what a solution is; part of the hash.
@@ -39,17 +40,13 @@ PARAMETERS_3D: tuple[tuple[str, float, str, str], ...] = (
 )
 
 
-def register(slave) -> None:
-    """Register ``model_3d``, the 3-D parameters and the ``bank_deg`` output."""
-    slave.model_3d = False
-    slave.add_boolean("model_3d", "parameter",
-                      "true: the 3-D rotating-Earth optimum (fmus/openloop/shooting3d.py), with output bank_deg, "
-                      "for the Vehicle FMU with model_3d true")
-    for name, default, unit, desc in PARAMETERS_3D:
-        setattr(slave, name, default)
-        slave.add_real(name, "parameter", unit, desc)
-    slave.bank_deg = 0.0
-    slave.add_real("bank_deg", "output", "deg", "3-D: bank angle, mean of the optimal bank over the step (0 in 2-D)")
+#: The 3-D option's FMI variables, appended to the open-loop table (fmus/openloop/slave.py).
+VARIABLES_3D: tuple[Var, ...] = (
+    parameter("model_3d", "", "true: the 3-D rotating-Earth optimum (fmus/openloop/shooting3d.py), with output "
+              "bank_deg, for the Vehicle FMU with model_3d true", False),
+    *(parameter(name, unit, desc, default) for name, default, unit, desc in PARAMETERS_3D),
+    output("bank_deg", "deg", "3-D: bank angle, mean of the optimal bank over the step (0 in 2-D)"),
+)
 
 
 def problem_3d(slave, problem_2d):

@@ -1,8 +1,8 @@
 """The 3-D option of the Vehicle FMU: its variables (one table), initial state, step and outputs.
 
-Kept apart from :mod:`fmus.vehicle.vehicle_fmu` so that the adapter's 2-D
-path stays as it is: with parameter ``model_3d`` false (the default) none of
-this runs and the 3-D outputs keep their start values. With ``model_3d``
+Kept apart from :mod:`fmus.vehicle.slave` (which appends :data:`VARIABLES_3D` to its
+table) so that the 2-D path stays as it is: with parameter ``model_3d`` false (the default) the 2-D
+plant runs and the 3-D outputs describe its equatorial, due-east, non-rotating flight (:func:`publish_2d`). With ``model_3d``
 true the plant is :mod:`fmus.vehicle.model3d` integrated by
 :func:`fmus.vehicle.integrate3d.step` (RK4, alpha and ``bank_deg`` held over
 the step, cut-off on the inertial speed), and the common outputs (h, V,
@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import Any, Optional
 
+from fmus.common.slave import Var, input_, output, parameter
 from fmus.vehicle import integrate3d, model, model3d
 from fmus.vehicle.integrate import check_finite
 from fmus.vehicle.integrate3d import PlantState3D
@@ -75,24 +76,17 @@ CUTOFF_OUTPUTS_3D: tuple[tuple[str, str, str, str], ...] = (
 )
 
 
-def register(slave) -> None:
-    """Register the 3-D switch, parameters, the bank input and the 3-D outputs on ``slave``."""
-    slave.model_3d = False
-    slave.add_boolean("model_3d", "parameter",
-                      "true: 3-D point mass over a rotating spherical Earth (fmus/vehicle/model3d.py) with "
-                      "input bank_deg; false: the report's 2-D equatorial model")
-    for name, default, unit, desc in PARAMETERS_3D:
-        setattr(slave, name, default)
-        slave.add_real(name, "parameter", unit, desc)
-    slave.bank_deg = 0.0
-    slave.add_real("bank_deg", "input", "deg",
-                   "3-D: bank (velocity roll) angle, held over each step; positive turns right (ignored in 2-D)")
-    for name, unit, desc, _ in OUTPUTS_3D:
-        setattr(slave, name, 0.0)
-        slave.add_real(name, "output", unit, desc)
-    for name, unit, desc, _ in CUTOFF_OUTPUTS_3D:
-        setattr(slave, name, 0.0)
-        slave.add_real(name, "output", unit, desc)
+#: The 3-D option's FMI variables, appended to the vehicle's table (fmus/vehicle/slave.py): the switch,
+#: the parameters, the bank input, the outputs (calculated from the parameters) and the cut-off outputs.
+VARIABLES_3D: tuple[Var, ...] = (
+    parameter("model_3d", "", "true: 3-D point mass over a rotating spherical Earth (fmus/vehicle/model3d.py) "
+              "with input bank_deg; false: the report's 2-D equatorial model", False),
+    *(parameter(name, unit, desc, default) for name, default, unit, desc in PARAMETERS_3D),
+    input_("bank_deg", "deg",
+           "3-D: bank (velocity roll) angle, held over each step; positive turns right (ignored in 2-D)", 0.0),
+    *(output(name, unit, desc) for name, unit, desc, _ in OUTPUTS_3D),
+    *(output(name, unit, desc, exact=0.0) for name, unit, desc, _ in CUTOFF_OUTPUTS_3D),
+)
 
 
 def earth_rate(slave) -> float:

@@ -155,7 +155,7 @@ def _in_archive(exc: SSPError, unpacked: Path, archive: Path) -> SSPError:
     return SSPError(fix(exc.file), fix(exc.element), fix(exc.detail))
 
 
-def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:
+def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path], fmi_versions: Sequence[str] = ("2.0",)) -> Path:
     """Pack an ``.ssp``: SystemStructure.ssd, its .ssv files and resources/*.fmu.
 
     The SSD is validated first (schema, supported subset; its FMUs are
@@ -180,7 +180,7 @@ def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:
     """
     ssd = Path(ssd)
     structure = locate_fmus(read_ssd(ssd), fmu_dirs)
-    check_against_fmus(structure, read_model_descriptions(structure))
+    check_against_fmus(structure, read_model_descriptions(structure, fmi_versions))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     part = out.with_name(out.name + ".part")
@@ -195,7 +195,8 @@ def pack_ssp(ssd: Path, out: Path, fmu_dirs: Sequence[Path]) -> Path:
     return out
 
 
-def pack_all(out_dir: Path, fmu_dir: Optional[Path] = None, ssp_dir: Path = SSP_DIR) -> tuple[list[Path], list[str]]:
+def pack_all(out_dir: Path, fmu_dir: Optional[Path] = None, ssp_dir: Path = SSP_DIR,
+             fmi_versions: Sequence[str] = ("2.0",)) -> tuple[list[Path], list[str]]:
     """Pack every ``ssp_dir/*.ssd`` whose FMUs exist in ``fmu_dir`` into ``out_dir/<stem>.ssp``.
 
     Returns
@@ -219,5 +220,5 @@ def pack_all(out_dir: Path, fmu_dir: Optional[Path] = None, ssp_dir: Path = SSP_
         if missing:
             skipped.append(f"{ssd.name}: skipped, FMU {PurePosixPath(missing[0].source).name} not in {fmu_dir}")
             continue
-        written.append(pack_ssp(ssd, out_dir / f"{ssd.stem}.ssp", [fmu_dir]))
+        written.append(pack_ssp(ssd, out_dir / f"{ssd.stem}.ssp", [fmu_dir], fmi_versions))
     return written, skipped

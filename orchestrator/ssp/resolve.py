@@ -86,7 +86,26 @@ def locate_fmus(structure: SystemStructure, fmu_dirs: Sequence[Path] = ()) -> Sy
     return replace(structure, components=tuple(comps))
 
 
-def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
+#: FMI 3.0 type name -> SSP 1.0 type name (FMI 2.0 names are SSP's).
+_SSP_TYPE_OF_FMI3 = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer",
+                     "Int16": "Integer", "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer",
+                     "Int64": "Integer", "UInt64": "Integer"}
+
+
+def _as_ssp_typed(v: Any) -> Any:
+    """An fmpy variable with its type spelled as SSP 1.0 does (FMI 3.0 Float64 -> Real, Int32 -> Integer)."""
+    typ = _SSP_TYPE_OF_FMI3.get(v.type)
+    if typ is None:
+        return v
+    import copy
+
+    w = copy.copy(v)
+    w.type = typ
+    return w
+
+
+def read_model_descriptions(structure: SystemStructure,
+                            fmi_versions: Optional[Sequence[str]] = None) -> dict[str, Any]:
     """fmpy model descriptions of every (located) component, by component name.
 
     Raises
@@ -108,9 +127,12 @@ def read_model_descriptions(structure: SystemStructure) -> dict[str, Any]:
             raise
         except Exception as exc:  # noqa: BLE001 -- fmpy raises plain Exceptions
             raise SSPError(c.fmu, "modelDescription.xml", f"cannot read the FMU: {exc}") from None
-        if md.fmiVersion not in ("2.0",) and not str(md.fmiVersion).startswith("3.") or md.coSimulation is None:
+        accepted = (md.fmiVersion == "2.0" or str(md.fmiVersion).startswith("3.")) if fmi_versions is None \
+            else md.fmiVersion in fmi_versions
+        if not accepted or md.coSimulation is None:
             raise SSPError(c.fmu, "modelDescription.xml",
-                           "not an FMI 2.0 or 3.0 co-simulation FMU (fmiVersion "
+                           f"not an FMI {'2.0 or 3.0' if fmi_versions is None else '/'.join(fmi_versions)} "
+                           "co-simulation FMU (fmiVersion "
                            f"{md.fmiVersion}, coSimulation {'yes' if md.coSimulation else 'no'})")
         for v in md.modelVariables:
             if v.causality not in ("input", "output", "parameter"):
@@ -176,6 +198,7 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
             v = variables.get(con.name)
             if v is None:
                 raise SSPError(d, cdesc, f"no variable {con.name!r} in {c.fmu.name}")
+            v = _as_ssp_typed(v)
             if v.causality not in causality_of_kind[con.kind]:
                 raise SSPError(d, cdesc, f"kind {con.kind!r} but {c.fmu.name} declares causality {v.causality!r}")
             if con.type is not None and con.type != type_family(v.type) and not (
@@ -195,6 +218,7 @@ def check_against_fmus(structure: SystemStructure, model_descriptions: Mapping[s
             v = variables.get(p.name)
             if v is None:
                 raise SSPError(p.file, pdesc, f"unknown parameter: {c.fmu.name} has no variable {p.name!r}")
+            v = _as_ssp_typed(v)
             if v.causality not in ("parameter", "input") or v.variability == "constant":
                 raise SSPError(p.file, pdesc, f"{p.name!r} has causality {v.causality!r} and variability "
                                f"{v.variability!r}: not settable by a parameter binding")

@@ -31,6 +31,9 @@ import time
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.fmi import UnitSlave
+from fmus.common.host import hold_slave_module_namespace
+
+hold_slave_module_namespace(globals())  # pythonfmu 0.7.0 releases it once per instantiation (host.py item 3)
 
 
 class Command(UnitSlave):
