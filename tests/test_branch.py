@@ -40,10 +40,12 @@ def _rows(path):
 
 def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_path):
     sc, settings = scenario
-    branches = [{"guidance": {"h_f_ft": 486080.0}}, {"guidance": {"h_f_ft": 496080.0}}]
+    branches = [{"guidance": {"h_f_ft": 486080.0}}, {"guidance": {"h_f_ft": 496080.0}},
+                {"guidance": {"h_f_ft": 3.0e6}}]  # unreachable: the branch's verdict must say so
     res = run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_BRANCH_S,
                        branches=branches, settings=settings)
-    assert [r.status for r in res] == ["ok", "ok"]
+    assert [r.status for r in res] == ["ok", "ok", "missed_target"]
+    assert res[2].verdict["met"] is False and "h_ft" in res[2].verdict["missed"]
     straight = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "straight",
                                        settings=settings, plot=False)
     event = replace(settings, events=(Event(T_BRANCH_S, "guidance", "h_f_ft", 496080.0),))
@@ -52,6 +54,7 @@ def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_
     for r, ref, name in ((res[0], straight, "straight"), (res[1], retarget, "event")):
         assert (r.final_time_s, r.final_weight_lb, r.terminal_error) == \
             (ref.final_time_s, ref.final_weight_lb, ref.terminal_error), name
+        assert (r.status, r.verdict) == (ref.status, ref.verdict), name  # judged as a straight run is
         rows, ref_rows = _rows(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv"), \
             _rows(tmp_path / name / "trajectory.csv")
         assert rows[0] == ref_rows[0]  # same columns

@@ -24,7 +24,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.errors import MasterError, StepFailure
-from orchestrator.master.result import RunResult, provenance
+from orchestrator.master.result import RunResult, judge, provenance
 from orchestrator.master.run import _gauss_seidel_loop
 from orchestrator.master.session import Session
 from orchestrator.master.settings import MasterSettings, settings_of
@@ -118,6 +118,7 @@ def run_branches(structure: SystemStructure, model_descriptions: Mapping[str, An
                 session.record(point.t_s)
                 _gauss_seidel_loop(session, r, start, resume=copy.deepcopy(point))
                 r.status = "ok"
+                judge(r, session)  # the verdict, as for a straight run (missed_target when outside tolerance)
             except StepFailure as f:
                 r.status = "failed"
                 r.failure = {"component": f.component, "variable": f.variable, "time_s": f.time_s,
