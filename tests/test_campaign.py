@@ -53,6 +53,19 @@ def _executions(log_dir: Path) -> list[tuple[str, int]]:
     return out
 
 
+def _wait_until_quiet(folder, quiet_s: float = 1.0, timeout_s: float = 30.0) -> None:
+    """Return once no file has appeared in ``folder`` for ``quiet_s`` (a task lasts 0.05 s here)."""
+    deadline = time.time() + timeout_s
+    count, since = -1, time.time()
+    while time.time() < deadline:
+        n = len(os.listdir(folder))
+        if n != count:
+            count, since = n, time.time()
+        elif time.time() - since >= quiet_s:
+            return
+        time.sleep(0.05)
+
+
 def test_interrupted_campaign_rerun_executes_only_missing_runs(tmp_path, client):
     cfg = _config(tmp_path, runs=8, sleep_s=0.05)
     first = run_campaign(cfg, synthetic_run, client=client, stop_after=3, progress=None, plots=False)
@@ -61,6 +74,9 @@ def test_interrupted_campaign_rerun_executes_only_missing_runs(tmp_path, client)
     missing = set(store.missing(range(8), ["zeroth"]))
     store.close()
     assert len(missing) == 5
+    # A task that was running when the first campaign stopped still finishes on its worker (dask does not
+    # preempt it; its result is not stored): wait for it, so that its log entry is not taken for a rerun.
+    _wait_until_quiet(tmp_path / "log")
     before = set(os.listdir(tmp_path / "log"))
     second = run_campaign(cfg, synthetic_run, client=client, progress=None, plots=False)
     rerun = [f for f in os.listdir(tmp_path / "log") if f not in before]
