@@ -1,4 +1,4 @@
-"""``python -m orchestrator {build,run,jacobi,compare,campaign}``: the command line.
+"""``python -m orchestrator {build,run,jacobi,compare,campaign,compare3d}``: the command line.
 
 ``build``
     Build the FMUs into ``build/`` (orchestrator/build.py) and pack the
@@ -101,6 +101,8 @@ def positive_seconds(text: str) -> float:
 OPTIONAL_COMMANDS = {
     "compare": ("orchestrator.comparison", "the report's comparison (Tables 7.1, 7.2, 8.1, 8.2)"),
     "campaign": ("orchestrator.campaign", "dispersion campaigns"),
+    "compare3d": ("orchestrator.comparison.compare_3d",
+                  "the 3-D comparison over the rotating Earth (issue 14: zeroth, first, first_pulse, shooting)"),
 }
 
 

@@ -141,3 +141,13 @@ def test_table_7_1_zeroth_order_row_closed_loop_cli(tmp_path, built_fmus):
     print(f"\nzeroth order via CLI: {s['final_time_s']:.3f} s, {s['final_weight_lb']:.0f} lb, "
           f"dgamma {s['terminal_error']['gamma_deg']:.4f} deg, dh {s['terminal_error']['h_ft']:.2f} ft, "
           f"wall {s['wall_time_s']:.2f} s (Table 7.1: {TABLE_7_1_ZEROTH})")
+
+
+def test_every_documented_command_is_registered():
+    """README and the module docstring name these commands; compare3d was once lost in a merge."""
+    from orchestrator import cli
+
+    parser = cli.build_parser(None)
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert {"build", "run", "jacobi", "compare", "campaign", "compare3d"} <= set(sub.choices)
+    assert sub.choices["compare3d"].get_default("func") is not None
