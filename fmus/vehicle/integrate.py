@@ -270,6 +270,25 @@ def _apply_staging(state: PlantState, data: VehicleData) -> PlantState:
     return replace(state, stage=2, m_slug=state.m_slug - data.staging_drop_mass_slug)
 
 
+def check_step_options(substeps: int, cutoff_velocity_ft_s: float, cutoff_time_s: float) -> tuple[int, float, float]:
+    """Checked (substeps, cut-off velocity ft/s, backstop cut-off time s) of a plant step (2-D and 3-D).
+
+    Raises
+    ------
+    ValueError
+        ``substeps`` not an integer >= 1, or a cut-off that is NaN (inf means never).
+    """
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps = {substeps!r}: expected an integer >= 1")
+    v_cut = float(cutoff_velocity_ft_s)
+    t_cut = float(cutoff_time_s)
+    if math.isnan(v_cut):
+        raise ValueError(f"cutoff_velocity_ft_s = {v_cut!r} [ft/s]: expected a number (inf: never)")
+    if math.isnan(t_cut):
+        raise ValueError(f"cutoff_time_s = {t_cut!r} [s]: expected a number (inf: never)")
+    return int(substeps), v_cut, t_cut
+
+
 def step(state: PlantState, dt_s: float, alpha_rad: float, data: VehicleData, substeps: int = 1,
          cutoff_velocity_ft_s: float = math.inf, cutoff_time_s: float = math.inf,
          max_below_ground_ft: float = MAX_BELOW_GROUND_FT) -> StepResult:
@@ -308,15 +327,7 @@ def step(state: PlantState, dt_s: float, alpha_rad: float, data: VehicleData, su
     wall0 = time.perf_counter()
     alpha = validate_alpha(alpha_rad)
     dt = validate_step(dt_s)
-    if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"substeps = {substeps!r}: expected an integer >= 1")
-    substeps = int(substeps)
-    v_cut = float(cutoff_velocity_ft_s)
-    t_cut = float(cutoff_time_s)
-    if math.isnan(v_cut):
-        raise ValueError(f"cutoff_velocity_ft_s = {v_cut!r} [ft/s]: expected a number (inf: never)")
-    if math.isnan(t_cut):
-        raise ValueError(f"cutoff_time_s = {t_cut!r} [s]: expected a number (inf: never)")
+    substeps, v_cut, t_cut = check_step_options(substeps, cutoff_velocity_ft_s, cutoff_time_s)
     limit = check_finite("max_below_ground_ft", max_below_ground_ft, "ft")
     validate_state(state, limit, "at the start of the step")
 

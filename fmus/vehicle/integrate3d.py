@@ -27,8 +27,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from fmus.vehicle import model3d
-from fmus.vehicle.integrate import (CUTOFF_XTOL_S, MAX_BELOW_GROUND_FT, check_finite, validate_alpha,
-                                    validate_step)
+from fmus.vehicle.integrate import (CUTOFF_XTOL_S, MAX_BELOW_GROUND_FT, check_finite, check_step_options,
+                                    validate_alpha, validate_step)
 from fmus.vehicle.model import VehicleData
 
 
@@ -193,15 +193,7 @@ def step(state: PlantState3D, dt_s: float, alpha_rad: float, bank_rad: float, da
     bank = validate_alpha(bank_rad, "bank_rad")
     dt = validate_step(dt_s)
     w = check_finite("omega_rad_s", omega_rad_s, "rad/s")
-    if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"substeps = {substeps!r}: expected an integer >= 1")
-    substeps = int(substeps)
-    v_cut = float(cutoff_velocity_ft_s)
-    t_cut = float(cutoff_time_s)
-    if math.isnan(v_cut):
-        raise ValueError(f"cutoff_velocity_ft_s = {v_cut!r} [ft/s]: expected a number (inf: never)")
-    if math.isnan(t_cut):
-        raise ValueError(f"cutoff_time_s = {t_cut!r} [s]: expected a number (inf: never)")
+    substeps, v_cut, t_cut = check_step_options(substeps, cutoff_velocity_ft_s, cutoff_time_s)
     limit = check_finite("max_below_ground_ft", max_below_ground_ft, "ft")
     validate_state(state, limit, "at the start of the step")
 
