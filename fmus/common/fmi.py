@@ -28,7 +28,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, In
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common.host import settle
-from fmus.common.units import UNITS  # noqa: E402,F401 (one table of units for FMI 2.0 and 3.0)
+from fmus.common.units import UNITS, insert_unit_definitions  # noqa: E402,F401 (one table for FMI 2.0 and 3.0)
 
 _CAUSALITY: Mapping[str, Fmi2Causality] = MappingProxyType({
     "parameter": Fmi2Causality.parameter,
@@ -166,17 +166,7 @@ class UnitSlave(Fmi2Slave):
                     used.append(unit)
         if used:
             # UnitDefinitions goes before TypeDefinitions/LogCategories (FMI 2.0 schema order).
-            defs = Element("UnitDefinitions")
-            for u in used:
-                exps, factor = UNITS[u]
-                unit_el = SubElement(defs, "Unit", name=u)
-                attrs = {k: str(v) for k, v in exps.items()}
-                if factor != 1.0:
-                    attrs["factor"] = repr(factor)
-                SubElement(unit_el, "BaseUnit", attrs)
-            children = list(root)
-            idx = next(i for i, ch in enumerate(children) if ch.tag not in ("CoSimulation", "ModelExchange"))
-            root.insert(idx, defs)
+            insert_unit_definitions(root, used)
         return root
 
 

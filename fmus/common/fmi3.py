@@ -18,7 +18,7 @@ their class statement.
 from __future__ import annotations
 
 from typing import Any, Callable, Optional
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import Element
 
 from pythonfmu3 import Fmi3Slave
 from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
@@ -26,7 +26,7 @@ from pythonfmu3.variables import Boolean, Float64, Int32, String
 
 from fmus.common.host import settle
 from fmus.common.slave import initial_dependencies
-from fmus.common.units import UNITS
+from fmus.common.units import UNITS, insert_unit_definitions
 
 _CAUSALITY = {"parameter": Fmi3Causality.parameter, "input": Fmi3Causality.input,
               "output": Fmi3Causality.output}
@@ -102,15 +102,5 @@ class UnitSlave3(Fmi3Slave):
             unknown.set("dependencies", " ".join(str(d) for d in deps))
         used = list(dict.fromkeys(self._units3.values()))
         if used and root.find("UnitDefinitions") is None:
-            defs = Element("UnitDefinitions")
-            for u in used:
-                exps, factor = UNITS[u]
-                unit_el = SubElement(defs, "Unit", name=u)
-                attrs = {k: str(v) for k, v in exps.items()}
-                if factor != 1.0:
-                    attrs["factor"] = repr(factor)
-                SubElement(unit_el, "BaseUnit", attrs)
-            children = list(root)
-            idx = next(i for i, ch in enumerate(children) if ch.tag not in ("CoSimulation", "ModelExchange"))
-            root.insert(idx, defs)
+            insert_unit_definitions(root, used)
         return root

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import math
 from types import MappingProxyType
-from typing import Mapping
+from typing import Mapping, Sequence
+from xml.etree.ElementTree import Element, SubElement
 
 #: Unit name -> (SI base-unit exponents, factor to SI) for UnitDefinitions (read-only).
 UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
@@ -31,3 +32,17 @@ UNITS: Mapping[str, tuple[dict[str, int], float]] = MappingProxyType({
     "s/deg": ({"s": 1, "rad": -1}, 180.0 / math.pi),
     "s/rad": ({"s": 1, "rad": -1}, 1.0),
 })
+
+
+def insert_unit_definitions(root: Element, used: Sequence[str]) -> None:
+    """Insert ``<UnitDefinitions>`` for the unit names ``used`` (keys of :data:`UNITS`) into a model
+    description ``root``, after CoSimulation/ModelExchange (the FMI 2.0 and 3.0 schema order)."""
+    defs = Element("UnitDefinitions")
+    for u in used:
+        exps, factor = UNITS[u]
+        attrs = {k: str(v) for k, v in exps.items()}
+        if factor != 1.0:
+            attrs["factor"] = repr(factor)
+        SubElement(SubElement(defs, "Unit", name=u), "BaseUnit", attrs)
+    idx = next(i for i, ch in enumerate(list(root)) if ch.tag not in ("CoSimulation", "ModelExchange"))
+    root.insert(idx, defs)
