@@ -108,6 +108,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="keep each run's CSV and summary under OUT/runs/")
     parser.add_argument("--max-step-wall-time", type=float, default=None, metavar="S",
                         help="abandon a run whose doStep does not return within S s (stored as failed, timeout)")
+    parser.add_argument("--no-reuse", action="store_true",
+                        help="load the scenario and instantiate every FMU anew for every run (default: each "
+                             "worker keeps them and resets the instances between runs; same results)")
     parser.add_argument("--runner", default="master", choices=("master", "synthetic"),
                         help="'master' (the FMUs) or 'synthetic' (a stand-in, to check a cluster)")
 
@@ -148,7 +151,7 @@ def main(args: argparse.Namespace) -> int:
         config = CampaignConfig(scenario=str(args.scenario), runs=args.runs, seed=args.seed,
                                 controllers=controllers, dispersions=dispersions, out_dir=args.out,
                                 steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files,
-                                extra=extra)
+                                extra=extra, reuse=not args.no_reuse)
         from orchestrator.master import runtemp
 
         runtemp.sweep_dead()

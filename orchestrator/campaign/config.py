@@ -50,6 +50,10 @@ class CampaignConfig:
         (False: the runner gets ``out_dir=None`` and writes nothing).
     extra : dict
         Extra fields merged into every spec (runner options, e.g. the open-loop scenario).
+    reuse : bool
+        Workers keep the loaded scenario and the FMU instances from run to run (reset between
+        runs; orchestrator/campaign/pool.py). Results are bit-identical either way, so it is not
+        part of :meth:`identity` (a campaign may be resumed with or without it).
     """
 
     scenario: str
@@ -61,6 +65,7 @@ class CampaignConfig:
     steps_per_stage: Optional[int] = None
     keep_run_files: bool = False
     extra: dict = field(default_factory=dict)
+    reuse: bool = True
 
     def identity(self) -> dict:
         """What must not change between an interrupted campaign and its rerun."""
@@ -79,7 +84,8 @@ class CampaignConfig:
                 "scenario": str(self.scenario), "overrides": draw,
                 "apply_to": {d.name: list(d.apply_to) for d in self.dispersions.dispersions},
                 "units": {d.name: d.unit for d in self.dispersions.dispersions},
-                "steps_per_stage": self.steps_per_stage, "out_dir": out, **self.extra}
+                "steps_per_stage": self.steps_per_stage, "out_dir": out, "reuse": bool(self.reuse),
+                **self.extra}
 
 
 @dataclass

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from orchestrator.campaign.config import Runner
+from orchestrator.campaign.pool import WorkerPool
 
 
 def synthetic_run(spec: dict) -> dict:
@@ -136,6 +137,28 @@ def _to_variable_unit(value: float, unit: str, to_unit: str, name: str, componen
         raise ValueError(str(exc)) from None
 
 
+#: This worker process's loaded scenarios and FMU instances (orchestrator/campaign/pool.py): state of
+#: the orchestrator in a campaign worker, never of the FMUs. Used by runs whose spec has ``reuse``.
+WORKER_POOL = WorkerPool()
+
+#: Failure kinds after which no FMI function may be called on the run's instances (FMI 2.0).
+_NO_FMI_KINDS = ("fmi2Fatal",)
+
+
+def clear_worker_pool() -> None:
+    """Free this process's reused instances (tests; a worker frees them at exit)."""
+    WORKER_POOL.clear()
+
+
+def _peak_rss_mib() -> float:
+    """This process's peak resident set size, MiB (Linux: ru_maxrss in KiB)."""
+    import resource
+    import sys
+
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / 2**20 if sys.platform == "darwin" else rss / 1024.0
+
+
 def master_run(spec: dict) -> dict:
     """Run one scenario with the draw's parameter overrides on the real master.
 
@@ -148,13 +171,21 @@ def master_run(spec: dict) -> dict:
     scenario's controller component.
     ``spec["steps_per_stage"]`` (optional) sets both stages' step counts; ``spec["out_dir"]``
     (optional) keeps the run's CSV and summary (else a scratch folder, removed).
+    ``spec["reuse"]`` (optional, campaigns: default on): take the loaded scenario and the FMU
+    instances from this worker's :data:`WORKER_POOL` (reset, then this run's parameters and
+    initialization) instead of loading and instantiating anew; the entry is dropped after a run
+    that did not finish. ``spec["prefix"]`` (optional): the folder of a saved common prefix
+    (:mod:`orchestrator.campaign.prefix`): the run starts from its saved state and applies its
+    draw there.
 
     Returns
     -------
     dict
         The master's summary (``status`` ``ok``/``missed_target``/``timeout``/``failed``, ``final_time_s``,
-        ``final_weight_lb``, ``terminal_error``, ...). Raises only if the run cannot start
-        (bad scenario or overrides), which :func:`execute_run` records as a failed run.
+        ``final_weight_lb``, ``terminal_error``, ...) and ``campaign_timing`` (``run_s``, the flight
+        ``loop_s``, ``fixed_s`` = the rest, ``reused`` instances, this worker's ``peak_rss_mib``).
+        Raises only if the run cannot start (bad scenario or overrides), which
+        :func:`execute_run` records as a failed run.
     """
     import shutil
     from dataclasses import replace
@@ -163,16 +194,24 @@ def master_run(spec: dict) -> dict:
     from orchestrator.master import runtemp
     from orchestrator.master.stopping import RunLimits
 
+    t_begin = time.perf_counter()
     scenario = spec["scenario"]
     label = spec.get("controller")
     if label in (spec.get("scenario_for") or {}):
         scenario = spec["scenario_for"][label]
     elif label == OPENLOOP:
         scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
+    reuse = bool(spec.get("reuse"))
     work = runtemp.make_temp_dir("campaign_run_")  # swept by a later start if this worker is killed
+    entry = None
     try:
         fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
-        sc = master.load_scenario(Path(scenario), Path(work), fmu_dirs)
+        components = None
+        if reuse:
+            entry = WORKER_POOL.get(Path(scenario), fmu_dirs)
+            sc = entry.scenario
+        else:
+            sc = master.load_scenario(Path(scenario), Path(work), fmu_dirs)
         structure, mds, settings = sc.structure, sc.model_descriptions, sc.settings
         overrides = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
         n = spec.get("steps_per_stage")
@@ -180,10 +219,35 @@ def master_run(spec: dict) -> dict:
             settings = replace(settings, steps_stage1=int(n), steps_stage2=int(n))
         out = Path(spec["out_dir"]) if spec.get("out_dir") else Path(work) / "run"
         limits = RunLimits(max_step_wall_time_s=spec.get("max_step_wall_time_s"))
-        result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
-                                         plot=False, limits=limits)
+        if entry is not None:
+            try:
+                components = entry.instances()
+            except BaseException:
+                WORKER_POOL.drop(entry, call_fmi=False)
+                raise
+        reused = entry is not None and entry.uses > 1
+        try:
+            if spec.get("prefix"):
+                from orchestrator.campaign.prefix import run_from_prefix
+
+                result = run_from_prefix(Path(spec["prefix"]), structure, mds, out, settings=settings,
+                                         overrides=overrides, limits=limits, components=components)
+            else:
+                result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
+                                                 plot=False, limits=limits, components=components)
+        except BaseException:
+            if entry is not None:
+                WORKER_POOL.drop(entry, call_fmi=False)
+            raise
         summary = result.summary()
+        if entry is not None and result.status not in ("ok", "missed_target"):
+            kind = (result.failure or {}).get("kind")
+            WORKER_POOL.drop(entry, call_fmi=not (result.abandoned or kind in _NO_FMI_KINDS))
     finally:
         shutil.rmtree(work, ignore_errors=True)
     summary.setdefault("reason", summary.get("message", ""))
+    run_s = time.perf_counter() - t_begin
+    loop_s = float(summary.get("loop_time_s") or 0.0)
+    summary["campaign_timing"] = {"run_s": run_s, "loop_s": loop_s, "fixed_s": run_s - loop_s,
+                                  "reused": reused, "pid": os.getpid(), "peak_rss_mib": _peak_rss_mib()}
     return summary

@@ -217,6 +217,45 @@ class FmuComponent:
             self.step_time_s += time.perf_counter() - t0
             self.steps += 1
 
+    def reset(self) -> None:
+        """``fmi2Reset`` / ``fmi3Reset``: the instance as just instantiated, for another run.
+
+        Clears what this object kept of the previous run (output values, log
+        messages, step counters). Our FMUs' native wrappers (pythonfmu 0.7.0,
+        pythonfmu3 0.3.4) make a new Python slave object on reset, so the
+        instance holds exactly the start values again
+        (tests/test_campaign_reuse.py checks that a reset instance flies
+        bit-identical to a fresh one).
+        """
+        self.slave.reset()
+        self.values = {}
+        del self.messages[:]  # in place: the logger callbacks hold this list
+        self.step_time_s = 0.0
+        self.steps = 0
+
+    # -- FMU state (FMI 2.0 and 3.0 spellings) --------------------------
+    def get_state(self) -> Any:
+        """``fmi2GetFMUstate`` / ``fmi3GetFMUState``: a new FMU state object."""
+        sl = self.slave
+        return sl.getFMUstate() if self.fmi_version == "2.0" else sl.getFMUState()
+
+    def set_state(self, state: Any) -> None:
+        sl = self.slave
+        sl.setFMUstate(state) if self.fmi_version == "2.0" else sl.setFMUState(state)
+
+    def free_state(self, state: Any) -> None:
+        sl = self.slave
+        sl.freeFMUstate(state) if self.fmi_version == "2.0" else sl.freeFMUState(state)
+
+    def serialize_state(self, state: Any) -> bytes:
+        sl = self.slave
+        return sl.serializeFMUstate(state) if self.fmi_version == "2.0" else sl.serializeFMUState(state)
+
+    def deserialize_state(self, data: bytes) -> Any:
+        """A new FMU state object from the bytes of :meth:`serialize_state` (free it with :meth:`free_state`)."""
+        sl = self.slave
+        return sl.deSerializeFMUstate(data) if self.fmi_version == "2.0" else sl.deserializeFMUState(data)
+
     def free(self) -> None:
         """Terminate (if possible) and free the instance (idempotent; never raises)."""
         if self._freed:

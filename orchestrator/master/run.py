@@ -79,7 +79,8 @@ DEFAULT_STOP_TIME_S = 600.0
 def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str, Any], out_dir: Path, *,
                      settings: Optional[MasterSettings] = None,
                      overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
-                     plot: bool = True, limits: Optional[RunLimits] = None) -> RunResult:
+                     plot: bool = True, limits: Optional[RunLimits] = None,
+                     components: Optional[Mapping[str, Any]] = None) -> RunResult:
     """Run a scenario with the fixed-step Gauss-Seidel master (module docstring).
 
     Parameters
@@ -96,6 +97,10 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         Write the PNG.
     limits : RunLimits, optional
         Wall-time and per-step limits, an outside stop request (orchestrator/master/stopping.py).
+    components : dict, optional
+        ``name -> FmuComponent``: instances the caller made or reset (a campaign worker's reused
+        ones, :class:`~orchestrator.master.session.Session`); left allocated at the end. Staged
+        schedule only (a fixed-schedule scenario makes its own).
 
     Returns
     -------
@@ -114,7 +119,7 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         return run_fixed(structure, model_descriptions, out_dir, settings=settings, overrides=overrides, plot=plot,
                          limits=limits)
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
-                "gauss-seidel", _gauss_seidel_loop, limits=limits)
+                "gauss-seidel", _gauss_seidel_loop, limits=limits, components=components)
 
 
 #: Failure kinds that make the status ``timeout`` (rows kept).
@@ -154,7 +159,8 @@ def _unlink(path: Path) -> None:
 
 
 def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop,
-         fixed: Optional[Any] = None, limits: Optional[RunLimits] = None) -> RunResult:
+         fixed: Optional[Any] = None, limits: Optional[RunLimits] = None,
+         components: Optional[Mapping[str, Any]] = None) -> RunResult:
     """The run frame shared by every schedule: session, recorder, initialization, the ``loop``,
     failures, timings, plot and summary.json. ``fixed``: the :class:`~orchestrator.master.fixed.FixedPlan`
     of a fixed-schedule run (no roles; inputs propagated at initialization), None for the staged ones."""
@@ -169,7 +175,7 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     interrupted: Optional[BaseException] = None
     try:
-        session_cm = Session(structure, model_descriptions, out_dir, settings)
+        session_cm = Session(structure, model_descriptions, out_dir, settings, components=components)
     except BaseException as exc:  # cannot start (an FMU that does not instantiate): say so, re-raise
         _end(out_dir, result, wall0, {"component": None, "variable": None, "time_s": None, "kind": "configuration",
                                       "message": f"{type(exc).__name__}: {exc}"})

@@ -29,10 +29,16 @@ class Session:
     2.0): then the instances are left allocated. (With pythonfmu 0.7.0,
     ``fmi2FreeInstance`` after a Python exception in ``do_step`` corrupts the
     host process's memory: a later garbage collection segfaults.)
+
+    ``components`` (optional): instances made (or reset) by the caller, one per
+    component of ``structure`` by name -- a campaign worker's reused instances
+    (orchestrator/campaign/pool.py). The session drives them but does not own
+    them: :meth:`close` leaves them allocated for the caller.
     """
 
     def __init__(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
-                 out_dir: Path, settings: MasterSettings) -> None:
+                 out_dir: Path, settings: MasterSettings, *,
+                 components: Optional[Mapping[str, FmuComponent]] = None) -> None:
         self.structure = structure
         self.settings = settings
         self.out_dir = Path(out_dir)
@@ -47,15 +53,23 @@ class Session:
         self.log_sink: dict[str, list[tuple[int, str, str]]] = {}
         self.fatal = False
         self.events_done = 0
+        self.owns_components = components is None
         try:
-            self._setup(structure, model_descriptions, settings)
+            self._setup(structure, model_descriptions, settings, components)
         except Exception:
             self.close()
             raise
 
     def _setup(self, structure: SystemStructure, model_descriptions: Mapping[str, Any],
-               settings: MasterSettings) -> None:
-        for c in structure.components:
+               settings: MasterSettings, given: Optional[Mapping[str, FmuComponent]] = None) -> None:
+        if given is not None:
+            names = [c.name for c in structure.components]
+            if sorted(given) != sorted(names):
+                raise MasterError(f"{structure.display}: the instances given are {sorted(given)}, "
+                                  f"the scenario's components {sorted(names)}")
+            self.components = {n: given[n] for n in names}
+            self.log_sink = next(iter(self.components.values()))._sink if names else {}
+        for c in structure.components if given is None else ():
             self.components[c.name] = FmuComponent(c.name, c.fmu, model_descriptions[c.name], Path(self._tmp),
                                                    self.log_sink)
         # Inputs of each component: (input name, source component, source output, factor, offset).
@@ -243,7 +257,7 @@ class Session:
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
-        if not self.fatal and not self.abandoned:
+        if not self.fatal and not self.abandoned and self.owns_components:
             for comp in getattr(self, "components", {}).values():
                 comp.free()
         self.caller.close()
