@@ -59,6 +59,7 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
             "within_tolerances": int(sum(within)),
             "verdicts": verdicts,
             "wall_time_s": _stats([r.wall_time_s for r in rows]),
+            "run_cost": run_cost(rows),
         }
     return {
         "scenario": str(config.scenario), "seed": config.seed, "runs": config.runs,
@@ -77,7 +78,50 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
                             if math.isfinite(result.runs_per_minute) else None},
         "store": {"path": str(store.path), "rows": store.count()},
         "per_controller": per,
+        "workers_memory": workers_memory(store.rows()),
     }
+
+
+def _timing(r) -> Mapping:
+    t = r.outputs.get("campaign_timing") if isinstance(r.outputs, Mapping) else None
+    return t if isinstance(t, Mapping) else {}
+
+
+def run_cost(rows) -> dict:
+    """Fixed cost against flight of a controller's runs (the master runner's ``campaign_timing``).
+
+    ``fixed_s``: a run's wall time in its worker minus its flight loop (scenario load, FMU
+    instantiation or reset, parameters, initialization with the controller's first solve, recorder
+    set-up, summary); ``fixed_over_loop``: the median of the per-run ratio; ``first`` and ``reused``:
+    the same split by whether the run got reset instances.
+    """
+    rows = [r for r in rows if r.status == "ok" and _timing(r)]
+    if not rows:
+        return {}
+    fixed = [_timing(r).get("fixed_s") for r in rows]
+    loop = [_timing(r).get("loop_s") for r in rows]
+    ratio = [f / lp for f, lp in zip(fixed, loop) if isinstance(f, (int, float)) and isinstance(lp, (int, float))
+             and lp > 0]
+    reused = [r for r in rows if _timing(r).get("reused")]
+    return {"fixed_s": _stats(fixed), "loop_s": _stats(loop),
+            "fixed_over_loop": float(np.median(ratio)) if ratio else None,
+            "runs_on_reused_instances": len(reused),
+            "fixed_s_fresh_instances": _stats([_timing(r).get("fixed_s") for r in rows if not _timing(r).get("reused")]),
+            "fixed_s_reused_instances": _stats([_timing(r).get("fixed_s") for r in reused])}
+
+
+def workers_memory(rows) -> dict:
+    """Peak resident set size of every worker process that ran a stored run, MiB (``worker`` pid: max)."""
+    out: dict[str, float] = {}
+    for r in rows:
+        t = _timing(r)
+        rss = t.get("peak_rss_mib")
+        if isinstance(rss, (int, float)) and math.isfinite(rss):
+            key = f"{r.worker or '?'} pid {t.get('pid', '?')}"
+            out[key] = max(out.get(key, 0.0), float(rss))
+    if not out:
+        return {}
+    return {"peak_rss_mib": out, "max_peak_rss_mib": max(out.values())}
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
