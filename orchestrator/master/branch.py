@@ -19,13 +19,14 @@ from __future__ import annotations
 import copy
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.errors import MasterError, StepFailure
 from orchestrator.master.result import RunResult, judge, provenance
-from orchestrator.master.run import _gauss_seidel_loop
+from orchestrator.master.run import LoopPoint, _gauss_seidel_loop
 from orchestrator.master.session import Session
 from orchestrator.master.settings import MasterSettings, settings_of
 from orchestrator.ssp import SystemStructure
@@ -44,6 +45,92 @@ def check_branch(model_descriptions: Mapping[str, Any], branch: Mapping[str, Map
             if not (v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")):
                 raise MasterError(f"--branch: {comp}.{name} is a {v.variability} {v.causality}; a branch can set "
                                   "only inputs and tunable parameters after initialization (FMI 2.0)")
+
+
+@dataclass
+class SavedPoint:
+    """The master's own state where a prefix paused (beside the FMUs' states).
+
+    Attributes
+    ----------
+    point : LoopPoint
+        Time, schedule and status counters of the paused loop.
+    values : dict
+        ``component -> {output: value}`` read at the pause.
+    events_done : int
+        Scenario events applied so far.
+    staging_time_s : float
+        The plant's staging time (the schedule's stage boundary), s.
+    """
+
+    point: LoopPoint
+    values: dict
+    events_done: int
+    staging_time_s: float
+
+
+def fly_prefix(session: Session, prefix: RunResult, start: float, branch_at_s: float,
+               overrides: Mapping[str, Mapping[str, Any]] = {}) -> SavedPoint:  # noqa: B006
+    """Initialize ``session`` (its recorder: the prefix CSV), fly to the first communication point
+    at or after ``branch_at_s`` and return the master's state there (the FMUs' states are the caller's).
+
+    Raises
+    ------
+    MasterError
+        The flight reached the cut-off before ``branch_at_s``.
+    StepFailure
+        The prefix failed.
+    """
+    session.bind_roles()  # plant, controller (main's Session binds them explicitly)
+    session.open_recorder()
+    session.initialize(start, overrides)
+    prefix.staging_time_s = session.plant.get(session.settings.stage_time_parameter)
+    session.record(start)
+    point = _gauss_seidel_loop(session, prefix, start, pause_at_s=branch_at_s)
+    prefix.rows = session.recorder.rows
+    session.recorder.close()
+    if point is None:
+        raise MasterError(f"the flight reached the cut-off at t = {prefix.final_time_s!r} s, before the "
+                          f"branch time {branch_at_s!r} s")
+    return SavedPoint(point, {n: dict(c.values) for n, c in session.components.items()}, session.events_done,
+                      prefix.staging_time_s)
+
+
+def fly_branch(session: Session, saved: SavedPoint, changes: Mapping[str, Mapping[str, Any]], r: RunResult,
+               start: float, label: str) -> RunResult:
+    """Fly one branch on ``session`` whose FMUs the caller has set to the prefix's states.
+
+    Restores the master's state (``saved``), opens the recorder in ``session.out_dir`` (rows from
+    the branch time on), sets ``changes`` (inputs and tunable parameters, already checked) and flies
+    to the cut-off; ``r`` gets the outcome (status ``ok``/``missed_target``/``failed``/``timeout``),
+    as a straight run would.
+    """
+    from orchestrator.master.run import TIMEOUT_KINDS
+
+    for n, c in session.components.items():
+        c.values = dict(saved.values[n])
+    session.events_done = saved.events_done
+    r.staging_time_s = saved.staging_time_s
+    session.open_recorder()
+    point = copy.deepcopy(saved.point)
+    try:
+        for comp, vals in changes.items():
+            for name, value in vals.items():
+                session.components[comp].set(name, value)
+                r.notes.append(f"{label} at t = {point.t_s!r} s: {comp}.{name} = {value!r}")
+        session.record(point.t_s)
+        _gauss_seidel_loop(session, r, start, resume=point)
+        r.status = "ok"
+        judge(r, session)  # the verdict, as for a straight run (missed_target when outside tolerance)
+    except StepFailure as f:
+        r.status = "timeout" if f.kind in TIMEOUT_KINDS else "failed"
+        r.failure = {"component": f.component, "variable": f.variable, "time_s": f.time_s,
+                     "kind": f.kind, "message": str(f)}
+        r.message = str(f)
+    r.rows = session.recorder.rows
+    session.recorder.close()
+    r.abandoned = session.abandoned
+    return r
 
 
 def run_branches(structure: SystemStructure, model_descriptions: Mapping[str, Any], out_dir: Path, *,
@@ -78,19 +165,9 @@ def run_branches(structure: SystemStructure, model_descriptions: Mapping[str, An
     results: list[RunResult] = []
     wall0 = time.perf_counter()
     with Session(structure, model_descriptions, out_dir / "prefix", settings) as session:
-        session.bind_roles()  # plant, controller (main's Session binds them explicitly)
-        session.open_recorder()
-        session.initialize(start, overrides)
-        prefix.staging_time_s = session.plant.get(settings.stage_time_parameter)
-        session.record(start)
-        point = _gauss_seidel_loop(session, prefix, start, pause_at_s=branch_at_s)
-        session.recorder.close()
-        if point is None:
-            raise MasterError(f"the flight reached the cut-off at t = {prefix.final_time_s!r} s, before the "
-                              f"branch time {branch_at_s!r} s")
-        saved = {n: c.slave.getFMUstate() for n, c in session.components.items()}
-        values = {n: dict(c.values) for n, c in session.components.items()}
-        events_done = session.events_done
+        saved_point = fly_prefix(session, prefix, start, branch_at_s, overrides)
+        point = saved_point.point
+        saved = {n: c.get_state() for n, c in session.components.items()}
         prefix_wall = time.perf_counter() - wall0
         for i, branch in enumerate(branches):
             t0 = time.perf_counter()
@@ -100,37 +177,18 @@ def run_branches(structure: SystemStructure, model_descriptions: Mapping[str, An
                                     "changes": {c: dict(v) for c, v in branch.items()},
                                     "prefix_csv": str(out_dir / "prefix" / "trajectory.csv"),
                                     "prefix_wall_time_s": prefix_wall}
-            r.staging_time_s = prefix.staging_time_s
             bdir = out_dir / f"branch_{i}"
             bdir.mkdir(parents=True, exist_ok=True)
             r.files = {"csv": str(bdir / "trajectory.csv"), "summary": str(bdir / "summary.json")}
             for n, c in session.components.items():
-                c.slave.setFMUstate(saved[n])
-                c.values = dict(values[n])
-            session.events_done = events_done
+                c.set_state(saved[n])
             session.out_dir = bdir
-            session.open_recorder()
-            try:
-                for comp, vals in branch.items():
-                    for name, value in vals.items():
-                        session.components[comp].set(name, value)
-                        r.notes.append(f"branch {i} at t = {point.t_s!r} s: {comp}.{name} = {value!r}")
-                session.record(point.t_s)
-                _gauss_seidel_loop(session, r, start, resume=copy.deepcopy(point))
-                r.status = "ok"
-                judge(r, session)  # the verdict, as for a straight run (missed_target when outside tolerance)
-            except StepFailure as f:
-                r.status = "failed"
-                r.failure = {"component": f.component, "variable": f.variable, "time_s": f.time_s,
-                             "kind": f.kind, "message": str(f)}
-                r.message = str(f)
-            r.rows = session.recorder.rows
-            session.recorder.close()
+            fly_branch(session, saved_point, branch, r, start, f"branch {i}")
             r.wall_time_s = time.perf_counter() - t0
             rec.write_summary(bdir / "summary.json", r.summary())
             results.append(r)
         for n, state in saved.items():
-            session.components[n].slave.freeFMUstate(state)
+            session.components[n].free_state(state)
     (out_dir / "branches.json").write_text(json.dumps(
         [{"branch": r.scenario["branch"], "status": r.status, "final_time_s": r.final_time_s,
           "final_weight_lb": r.final_weight_lb, "terminal_error": r.terminal_error} for r in results],
