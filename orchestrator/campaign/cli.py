@@ -75,6 +75,10 @@ def preflight(config: CampaignConfig) -> None:
             sc = master.load_scenario(Path(scenario), work, fmu_dirs)
             ssp.check_overrides(sc.structure, sc.model_descriptions,
                                 master_overrides(spec, sc.structure, sc.model_descriptions))
+            if config.common_prefix_to_s is not None:
+                from orchestrator.campaign.prefix import check_dispersions
+
+                check_dispersions(config.dispersions, sc.structure, sc.model_descriptions, config.common_prefix_to_s)
         except ssp.SSPError as exc:
             raise ValueError(f"controller {c!r}: {exc}") from None
         finally:
@@ -108,6 +112,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="keep each run's CSV and summary under OUT/runs/")
     parser.add_argument("--max-step-wall-time", type=float, default=None, metavar="S",
                         help="abandon a run whose doStep does not return within S s (stored as failed, timeout)")
+    parser.add_argument("--common-prefix-to", type=float, default=None, metavar="T",
+                        help="fly the nominal scenario to T s once per controller, save every FMU's state in "
+                             "OUT/prefix/, and start every run there with its draw (the dispersions must be "
+                             "tunable parameters; a resumed campaign does not fly the prefix again)")
     parser.add_argument("--no-reuse", action="store_true",
                         help="load the scenario and instantiate every FMU anew for every run (default: each "
                              "worker keeps them and resets the instances between runs; same results)")
@@ -134,6 +142,11 @@ def main(args: argparse.Namespace) -> int:
         if args.max_step_wall_time is not None and not (math.isfinite(args.max_step_wall_time)
                                                         and args.max_step_wall_time > 0):
             raise ValueError(f"--max-step-wall-time = {args.max_step_wall_time}: expected a number of seconds > 0")
+        if args.common_prefix_to is not None:
+            if not math.isfinite(args.common_prefix_to):
+                raise ValueError(f"--common-prefix-to = {args.common_prefix_to}: expected a time in s")
+            if args.runner != "master":
+                raise ValueError("--common-prefix-to needs the master runner (the FMUs' saved states)")
         controllers, scenario_for = parse_controllers(args.controllers)
         if args.runner == "master":
             check_controller_labels(controllers, scenario_for)
@@ -151,7 +164,8 @@ def main(args: argparse.Namespace) -> int:
         config = CampaignConfig(scenario=str(args.scenario), runs=args.runs, seed=args.seed,
                                 controllers=controllers, dispersions=dispersions, out_dir=args.out,
                                 steps_per_stage=args.steps_per_stage, keep_run_files=args.keep_run_files,
-                                extra=extra, reuse=not args.no_reuse)
+                                extra=extra, reuse=not args.no_reuse,
+                                common_prefix_to_s=args.common_prefix_to)
         from orchestrator.master import runtemp
 
         runtemp.sweep_dead()

@@ -50,6 +50,10 @@ class CampaignConfig:
         (False: the runner gets ``out_dir=None`` and writes nothing).
     extra : dict
         Extra fields merged into every spec (runner options, e.g. the open-loop scenario).
+    common_prefix_to_s : float or None
+        Share the nominal flight to this time, s: flown once per controller and saved in
+        ``out_dir/prefix/<controller>``; every run starts there with its draw
+        (orchestrator/campaign/prefix.py). Part of :meth:`identity`.
     reuse : bool
         Workers keep the loaded scenario and the FMU instances from run to run (reset between
         runs; orchestrator/campaign/pool.py). Results are bit-identical either way, so it is not
@@ -65,6 +69,7 @@ class CampaignConfig:
     steps_per_stage: Optional[int] = None
     keep_run_files: bool = False
     extra: dict = field(default_factory=dict)
+    common_prefix_to_s: Optional[float] = None
     reuse: bool = True
 
     def identity(self) -> dict:
@@ -72,7 +77,9 @@ class CampaignConfig:
         return {"scenario": str(self.scenario), "seed": int(self.seed),
                 "dispersions_digest": self.dispersions.digest,
                 "steps_per_stage": self.steps_per_stage,
-                "extra": {k: str(v) for k, v in sorted(self.extra.items())}}
+                "extra": {k: str(v) for k, v in sorted(self.extra.items())},
+                **({"common_prefix_to_s": repr(float(self.common_prefix_to_s))}
+                   if self.common_prefix_to_s is not None else {})}
 
     def spec(self, run_id: int, controller: str) -> dict:
         """The runner's spec of one run (the draw depends on (seed, run_id) only)."""
@@ -85,6 +92,8 @@ class CampaignConfig:
                 "apply_to": {d.name: list(d.apply_to) for d in self.dispersions.dispersions},
                 "units": {d.name: d.unit for d in self.dispersions.dispersions},
                 "steps_per_stage": self.steps_per_stage, "out_dir": out, "reuse": bool(self.reuse),
+                **({"prefix": str(Path(self.out_dir) / "prefix" / controller)}
+                   if self.common_prefix_to_s is not None else {}),
                 **self.extra}
 
 
@@ -115,6 +124,8 @@ class CampaignResult:
         ``stored / run_time_s * 60``.
     workers : int
         Workers of the cluster at the start.
+    prefix_flown : dict
+        ``controller -> bool``: the common prefix was flown by this invocation (False: found saved).
     summary_path, plot_paths : Path, list of Path
     summary : dict
     """
@@ -130,6 +141,7 @@ class CampaignResult:
     run_time_s: float
     runs_per_minute: float
     workers: int
+    prefix_flown: dict = field(default_factory=dict)
     summary_path: Optional[Path] = None
     plot_paths: list = field(default_factory=list)
     summary: dict = field(default_factory=dict)

@@ -168,6 +168,12 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
     t_run0 = time.perf_counter()
     t_last = t_run0
     try:
+        if todo and config.common_prefix_to_s is not None:  # checked and flown before anything is dispatched
+            from orchestrator.campaign.prefix import ensure_prefixes
+
+            flown = {c: m.get("flown_now", False) for c, m in ensure_prefixes(config, progress).items()}
+        else:
+            flown = {}
         if todo:
             if own_client:
                 client, cluster = make_client(scheduler, workers)
@@ -233,7 +239,7 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
                             stored=stored, duplicates=store.duplicates_ignored, failed=failed,
                             wall_time_s=time.perf_counter() - t_start, run_time_s=run_time,
                             runs_per_minute=stored / run_time * 60.0 if run_time > 0 else math.nan,
-                            workers=n_workers)
+                            workers=n_workers, prefix_flown=flown)
     summary = summarize(store, config, result)
     result.summary = summary
     result.summary_path = out / "summary.json"

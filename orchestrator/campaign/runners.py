@@ -54,6 +54,18 @@ def default_openloop_scenario(scenario: str) -> str:
     return str(p.with_name("open_loop" + p.suffix))
 
 
+def scenario_of(spec: Mapping[str, Any]) -> str:
+    """The scenario file of a run: its controller's ``scenario_for`` entry, the open-loop scenario for
+    ``openloop``, else ``spec["scenario"]``."""
+    scenario = spec["scenario"]
+    label = spec.get("controller")
+    if label in (spec.get("scenario_for") or {}):
+        return spec["scenario_for"][label]
+    if label == OPENLOOP:
+        return spec.get("openloop_scenario") or default_openloop_scenario(scenario)
+    return scenario
+
+
 def master_overrides(spec: Mapping[str, Any], structure, model_descriptions) -> dict[str, dict[str, Any]]:
     """``component -> {variable: value}`` for one run: the draw and the controller choice.
 
@@ -195,12 +207,7 @@ def master_run(spec: dict) -> dict:
     from orchestrator.master.stopping import RunLimits
 
     t_begin = time.perf_counter()
-    scenario = spec["scenario"]
-    label = spec.get("controller")
-    if label in (spec.get("scenario_for") or {}):
-        scenario = spec["scenario_for"][label]
-    elif label == OPENLOOP:
-        scenario = spec.get("openloop_scenario") or default_openloop_scenario(scenario)
+    scenario = scenario_of(spec)
     reuse = bool(spec.get("reuse"))
     work = runtemp.make_temp_dir("campaign_run_")  # swept by a later start if this worker is killed
     entry = None
@@ -213,7 +220,12 @@ def master_run(spec: dict) -> dict:
         else:
             sc = master.load_scenario(Path(scenario), Path(work), fmu_dirs)
         structure, mds, settings = sc.structure, sc.model_descriptions, sc.settings
-        overrides = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
+        if spec.get("prefix"):  # the controller's choice at initialization (as the prefix), the draw at T
+            init = ssp.check_overrides(structure, mds, master_overrides({**spec, "overrides": {}}, structure, mds))
+            overrides = ssp.check_overrides(structure, mds,
+                                            master_overrides({**spec, "controller": None}, structure, mds))
+        else:
+            overrides = ssp.check_overrides(structure, mds, master_overrides(spec, structure, mds))
         n = spec.get("steps_per_stage")
         if n:
             settings = replace(settings, steps_stage1=int(n), steps_stage2=int(n))
@@ -231,7 +243,8 @@ def master_run(spec: dict) -> dict:
                 from orchestrator.campaign.prefix import run_from_prefix
 
                 result = run_from_prefix(Path(spec["prefix"]), structure, mds, out, settings=settings,
-                                         overrides=overrides, limits=limits, components=components)
+                                         init_overrides=init, changes=overrides, limits=limits,
+                                         components=components)
             else:
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
                                                  plot=False, limits=limits, components=components)

@@ -79,7 +79,26 @@ def summarize(store: RunStore, config: CampaignConfig, result: CampaignResult) -
         "store": {"path": str(store.path), "rows": store.count()},
         "per_controller": per,
         "workers_memory": workers_memory(store.rows()),
+        **({"common_prefix": common_prefix(config, result)} if config.common_prefix_to_s is not None else {}),
     }
+
+
+def common_prefix(config: CampaignConfig, result: CampaignResult) -> dict:
+    """Per controller: the saved prefix (folder, T requested and reached, rows, wall time), flown now or found."""
+    from orchestrator.campaign.prefix import PrefixError, prefix_folder, read_manifest
+
+    out: dict[str, Any] = {"requested_at_s": config.common_prefix_to_s}
+    for c in config.controllers:
+        folder = prefix_folder(config.out_dir, c)
+        try:
+            m = read_manifest(folder) or {}
+        except PrefixError as exc:
+            m = {"error": str(exc)}
+        out[c] = {"folder": str(folder), "at_s": m.get("at_s"), "rows": m.get("rows"),
+                  "wall_time_s": m.get("wall_time_s"), "created_at": m.get("created_at"),
+                  "flown_by_this_invocation": result.prefix_flown.get(c, False), **({"error": m["error"]}
+                                                                                  if "error" in m else {})}
+    return out
 
 
 def _timing(r) -> Mapping:
