@@ -15,11 +15,25 @@ What it does, on one embedded LocalCluster (2 worker processes, 1 thread each):
    controller, and the paths of the summary and plots.
 
 Exit code 0 when every check holds. Not part of the test run (it takes minutes).
+
+``--throughput`` (issue 12) measures instead, on the built ``build/closed_loop.ssp`` (first_pulse,
+``--steps-per-stage``, default 400):
+
+1. the fixed cost of one run against its flight, in a fresh interpreter: imports, scenario read and
+   unpack, FMU load and instantiation (the first in the process, then again), initialization (the
+   guidance's first solve included), a reset of the three instances, the flight;
+2. campaigns of ``--runs`` runs on 1 and on 2 workers, with and without instance reuse
+   (``--no-reuse``), side by side in one run: runs per minute (from the first submission, and
+   including the cluster start), the median fixed cost per run and its ratio to the flight, every
+   worker's peak RSS, and the machine's load (``uptime``) before and after each.
+
+Numbers go to stdout and, with ``--json``, to a file.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -54,6 +68,137 @@ def _killer(client, after_rows: int, store_path: Path, done: threading.Event, re
         time.sleep(0.2)
 
 
+def _fixed_cost_section(scenario: str, order: str, steps: int) -> dict:
+    """Run in a fresh interpreter: the phases of one run's fixed cost, then a reset and the flight, s."""
+    import shutil
+    import tempfile
+    from dataclasses import replace
+
+    t0 = time.perf_counter()
+    from orchestrator import master  # noqa: F401
+    from orchestrator.master.session import Session
+    out = {"imports_s": time.perf_counter() - t0}
+    work = Path(tempfile.mkdtemp(prefix="bench_fixed_"))
+    try:
+        for k in ("first", "again"):
+            t = time.perf_counter()
+            sc = master.load_scenario(Path(scenario), work / k)
+            out[f"{k}/scenario_read_unpack_s"] = time.perf_counter() - t
+            settings = replace(sc.settings, steps_stage1=steps, steps_stage2=steps)
+            t = time.perf_counter()
+            s = Session(sc.structure, sc.model_descriptions, work / k / "s", settings)
+            out[f"{k}/fmu_load_instantiate_s"] = time.perf_counter() - t
+            s.bind_roles()
+            t = time.perf_counter()
+            s.initialize(sc.structure.start_time_s or 0.0, {"guidance": {"order": order}})
+            out[f"{k}/initialize_s"] = time.perf_counter() - t
+            t = time.perf_counter()
+            for c in s.components.values():
+                c.reset()
+            out[f"{k}/reset_all_s"] = time.perf_counter() - t
+            s.close()
+        t = time.perf_counter()
+        r = master.run_gauss_seidel(sc.structure, sc.model_descriptions, work / "run", settings=settings,
+                                    overrides={"guidance": {"order": order}}, plot=False)
+        out["run_wall_s"] = time.perf_counter() - t
+        out["flight_loop_s"] = r.loop_time_s
+        out["run_setup_s"] = r.setup_time_s
+        out["final_time_s"], out["final_weight_lb"] = r.final_time_s, r.final_weight_lb
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return out
+
+
+def _uptime() -> str:
+    try:
+        return Path("/proc/loadavg").read_text().split(" ")[:3].__str__()
+    except OSError:
+        return "?"
+
+
+def throughput(args) -> int:
+    """``--throughput``: fixed cost per run against the flight; campaigns on 1/2 workers, reuse on/off."""
+    import subprocess
+    import tempfile
+
+    scenario = str(REPO / "build" / "closed_loop.ssp")
+    if not Path(scenario).exists():
+        subprocess.run([sys.executable, "-m", "orchestrator", "build"], cwd=str(REPO), check=True,
+                       capture_output=True)
+    steps = args.steps_per_stage or 400
+    res: dict = {"steps_per_stage": steps, "runs": args.runs, "order": "first_pulse", "cpus": os.cpu_count()}
+    with tempfile.NamedTemporaryFile("r", suffix=".json", delete=False) as tmp:
+        fixed_json = Path(tmp.name)
+    load0 = _uptime()
+    subprocess.run([sys.executable, __file__, "--section-fixed", str(fixed_json), "--steps-per-stage", str(steps)],
+                   cwd=str(REPO), check=True)
+    res["fixed_cost"] = fc = json.loads(fixed_json.read_text())
+    fixed_json.unlink(missing_ok=True)
+    res["fixed_cost"]["load_before_after"] = [load0, _uptime()]
+    fresh = fc["first/scenario_read_unpack_s"] + fc["first/fmu_load_instantiate_s"] + fc["first/initialize_s"]
+    again = fc["again/scenario_read_unpack_s"] + fc["again/fmu_load_instantiate_s"] + fc["again/initialize_s"]
+    reused = fc["again/reset_all_s"] + fc["again/initialize_s"]
+    flight = fc["flight_loop_s"]
+    print(f"fixed cost of one first_pulse run at {steps} steps per stage (fresh interpreter), flight {flight:.2f} s:")
+    print(f"  imports {fc['imports_s']:.3f} s (once per worker)")
+    for k in ("first", "again"):
+        print(f"  {k:5s}: scenario read/unpack {fc[k + '/scenario_read_unpack_s']:.3f} s, FMU load+instantiate "
+              f"{fc[k + '/fmu_load_instantiate_s']:.3f} s, initialize (guidance's first solve included) "
+              f"{fc[k + '/initialize_s']:.3f} s, reset of the instances {fc[k + '/reset_all_s']:.3f} s")
+    print(f"  per run without reuse: first in a worker {fresh:.3f} s ({100 * fresh / flight:.1f} % of the flight), "
+          f"later {again:.3f} s ({100 * again / flight:.1f} %); with reuse: {reused:.3f} s "
+          f"({100 * reused / flight:.1f} %)  [goal <= 10 %]")
+    res["campaigns"] = {}
+    for workers in (1, 2):
+        for reuse in (True, False):
+            key = f"{workers}w/{'reuse' if reuse else 'no-reuse'}"
+            with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
+                load0 = _uptime()
+                t = time.perf_counter()
+                p = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", scenario, "--runs",
+                                    str(args.runs), "--seed", "1", "--workers", str(workers), "--controllers",
+                                    "first_pulse", "--steps-per-stage", str(steps), "--out", tmp,
+                                    *([] if reuse else ["--no-reuse"])], cwd=str(REPO), capture_output=True,
+                                   text=True)
+                wall = time.perf_counter() - t
+                sj = Path(tmp) / "summary.json"
+                s = json.loads(sj.read_text()) if sj.exists() else {}
+            inv = s.get("this_invocation", {})
+            cost = s.get("per_controller", {}).get("first_pulse", {}).get("run_cost", {})
+            mem = s.get("workers_memory", {})
+            r = {"status": s.get("status", f"failed (exit {p.returncode})"), "process_wall_s": wall,
+                 "runs_per_min": inv.get("runs_per_minute"), "runs_per_min_with_start": 60.0 * args.runs / wall,
+                 "fixed_s_median": cost.get("fixed_s", {}).get("median"),
+                 "loop_s_median": cost.get("loop_s", {}).get("median"),
+                 "fixed_over_loop": cost.get("fixed_over_loop"),
+                 "peak_rss_mib": mem.get("peak_rss_mib", {}), "load_before_after": [load0, _uptime()]}
+            res["campaigns"][key] = r
+            print(f"campaign {key:12s}: {r['status']}, {_f(r['runs_per_min'])} runs/min "
+                  f"({_f(r['runs_per_min_with_start'])} with the cluster start), fixed cost per run "
+                  f"{_f(r['fixed_s_median'], 3)} s = {_f(100 * (r['fixed_over_loop'] or math.nan))} % of the flight "
+                  f"({_f(r['loop_s_median'])} s), worker peak RSS "
+                  + ", ".join(f"{v:.0f}" for v in r["peak_rss_mib"].values()) + " MiB; load "
+                  + f"{r['load_before_after'][0]} -> {r['load_before_after'][1]}", flush=True)
+    c = res["campaigns"]
+    for reuse in ("reuse", "no-reuse"):
+        a, b = c[f"1w/{reuse}"]["runs_per_min"], c[f"2w/{reuse}"]["runs_per_min"]
+        if a and b:
+            print(f"2 workers / 1 worker ({reuse}): {b / a:.2f}x  [goal >= 1.8]")
+            res[f"scaling_{reuse}"] = b / a
+    a, b = c["2w/no-reuse"]["runs_per_min"], c["2w/reuse"]["runs_per_min"]
+    if a and b:
+        print(f"2 workers, reuse / no reuse: {b / a:.2f}x")
+    print(f"machine: {os.cpu_count()} CPUs, shared; load averages (1, 5, 15 min) are printed beside each figure")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2, default=str) + "\n")
+        print(f"written {args.json}")
+    return 0
+
+
+def _f(x, digits: int = 1) -> str:
+    return f"{x:.{digits}f}" if isinstance(x, (int, float)) and math.isfinite(x) else "n/a"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default=str(REPO / "ssp" / "closed_loop.ssd"))
@@ -68,7 +213,17 @@ def main(argv=None) -> int:
     p.add_argument("--stop-after", type=int, default=None, help="stored runs before the interruption "
                    "(default: a fifth of the campaign)")
     p.add_argument("--fresh", action="store_true", help="delete an existing store first")
+    p.add_argument("--throughput", action="store_true",
+                   help="measure the fixed cost per run and the 1/2-worker throughput with and without reuse")
+    p.add_argument("--json", default=None, help="--throughput: also write the numbers here")
+    p.add_argument("--section-fixed", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.section_fixed:
+        Path(args.section_fixed).write_text(json.dumps(_fixed_cost_section(
+            str(REPO / "build" / "closed_loop.ssp"), "first_pulse", args.steps_per_stage or 400)))
+        return 0
+    if args.throughput:
+        return throughput(args)
 
     from distributed import Client, LocalCluster
 

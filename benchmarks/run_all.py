@@ -20,7 +20,10 @@ subprocess so that the two code trees never share a process):
   the loop's wall time and the final time and weight (the accuracy check: they
   must be the same in both trees to the printed digits);
 * ``--compare``: the wall time of ``python -m orchestrator compare`` (minutes);
-* ``--campaign``: a first_pulse campaign (``--campaign-runs`` runs) on 1 and 2 workers.
+* ``--campaign``: a first_pulse campaign (``--campaign-runs`` runs, default 50) on 1 and 2 workers,
+  the trees side by side at each worker count; runs per minute over the command's wall time
+  (cluster start included), the fixed cost per run against the flight and the workers' peak RSS
+  (from the campaign summary, where the tree reports them) and the machine's load.
 
 ``--baseline REV`` checks REV out into a temporary git worktree, builds its
 FMUs there and runs the same measurements on it, alternating with this tree
@@ -214,6 +217,36 @@ def _cosim(root: Path, order: str, steps: int) -> dict:
             "t_f_s": s.get("final_time_s"), "weight_f_lb": s.get("final_weight_lb")}
 
 
+def _campaign(root: Path, workers: int, runs: int, steps: int) -> dict:
+    """A ``runs``-run first_pulse campaign of the tree ``root`` on ``workers`` workers (the default
+    dispersions, seed 1, ``steps`` per stage). ``runs_per_min``: runs over the whole command's wall time
+    (interpreter, checks, cluster start included: what a user waits for); ``runs_per_min_in_campaign``:
+    the campaign's own figure (from the first submission). A campaign that did not store every run
+    gets no rate. Fixed cost and worker memory where the tree's summary reports them."""
+    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else []
+    with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
+        w, p = _cli(root, "campaign", str(root / "build" / "closed_loop.ssp"), "--runs", str(runs), "--seed", "1",
+                    "--workers", str(workers), "--controllers", "first_pulse", "--steps-per-stage", str(steps),
+                    "--out", tmp, timeout=7200)
+        sj = Path(tmp) / "summary.json"
+        s = json.loads(sj.read_text()) if sj.exists() else {}
+    per = s.get("per_controller", {}).get("first_pulse", {})
+    done = s.get("status") == "complete" and per.get("runs") == runs
+    inv = s.get("this_invocation", {})
+    cost = per.get("run_cost", {})
+    mem = s.get("workers_memory", {})
+    out = {"status": "ok" if done else f"failed (exit {p.returncode}: {(p.stderr or p.stdout).strip()[-200:]})",
+           "wall_s": w, "runs_per_min": 60.0 * runs / w if done else math.nan,
+           "runs_per_min_in_campaign": (inv.get("runs_per_minute") or math.nan) if done else math.nan,
+           "failed_runs": per.get("failed"), "load": " ".join(load)}
+    if cost:
+        out.update(fixed_s_median=cost.get("fixed_s", {}).get("median"),
+                   loop_s_median=cost.get("loop_s", {}).get("median"), fixed_over_loop=cost.get("fixed_over_loop"))
+    if mem:
+        out.update(peak_rss_mib=mem.get("peak_rss_mib"), peak_rss_mib_max=mem.get("max_peak_rss_mib"))
+    return out
+
+
 #: Table columns that hold this run's measured times (they differ between any two runs).
 _TIMED_COLUMNS = ("time", "per update", "doStep", "CPU", "ratio to shooting", "report ratio")
 
@@ -260,7 +293,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps-per-stage", type=int, default=None, help="flights' steps per stage (default 400)")
     ap.add_argument("--compare", action="store_true", help="also time `python -m orchestrator compare` (minutes)")
     ap.add_argument("--campaign", action="store_true", help="also time a first_pulse campaign on 1 and 2 workers")
-    ap.add_argument("--campaign-runs", type=int, default=10)
+    ap.add_argument("--campaign-runs", type=int, default=None,
+                    help="runs of each --campaign campaign (default 50, --quick 10)")
     ap.add_argument("--no-build", action="store_true", help="use the trees' existing build/ folders")
     ap.add_argument("--sections", default="guidance,plant,shooting,cosim",
                     help="which of guidance, plant, shooting, cosim to run (default all)")
@@ -284,6 +318,7 @@ def main(argv=None) -> int:
     repeats = args.repeats or (1 if args.quick else 3)
     steps = args.steps_per_stage or (100 if args.quick else 400)
     orders = [o for o in args.orders.split(",") if o]
+    args.campaign_runs = args.campaign_runs or (10 if args.quick else 50)
     t0 = time.perf_counter()
     trees = {"this": REPO}
     tmpdir = None
@@ -341,16 +376,14 @@ def main(argv=None) -> int:
                 print("compare tables against the baseline: " + ", ".join(
                     f"{k} {v}" for k, v in res["compare_tables"].items()), flush=True)
         if args.campaign:
-            for name, root in trees.items():
-                for workers in (1, 2):
-                    with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
-                        w, p = _cli(root, "campaign", str(root / "build" / "closed_loop.ssp"), "--runs",
-                                    str(args.campaign_runs), "--seed", "1", "--workers", str(workers),
-                                    "--controllers", "first_pulse", "--out", tmp, timeout=7200)
-                    raw[name][f"campaign/{workers}"] = [{"wall_s": w, "runs_per_min": 60.0 * args.campaign_runs / w,
-                                                         "status": "ok" if p.returncode == 0 else "failed"}]
+            for workers in (1, 2):  # the trees side by side at each worker count
+                for name, root in trees.items():
+                    r = _campaign(root, workers, args.campaign_runs, steps)
+                    raw[name][f"campaign/{workers}"] = [r]
                     print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} campaign {workers} worker(s): "
-                          f"{60.0 * args.campaign_runs / w:.1f} runs/min", flush=True)
+                          f"{r['status']}, {_fmt(r['runs_per_min'])} runs/min ({_fmt(r['runs_per_min_in_campaign'])} "
+                          f"from the first submission), fixed cost per run {_fmt(r.get('fixed_s_median'))} s, "
+                          f"worker peak RSS {_fmt(r.get('peak_rss_mib_max'))} MiB, load {r['load']}", flush=True)
     finally:
         if tmpdir is not None:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(trees["baseline"])],
@@ -435,6 +468,16 @@ def main(argv=None) -> int:
         for a in acc:
             print(f"  {a['order']:17s} " + "  ".join(f"{k}: {a[k][0]} s {a[k][1]} lb" for k in trees)
                   + ("" if len(trees) == 1 else ("  identical" if a["identical"] else "  DIFFERENT")))
+    if args.campaign:  # what the table does not show: fixed cost, memory, load, per tree and worker count
+        print("\ncampaigns (first_pulse, %d runs, %d steps per stage):" % (args.campaign_runs, steps))
+        for name in trees:
+            for workers in (1, 2):
+                r = (res["raw"][name].get(f"campaign/{workers}") or [{}])[0]
+                print(f"  {name:8s} {workers} worker(s): {r.get('status')}, {_fmt(r.get('runs_per_min'))} runs/min "
+                      f"({_fmt(r.get('runs_per_min_in_campaign'))} from the first submission); fixed cost per run "
+                      f"{_fmt(r.get('fixed_s_median'))} s = {_fmt(100 * (r.get('fixed_over_loop') or math.nan))} % of "
+                      f"the flight ({_fmt(r.get('loop_s_median'))} s) [goal <= 10 %]; worker peak RSS "
+                      f"{_fmt(r.get('peak_rss_mib_max'))} MiB; load before {r.get('load')}")
     res["table"] = rows
     res["accuracy"] = acc
     res["total_s"] = time.perf_counter() - t0
