@@ -188,3 +188,31 @@ def test_a_campaign_with_reuse_gives_the_summaries_of_one_without(built_fmus, tm
         for x in ("final_weight_lb", "final_time_s", "terminal_error", "verdicts", "within_tolerances"):
             assert per[c][x] == per_fresh[c][x], (c, x)
     assert json.dumps(with_reuse.summary["workers_memory"]) and with_reuse.summary["workers_memory"]
+
+
+def test_the_runner_drops_a_workers_entry_after_a_failed_run_and_reloads(built_fmus, tmp_path):
+    """master_run with reuse: a run that fails (a plant that refuses its initialization) drops the
+    scenario's entry; the next run loads it again and equals a run without reuse."""
+    from orchestrator.campaign import CampaignConfig
+    from orchestrator.campaign.dispersions import load_dispersions
+    from orchestrator.campaign.runners import WORKER_POOL, clear_worker_pool, master_run
+
+    fmu_dir = Path(built_fmus["Vehicle"]).parent
+    cfg = CampaignConfig(scenario=str(SSP_DIR / "closed_loop.ssd"), runs=2, seed=4, controllers=("zeroth",),
+                         dispersions=load_dispersions(SSP_DIR / "dispersions" / "default.json"),
+                         out_dir=tmp_path, steps_per_stage=STEPS, extra={"fmu_dirs": [str(fmu_dir)]})
+    clear_worker_pool()
+    loads0 = WORKER_POOL.loads
+    try:
+        ok = master_run(cfg.spec(0, "zeroth"))
+        assert ok["status"] in ("ok", "missed_target") and len(WORKER_POOL.entries) == 1 and WORKER_POOL.loads == loads0 + 1
+        bad = cfg.spec(1, "zeroth")
+        bad["overrides"] = {**bad["overrides"], "weight0_lb": -1.0}  # the vehicle refuses to initialize
+        failed = master_run(bad)
+        assert failed["status"] == "failed" and not WORKER_POOL.entries  # dropped
+        again = master_run(cfg.spec(1, "zeroth"))
+        assert again["campaign_timing"]["reused"] is False and WORKER_POOL.loads == loads0 + 2
+        fresh = master_run({**cfg.spec(1, "zeroth"), "reuse": False})
+        assert (again["final_time_s"], again["final_weight_lb"]) == (fresh["final_time_s"], fresh["final_weight_lb"])
+    finally:
+        clear_worker_pool()
