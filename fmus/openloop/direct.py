@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -108,12 +108,91 @@ class DirectResult:
 
     def alpha(self, t_s):
         """The piecewise-linear control at ``t_s``, rad (arc chosen by t < staging end)."""
-        t = np.atleast_1d(np.asarray(t_s, float))
-        out = np.empty(t.size)
-        for i, ti in enumerate(t):
-            k = next((j for j, nt in enumerate(self.node_times_s) if ti < nt[-1]), len(self.node_times_s) - 1)
-            out[i] = np.interp(ti, self.node_times_s[k], self.alpha_nodes_rad[k])
-        return out if np.ndim(t_s) else out[0]
+        return interp_nodes(self.node_times_s, self.alpha_nodes_rad, t_s)
+
+
+# ----------------------------------------------------------------------
+# The node parameterisation, shared by the direct methods (2-D, q-limited, 3-D)
+
+def interp_nodes(node_times_s: list, node_values: list, t_s):
+    """Piecewise-linear values at ``t_s`` of a control given on per-arc nodes.
+
+    The arc is the first whose last node time exceeds ``t`` (so a control
+    that jumps at staging takes its stage-2 value from the staging time on).
+
+    Parameters
+    ----------
+    node_times_s : list of ndarray
+        Node times per arc, s.
+    node_values : list of ndarray
+        Values at those nodes per arc (e.g. rad).
+    t_s : float or array_like
+        Times, s.
+
+    Returns
+    -------
+    float or ndarray
+        The values, shaped as ``t_s``.
+    """
+    t = np.atleast_1d(np.asarray(t_s, float))
+    out = np.empty(t.size)
+    for i, ti in enumerate(t):
+        k = next((j for j, nt in enumerate(node_times_s) if ti < nt[-1]), len(node_times_s) - 1)
+        out[i] = np.interp(ti, node_times_s[k], node_values[k])
+    return out if np.ndim(t_s) else out[0]
+
+
+def arc_node_times(segments, intervals, t_f_s: float) -> list:
+    """Equally spaced node times on every burn arc, s; the open last arc ends at ``t_f_s``.
+
+    ``intervals`` is the number of control intervals of each arc (a sequence, one per arc).
+    """
+    return [np.linspace(seg.t_start_s, seg.t_end_s if math.isfinite(seg.t_end_s) else t_f_s, n + 1)
+            for seg, n in zip(segments, intervals)]
+
+
+def sample_inside_arcs(node_times_s: list, control: Callable[[np.ndarray], np.ndarray], scale: float) -> list:
+    """``control`` at the node times of every arc divided by ``scale`` (scaled variables).
+
+    The first and last node of an arc are sampled 1e-9 of the arc length
+    inside it, so that a control with a jump at staging is sampled on the
+    right side.
+    """
+    out = []
+    for nt in node_times_s:
+        tt = nt.copy()
+        eps = 1e-9 * (nt[-1] - nt[0])
+        tt[0] += eps
+        tt[-1] -= eps
+        out.append(np.asarray(control(tt), float) / scale)
+    return out
+
+
+def minimise_final_time(x0: np.ndarray, constraints: list, maxiter: int, ftol: float):
+    """SLSQP on the last variable (the scaled t_f) under ``constraints``; never raises.
+
+    Returns
+    -------
+    (x, success, message, iterations)
+        ``x0``, False and the exception's text when SLSQP raises.
+    """
+    grad = np.zeros(x0.size)
+    grad[-1] = 1.0
+    try:
+        res = minimize(lambda x: x[-1], x0, jac=lambda x: grad, constraints=constraints, method="SLSQP",
+                       options=dict(maxiter=maxiter, ftol=ftol))
+        return res.x, bool(res.success), str(res.message), int(res.nit)
+    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
+        return x0, False, f"SLSQP raised {exc!r}", 0
+
+
+def split_scaled(x, n_nodes: Sequence[int], scale: float, start: int = 0):
+    """Per-arc node values (``x`` slices of ``n_nodes`` times ``scale``) and the index after them."""
+    out, i = [], start
+    for n in n_nodes:
+        out.append(x[i:i + n] * scale)
+        i += n
+    return out, i
 
 
 # ----------------------------------------------------------------------
@@ -124,7 +203,8 @@ def _rates(h, V, g, m, alpha, n, data):
     return hd, Vd, gd
 
 
-def simulate(problem: ShootingProblem, alpha_nodes: list, t_f_s, substeps: int):
+def simulate(problem: ShootingProblem, alpha_nodes: list, t_f_s, substeps: int,
+             on_step: Optional[Callable] = None):
     """Terminal state (h ft, V ft/s, gamma rad) of RK4 with the piecewise-linear control.
 
     Parameters
@@ -139,6 +219,9 @@ def simulate(problem: ShootingProblem, alpha_nodes: list, t_f_s, substeps: int):
         Final time, s (may be complex or a batch, for complex step).
     substeps : int
         RK4 steps per control interval.
+    on_step : callable, optional
+        Called after every RK4 step as ``on_step(t_s, h_ft, V_ft_s, gamma_rad)``
+        with the state at the end of the step (e.g. to record a path quantity).
 
     Returns
     -------
@@ -176,6 +259,8 @@ def simulate(problem: ShootingProblem, alpha_nodes: list, t_f_s, substeps: int):
                 y_h = y_h + dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
                 y_V = y_V + dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
                 y_g = y_g + dt / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+                if on_step is not None:
+                    on_step(t + dt, y_h, y_V, y_g)
     return y_h, y_V, y_g
 
 
@@ -193,12 +278,8 @@ class _Evaluator:
         self.njev = 0
 
     def unpack(self, x):
-        o = self.options
-        out, i = [], 0
-        for n in self.n_nodes:
-            out.append(x[i:i + n] * o.alpha_scale_rad)
-            i += n
-        return out, self.t_f_ref + x[-1] * o.t_f_scale_s
+        nodes, _ = split_scaled(x, self.n_nodes, self.options.alpha_scale_rad)
+        return nodes, self.t_f_ref + x[-1] * self.options.t_f_scale_s
 
     def _constraints(self, yh, yV, yg):
         p, sc = self.problem, self.options.constraint_scales
@@ -251,40 +332,18 @@ def solve_direct(problem: ShootingProblem, alpha_init: Callable[[np.ndarray], np
     """
     t_start = time.perf_counter()
     segs = problem.segments()
-    n_int = options.intervals_per_stage
-    node_times = []
-    for seg in segs:
-        t_b = seg.t_end_s if math.isfinite(seg.t_end_s) else t_f_init_s
-        node_times.append(np.linspace(seg.t_start_s, t_b, n_int + 1))
-    x0_parts = []
-    for k, nt in enumerate(node_times):
-        # Evaluate just inside the arc so that a control with a jump at staging is sampled on the right side.
-        tt = nt.copy()
-        eps = 1e-9 * (nt[-1] - nt[0])
-        tt[0] += eps
-        tt[-1] -= eps
-        x0_parts.append(np.asarray(alpha_init(tt), float) / options.alpha_scale_rad)
-    n_nodes = [n_int + 1] * len(segs)
-    ev = _Evaluator(problem, options, n_nodes, t_f_init_s)
+    intervals = [options.intervals_per_stage] * len(segs)
+    x0_parts = sample_inside_arcs(arc_node_times(segs, intervals, t_f_init_s), alpha_init, options.alpha_scale_rad)
+    ev = _Evaluator(problem, options, [n + 1 for n in intervals], t_f_init_s)
     x0 = np.concatenate(x0_parts + [np.zeros(1)])
-    grad = np.zeros(ev.nvar)
-    grad[-1] = 1.0
     cons = dict(type="eq", fun=ev.values, jac=ev.jacobian)
-    try:
-        res = minimize(lambda x: x[-1], x0, jac=lambda x: grad, constraints=[cons], method="SLSQP",
-                       options=dict(maxiter=options.maxiter, ftol=options.ftol))
-        x, ok, msg, nit = res.x, bool(res.success), str(res.message), int(res.nit)
-    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
-        x, ok, msg, nit = x0, False, f"SLSQP raised {exc!r}", 0
+    x, ok, msg, nit = minimise_final_time(x0, [cons], options.maxiter, options.ftol)
     nodes, tf = ev.unpack(x)
     c = ev.values(x)
     sc = options.constraint_scales
     residuals = dict(dh_ft=float(c[0] * sc[0]), dV_ft_s=float(c[1] * sc[1]),
                      dgamma_deg=float(math.degrees(c[2] * sc[2])))
-    final_times = []
-    for seg in segs:
-        t_b = seg.t_end_s if math.isfinite(seg.t_end_s) else tf
-        final_times.append(np.linspace(seg.t_start_s, t_b, n_int + 1))
+    final_times = arc_node_times(segs, intervals, tf)
     finite = all(math.isfinite(v) for v in residuals.values()) and math.isfinite(tf)
     status = STATUS_OK if ok and finite else STATUS_FAILED
     return DirectResult(t_f_s=float(tf), weight_f_lb=problem.weight_at_lb(float(tf)) if finite else math.nan,

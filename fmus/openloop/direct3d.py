@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import minimize
 
+from fmus.openloop.direct import arc_node_times, interp_nodes, minimise_final_time, sample_inside_arcs, split_scaled
 from fmus.openloop.shooting import STATUS_FAILED, STATUS_OK
 from fmus.openloop.shooting3d import Problem3D
 from fmus.vehicle import model3d
@@ -64,21 +64,13 @@ class Direct3DResult:
     wall_time_s: float
     options: Direct3DOptions = field(default_factory=Direct3DOptions)
 
-    def _interp(self, t_s, nodes):
-        t = np.atleast_1d(np.asarray(t_s, float))
-        out = np.empty(t.size)
-        for i, ti in enumerate(t):
-            k = next((j for j, nt in enumerate(self.node_times_s) if ti < nt[-1]), len(self.node_times_s) - 1)
-            out[i] = np.interp(ti, self.node_times_s[k], nodes[k])
-        return out if np.ndim(t_s) else out[0]
-
     def alpha(self, t_s):
         """Piecewise-linear alpha at ``t_s``, rad."""
-        return self._interp(t_s, self.alpha_nodes_rad)
+        return interp_nodes(self.node_times_s, self.alpha_nodes_rad, t_s)
 
     def bank(self, t_s):
         """Piecewise-linear bank at ``t_s``, rad."""
-        return self._interp(t_s, self.bank_nodes_rad)
+        return interp_nodes(self.node_times_s, self.bank_nodes_rad, t_s)
 
 
 def fold_controls(alpha_rad, bank_rad):
@@ -139,13 +131,8 @@ class _Evaluator:
 
     def unpack(self, x):
         o = self.options
-        al, bk, i = [], [], 0
-        for n in self.n_nodes:
-            al.append(x[i:i + n] * o.alpha_scale_rad)
-            i += n
-        for n in self.n_nodes:
-            bk.append(x[i:i + n] * o.bank_scale_rad)
-            i += n
+        al, i = split_scaled(x, self.n_nodes, o.alpha_scale_rad)
+        bk, _ = split_scaled(x, self.n_nodes, o.bank_scale_rad, i)
         return al, bk, self.t_f_ref + x[-1] * o.t_f_scale_s
 
     def _constraints(self, y):
@@ -180,35 +167,21 @@ def solve_direct_3d(problem: Problem3D, alpha_init: Callable, bank_init: Callabl
     """Minimise t_f over the node values of alpha, bank and t_f (SLSQP, orbit equalities); never raises."""
     wall0 = time.perf_counter()
     segs = problem.segments()
-    n_int = options.intervals_per_stage
-    node_times = [np.linspace(s.t_start_s, s.t_end_s if math.isfinite(s.t_end_s) else t_f_init_s, n_int + 1)
-                  for s in segs]
-    xa, xb = [], []
-    for nt in node_times:
-        tt = nt.copy()
-        eps = 1e-9 * (nt[-1] - nt[0])
-        tt[0] += eps
-        tt[-1] -= eps
-        xa.append(np.asarray(alpha_init(tt), float) / options.alpha_scale_rad)
-        xb.append(np.asarray(bank_init(tt), float) / options.bank_scale_rad)
-    ev = _Evaluator(problem, options, [n_int + 1] * len(segs), t_f_init_s)
+    intervals = [options.intervals_per_stage] * len(segs)
+    node_times = arc_node_times(segs, intervals, t_f_init_s)
+    xa = sample_inside_arcs(node_times, alpha_init, options.alpha_scale_rad)
+    xb = sample_inside_arcs(node_times, bank_init, options.bank_scale_rad)
+    ev = _Evaluator(problem, options, [n + 1 for n in intervals], t_f_init_s)
     x0 = np.concatenate(xa + xb + [np.zeros(1)])
-    grad = np.zeros(ev.nvar)
-    grad[-1] = 1.0
-    try:
-        res = minimize(lambda x: x[-1], x0, jac=lambda x: grad, method="SLSQP",
-                       constraints=[dict(type="eq", fun=ev.values, jac=ev.jacobian)],
-                       options=dict(maxiter=options.maxiter, ftol=options.ftol))
-        x, ok, msg, nit = res.x, bool(res.success), str(res.message), int(res.nit)
-    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
-        x, ok, msg, nit = x0, False, f"SLSQP raised {exc!r}", 0
+    x, ok, msg, nit = minimise_final_time(x0, [dict(type="eq", fun=ev.values, jac=ev.jacobian)],
+                                          options.maxiter, options.ftol)
     al, bk, tf = ev.unpack(x)
     c = ev.values(x)
     sc = options.constraint_scales
     residuals = dict(dh_ft=float(c[0] * sc[0]), dV_inertial_ft_s=float(c[1] * sc[1]),
                      dgamma_inertial_deg=math.degrees(c[2] * sc[2]), dincl_deg=math.degrees(c[3] * sc[3]))
     finite = all(math.isfinite(v) for v in residuals.values()) and math.isfinite(tf)
-    final_times = [np.linspace(s.t_start_s, s.t_end_s if math.isfinite(s.t_end_s) else tf, n_int + 1) for s in segs]
+    final_times = arc_node_times(segs, intervals, tf)
     return Direct3DResult(float(tf), problem.weight_at_lb(float(tf)) if finite else math.nan, final_times,
                           [np.asarray(a, float) for a in al], [np.asarray(b, float) for b in bk], residuals,
                           STATUS_OK if ok and finite else STATUS_FAILED, msg, nit, ev.nfev, ev.njev,

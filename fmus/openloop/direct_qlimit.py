@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import minimize
 
+from fmus.openloop.direct import (arc_node_times, interp_nodes, minimise_final_time, sample_inside_arcs, simulate,
+                                  split_scaled)
 from fmus.openloop.shooting import STATUS_FAILED, STATUS_OK, ShootingProblem
 from fmus.vehicle import model
 
@@ -106,61 +107,28 @@ class QDirectResult:
 
     def alpha(self, t_s):
         """The piecewise-linear control at ``t_s``, rad."""
-        t = np.atleast_1d(np.asarray(t_s, float))
-        out = np.empty(t.size)
-        for i, ti in enumerate(t):
-            k = next((j for j, nt in enumerate(self.node_times_s) if ti < nt[-1]), len(self.node_times_s) - 1)
-            out[i] = np.interp(ti, self.node_times_s[k], self.alpha_nodes_rad[k])
-        return out if np.ndim(t_s) else out[0]
-
-
-def _rates(h, V, g, m, alpha, n, data):
-    hd, Vd, gd, _, _ = model.equations_of_motion(h, V, g, m, alpha, n, data)
-    return hd, Vd, gd
+        return interp_nodes(self.node_times_s, self.alpha_nodes_rad, t_s)
 
 
 def simulate_with_q(problem: ShootingProblem, alpha_nodes: list, t_f_s, substeps: int):
     """RK4 with the piecewise-linear control: terminal (h, V, gamma), step times and q at every step point.
 
-    Same arguments as :func:`fmus.openloop.direct.simulate` (batches of columns, complex-safe).
+    :func:`fmus.openloop.direct.simulate` (batches of columns, complex-safe) recording
+    q = rho V^2 / 2 (Eq. (C.1)) at the end of every RK4 step.
 
     Returns
     -------
     (h_f, V_f, gamma_f), t_grid (list of times), q_grid (list of arrays per point)
     """
     data = problem.data
-    segs = problem.segments()
-    y_h = problem.h0_ft + 0.0 * np.asarray(alpha_nodes[0][0])
-    y_V = problem.V0_ft_s + 0.0 * y_h
-    y_g = problem.gamma0_rad + 0.0 * y_h
     t_grid, q_grid = [], []
-    for seg, nodes in zip(segs, alpha_nodes):
-        nodes = np.asarray(nodes)
-        n_int = nodes.shape[0] - 1
-        t_a = seg.t_start_s
-        t_b = seg.t_end_s if math.isfinite(seg.t_end_s) else t_f_s
-        dt = (t_b - t_a) / (n_int * substeps)
-        n = seg.n_engines
-        for k in range(n_int):
-            a0, a1 = nodes[k], nodes[k + 1]
-            for j in range(substeps):
-                i = k * substeps + j
-                t = t_a + i * dt
-                f0, fh, f1 = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
-                al0 = a0 + (a1 - a0) * f0
-                alh = a0 + (a1 - a0) * fh
-                al1 = a0 + (a1 - a0) * f1
-                m0, mh, m1 = seg.mass_slug(t), seg.mass_slug(t + 0.5 * dt), seg.mass_slug(t + dt)
-                k1 = _rates(y_h, y_V, y_g, m0, al0, n, data)
-                k2 = _rates(y_h + 0.5 * dt * k1[0], y_V + 0.5 * dt * k1[1], y_g + 0.5 * dt * k1[2], mh, alh, n, data)
-                k3 = _rates(y_h + 0.5 * dt * k2[0], y_V + 0.5 * dt * k2[1], y_g + 0.5 * dt * k2[2], mh, alh, n, data)
-                k4 = _rates(y_h + dt * k3[0], y_V + dt * k3[1], y_g + dt * k3[2], m1, al1, n, data)
-                y_h = y_h + dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-                y_V = y_V + dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-                y_g = y_g + dt / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-                t_grid.append(t + dt)
-                q_grid.append(model.dynamic_pressure_lbf_ft2(y_h, y_V, data))
-    return (y_h, y_V, y_g), t_grid, q_grid
+
+    def record(t, h, V, gamma):
+        t_grid.append(t)
+        q_grid.append(model.dynamic_pressure_lbf_ft2(h, V, data))
+
+    y = simulate(problem, alpha_nodes, t_f_s, substeps, on_step=record)
+    return y, t_grid, q_grid
 
 
 class _Evaluator:
@@ -172,12 +140,8 @@ class _Evaluator:
         self.nfev = self.njev = 0
 
     def unpack(self, x):
-        o = self.options
-        out, i = [], 0
-        for n in self.n_nodes:
-            out.append(x[i:i + n] * o.alpha_scale_rad)
-            i += n
-        return out, self.t_f_ref + x[-1] * o.t_f_scale_s
+        nodes, _ = split_scaled(x, self.n_nodes, self.options.alpha_scale_rad)
+        return nodes, self.t_f_ref + x[-1] * self.options.t_f_scale_s
 
     def _all(self, x):
         nodes, tf = self.unpack(x)
@@ -254,38 +218,19 @@ def solve_direct_q_limited(problem: ShootingProblem, q_max_lbf_ft2: float,
     """
     t0 = time.perf_counter()
     segs = problem.segments()
-    node_times = []
-    for seg, n_int in zip(segs, options.intervals):
-        t_b = seg.t_end_s if math.isfinite(seg.t_end_s) else t_f_init_s
-        node_times.append(np.linspace(seg.t_start_s, t_b, n_int + 1))
-    x0 = []
-    for nt in node_times:
-        tt = nt.copy()
-        eps = 1e-9 * (nt[-1] - nt[0])
-        tt[0] += eps
-        tt[-1] -= eps
-        x0.append(np.asarray(alpha_init(tt), float) / options.alpha_scale_rad)
+    node_times = arc_node_times(segs, options.intervals, t_f_init_s)
+    x0 = sample_inside_arcs(node_times, alpha_init, options.alpha_scale_rad)
     n_nodes = [len(nt) for nt in node_times]
     ev = _Evaluator(problem, options, n_nodes, t_f_init_s, float(q_max_lbf_ft2),
                     lambda tg: tg < constrain_before_s)
     x0 = np.concatenate(x0 + [np.zeros(1)])
-    grad = np.zeros(ev.nvar)
-    grad[-1] = 1.0
     cons = [dict(type="eq", fun=ev.eq, jac=ev.jeq), dict(type="ineq", fun=ev.ineq, jac=ev.jin)]
-    try:
-        res = minimize(lambda x: x[-1], x0, jac=lambda x: grad, constraints=cons, method="SLSQP",
-                       options=dict(maxiter=options.maxiter, ftol=options.ftol))
-        x, ok, msg, nit = res.x, bool(res.success), str(res.message), int(res.nit)
-    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
-        x, ok, msg, nit = x0, False, f"SLSQP raised {exc!r}", 0
+    x, ok, msg, nit = minimise_final_time(x0, cons, options.maxiter, options.ftol)
     nodes, tf = ev.unpack(x)
     c = ev.eq(x)
     sc = options.constraint_scales
     residuals = dict(dh_ft=float(c[0] * sc[0]), dV_ft_s=float(c[1] * sc[1]), dgamma_deg=math.degrees(c[2] * sc[2]))
-    final_times = []
-    for seg, n_int in zip(segs, options.intervals):
-        t_b = seg.t_end_s if math.isfinite(seg.t_end_s) else tf
-        final_times.append(np.linspace(seg.t_start_s, t_b, n_int + 1))
+    final_times = arc_node_times(segs, options.intervals, tf)
     tg, qg = ev._tg, ev._qg
     k = int(np.argmax(qg))
     finite = all(math.isfinite(v) for v in residuals.values()) and math.isfinite(tf)
