@@ -102,17 +102,21 @@ def test_fmi3_state_get_step_set_step_again_is_bit_identical(kind, built_fmus3):
 
 def test_closed_loop_3d_identical_between_fmi2_and_fmi3(built_fmus, built_fmus3, tmp_path):
     """The 3-D option (issue 14) is in the one table: the FMI 3.0 FMUs fly ssp/closed_loop_3d.ssd (first
-    pulse, 28.5 deg N into 28.5 deg over the rotating Earth) to the same bits as the FMI 2.0 ones, and both
-    give the 3-D table's row (README: 361.010767 s, 365,320.5 lb)."""
+    pulse, 28.5 deg N into 28.5 deg over the rotating Earth) to the same bits as the FMI 2.0 ones (on a
+    60-step-per-stage grid: the same code paths at a seventh of the cost), and at 400 steps per stage give
+    the 3-D table's row (README: 361.010767 s, 365,320.5 lb)."""
     from orchestrator.comparison.runs import run_scenario
 
     ssd = SSP_DIR / "closed_loop_3d.ssd"
+    first_pulse = {"guidance": {"order": "first_pulse"}}
     runs = {}
     for label, fmus in (("fmi2", built_fmus), ("fmi3", built_fmus3)):
-        s = run_scenario(ssd, tmp_path / label, overrides={"guidance": {"order": "first_pulse"}},
+        s = run_scenario(ssd, tmp_path / label, overrides=first_pulse, steps_stage1=60, steps_stage2=60,
                          fmu_dirs=(fmus["Vehicle"].parent,))
-        assert s["status"] == "ok", (label, s["message"])
-        runs[label] = (s["final_time_s"], s["final_weight_lb"], s["terminal_error"])
+        assert s["status"] in ("ok", "missed_target"), (label, s["message"])  # the verdict's 0.001 deg on 60 steps
+        runs[label] = (s["status"], s["final_time_s"], s["final_weight_lb"], s["terminal_error"])
     assert runs["fmi3"] == runs["fmi2"]
-    t_f, w, _ = runs["fmi2"]
+    s = run_scenario(ssd, tmp_path / "fmi3_400", overrides=first_pulse, fmu_dirs=(built_fmus3["Vehicle"].parent,))
+    assert s["status"] == "ok", s["message"]
+    t_f, w = s["final_time_s"], s["final_weight_lb"]
     assert round(t_f, 6) == 361.010767 and round(w, 1) == 365320.5
