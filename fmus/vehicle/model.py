@@ -160,6 +160,68 @@ class VehicleData:
 
 
 # ----------------------------------------------------------------------
+# Engine what-if (report chapter 9): a degraded (or improved) specific impulse
+
+#: Largest accepted ``isp_scale`` (1.5: I_sp = 645 s, beyond any chemical engine; a bound against units
+#: mistakes such as a percentage, not a physical limit).
+ISP_SCALE_MAX = 1.5
+
+
+def check_isp_scale(isp_scale: Any, name: str = "isp_scale") -> float:
+    """``isp_scale`` as a float, checked: finite and 0 < isp_scale <= :data:`ISP_SCALE_MAX`.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``, its value and the expected range.
+    """
+    k = float(isp_scale)
+    if not (math.isfinite(k) and 0.0 < k <= ISP_SCALE_MAX):
+        raise ValueError(f"{name} = {k!r} [1]: expected a finite number in 0 < isp_scale <= {ISP_SCALE_MAX!r} "
+                         "(the ratio I_sp / nominal I_sp; 1: the nominal engine)")
+    return k
+
+
+def with_isp_scale(data: VehicleData, isp_scale: float) -> VehicleData:
+    """The vehicle data of an engine whose specific impulse is ``isp_scale`` times ``data.isp_s``.
+
+    The what-if is an I_sp loss (or gain) **at unchanged propellant mass flow**: the turbopumps deliver
+    the same flow and the exhaust velocity changes. So both the specific impulse and the vacuum thrust
+    per engine scale by ``isp_scale`` (I_sp' = k I_sp, T_vac' = k T_vac, section 3.2), and the mass flow
+    sigma' T_vac' = k T_vac / (k I_sp g_s) = sigma T_vac of Eqs. (3.7)-(3.8) stays the same (to the
+    rounding of the two products, 1e-16 relative). The staging time from the booster propellant,
+    t_stage = W_p / (7 sigma T_vac) (section 3.4), and the propellant budget therefore stay as they are,
+    consistent with the fixed staging time ``t_stage_s``; the back-pressure loss n p A_e of the thrust
+    T = n (T_vac,e - p A_e) (section 3.2: same nozzle, same ambient pressure) is unchanged, so the
+    thrust loss at altitude h is (1 - k) n T_vac,e exactly. (The other reading, the same thrust at a
+    higher flow, would burn the booster's propellant before the fixed staging time.)
+
+    ``isp_scale`` = 1.0 returns data equal to ``data`` field for field (x * 1.0 == x in IEEE
+    arithmetic): the nominal flight is unchanged to the last bit.
+
+    Parameters
+    ----------
+    data : VehicleData
+        The nominal vehicle data (``isp_s`` in s, ``thrust_vac_per_engine_lbf`` in lbf).
+    isp_scale : float
+        I_sp' / I_sp, dimensionless: 0 < isp_scale <= :data:`ISP_SCALE_MAX` (e.g. 0.99: a 1 % loss).
+
+    Returns
+    -------
+    VehicleData
+        A copy with ``isp_s`` and ``thrust_vac_per_engine_lbf`` scaled; every other field the same.
+
+    Raises
+    ------
+    ValueError
+        ``isp_scale`` not finite or outside (0, ISP_SCALE_MAX] (:func:`check_isp_scale`).
+    """
+    k = check_isp_scale(isp_scale)
+    return replace(data, isp_s=data.isp_s * k,  # I_sp' = k I_sp, Eq. (3.8): sigma' = sigma / k
+                   thrust_vac_per_engine_lbf=data.thrust_vac_per_engine_lbf * k)  # T_vac' = k T_vac, Eq. (3.7)
+
+
+# ----------------------------------------------------------------------
 # Atmosphere and gravity (section 3.5)
 
 def density_slug_ft3(h_ft, data: VehicleData):

@@ -24,9 +24,22 @@ they are read in initialization mode; "no cut-off yet" (``burning`` true,
 ``cutoff_time_out_s`` = -1, the ``*_at_cutoff_*`` outputs 0) is exact.
 
 FMU state: the table variables plus the plant state, the state at cut-off,
-the vehicle data, the experiment start time and the initialization error
+the vehicle data (nominal and flown), the ``isp_scale`` they were made with,
+the experiment start time and the initialization error
 (:data:`VehicleSlave.STATE_ATTRS`); in 3-D the plant state is a
 :class:`~fmus.vehicle.integrate3d.PlantState3D` in the same attributes.
+
+Engine what-if (report chapter 9): the tunable parameter ``isp_scale``
+(dimensionless, default 1.0, 0 < isp_scale <= 1.5) scales the specific
+impulse of every engine at unchanged propellant mass flow
+(:func:`fmus.vehicle.model.with_isp_scale`: vacuum thrust and ``isp_s`` both
+times ``isp_scale``, Eqs. (3.7)-(3.8); the back-pressure loss p A_e and the
+staging are unchanged). Set before initialization it applies from ``t0_s``;
+set between steps it applies from the next ``doStep`` on (each ``doStep``
+compares it with the value its data were made with: one float compare). A
+NaN, infinite or out-of-range value makes that ``doStep`` discard with an
+error naming ``isp_scale``, its value and the range, the state unchanged.
+1.0 flies the nominal data to the last bit.
 
 3-D option: parameter ``model_3d`` true flies the 3-D point mass over a
 rotating spherical Earth (:mod:`fmus.vehicle.fmu3d`, :mod:`fmus.vehicle.model3d`)
@@ -41,7 +54,7 @@ and the 3-D outputs describe the equatorial, due-east, non-rotating case.
 Errors. pythonfmu 0.7.0 maps ``do_step`` returning False to fmi2Discard and
 any Python exception to fmi2Fatal; fmi2Error cannot be returned from Python.
 So every bad input or failure (NaN/inf or out-of-range ``alpha_deg``, NaN
-``cutoff_time_s``, an invalid parameter, a step that would end in an
+``cutoff_time_s``, an invalid parameter or ``isp_scale``, a step that would end in an
 impossible state such as more than ``max_below_ground_ft`` below the ground)
 is logged at error level naming the variable and
 its value, ``do_step`` returns False (fmi2Discard) and the state is left
@@ -79,6 +92,7 @@ TIME_TOL_S = 1e-6
 
 DESCRIPTION = ("ALS vehicle of NASA CR-4568 ch. 3: point mass over a spherical non-rotating Earth, "
                "RK4 with alpha held over each step, exact staging and velocity cut-off inside the step; "
+               "tunable isp_scale: engine what-if at unchanged mass flow; "
                "option model_3d: 3-D flight over a rotating Earth with bank angle. Needs a Python 3 with numpy and scipy on the host")
 
 #: The FMI variables: inputs, parameters (initial state ERRATA 1-2, cut-off, vehicle data), outputs.
@@ -101,6 +115,11 @@ VARIABLES = (
               MAX_BELOW_GROUND_FT),
     parameter("q_max_lbf_ft2", "lbf/ft2",
               "dynamic-pressure limit, for reporting only (the plant does not enforce it; 0: none)", 0.0),
+    # Tunable: an engine what-if in flight (report chapter 9), e.g. a --branch of the master.
+    parameter("isp_scale", "1", "specific-impulse ratio I_sp / isp_s of every engine at unchanged propellant mass "
+              "flow: vacuum thrust and I_sp both scale by it, the back-pressure loss p A_e does not (Eqs. 3.7-3.8; "
+              f"tunable: applies from the next doStep; 0 < isp_scale <= {model.ISP_SCALE_MAX!r}; 1: nominal)", 1.0,
+              tunable=True),
     *vehicle_parameters(),
     output("h_ft", "ft", "altitude h"),
     output("V_ft_s", "ft/s", "speed V"),
@@ -132,14 +151,16 @@ class VehicleSlave(SlaveCore):
     """ALS two-stage vehicle of NASA CR-4568 (point mass, equatorial plane, RK4 with alpha held)."""
 
     VARIABLES = VARIABLES
-    STATE_ATTRS = ("_start_time_s", "_data", "_state", "_cutoff_state", "_error")
-    STATE_VERSION = 1
+    STATE_ATTRS = ("_start_time_s", "_data", "_nominal_data", "_isp_scale", "_state", "_cutoff_state", "_error")
+    STATE_VERSION = 2  # 2: the engine what-if (_nominal_data, _isp_scale)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self._declare_variables()
         self._start_time_s: Optional[float] = None
-        self._data = model.VehicleData()
+        self._nominal_data = model.VehicleData()  # the vehicle-data parameters
+        self._isp_scale = 1.0  # the isp_scale that _data was made with
+        self._data = self._nominal_data  # the data flown: _nominal_data with isp_scale applied
         self._state: Optional[PlantState] = None
         self._cutoff_state: Optional[PlantState] = None
         self._error: Optional[str] = None
@@ -151,7 +172,9 @@ class VehicleSlave(SlaveCore):
     def _init_state(self) -> None:
         """State and outputs from the parameters; on failure set ``self._error``."""
         try:
-            data = vehicle_data_from(self)
+            nominal = vehicle_data_from(self)
+            isp_scale = model.check_isp_scale(self.isp_scale, "parameter isp_scale")
+            data = model.with_isp_scale(nominal, isp_scale)
             for name, unit in (("t0_s", "s"), ("h0_ft", "ft"), ("V0_ft_s", "ft/s"),
                                ("gamma0_deg", "deg"), ("theta0_deg", "deg"), ("weight0_lb", "lb"),
                                ("max_below_ground_ft", "ft")):
@@ -182,7 +205,7 @@ class VehicleSlave(SlaveCore):
         except (ValueError, TypeError, ArithmeticError) as exc:
             self._error = f"initialization failed: {exc}"
             return
-        self._data = data
+        self._nominal_data, self._isp_scale, self._data = nominal, isp_scale, data
         self._state = state
         self._cutoff_state = None
         self._error = None
@@ -269,13 +292,17 @@ class VehicleSlave(SlaveCore):
                 raise ValueError(f"currentCommunicationPoint = {t!r} s but the vehicle is at "
                                  f"t = {self._state.t_s!r} s (to go back in time, set an FMU state)")
             alpha = math.radians(alpha_deg)
+            data, isp_scale = self._data, self._isp_scale
+            if self.isp_scale != isp_scale:  # the tunable isp_scale was set (one float compare per step)
+                isp_scale = model.check_isp_scale(self.isp_scale, "parameter isp_scale")
+                data = model.with_isp_scale(self._nominal_data, isp_scale)
             if isinstance(self._state, fmu3d.PlantState3D):
-                r = fmu3d.step(self, fmu3d.restart_at(self._state, t), dt, alpha, self._data, t_cut)
+                r = fmu3d.step(self, fmu3d.restart_at(self._state, t), dt, alpha, data, t_cut)
             else:
                 start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
                                    self._state.theta_rad, self._state.m_slug, self._state.stage,
                                    self._state.burning, self._state.cutoff_time_s)
-                r = step(start, dt, alpha, self._data, substeps=int(self.substeps),
+                r = step(start, dt, alpha, data, substeps=int(self.substeps),
                          cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
                          max_below_ground_ft=float(self.max_below_ground_ft))
         except ValueError as exc:
@@ -283,17 +310,20 @@ class VehicleSlave(SlaveCore):
         except Exception as exc:  # noqa: BLE001 (anything else would be fmi2Fatal)
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) failed: "
                               f"{type(exc).__name__}: {exc}")
-        previous = (self._state, self._cutoff_state)
-        self._state = r.state
+        previous = (self._state, self._cutoff_state, self._data, self._isp_scale)
+        self._state, self._data, self._isp_scale = r.state, data, isp_scale
         if r.cutoff_state is not None:
             self._cutoff_state = r.cutoff_state
         try:  # scalar model functions raise where the state or the data break them (an exception = fmi2Fatal)
             self._publish(r.state, alpha)
         except ArithmeticError as exc:
-            self._state, self._cutoff_state = previous  # the step is refused: keep the state of t
+            self._state, self._cutoff_state, self._data, self._isp_scale = previous  # refused: keep the state of t
             return self._fail(f"doStep(t = {current_time!r} s, dt = {step_size!r} s) failed: the outputs at "
                               f"t = {r.state.t_s!r} s cannot be computed ({type(exc).__name__}: {exc}); expected "
                               f"finite, positive vehicle data (rho_s_slug_ft3, h_s_ft)")
+        if previous[3] != isp_scale:
+            self._log_info(f"t = {t!r} s: isp_scale = {isp_scale!r} from this step on: I_sp = {data.isp_s!r} s, "
+                           f"vacuum thrust per engine {data.thrust_vac_per_engine_lbf!r} lbf (same mass flow)")
         if r.status:
             self._log_info(f"t = {r.state.t_s!r} s: {r.message}")
         return True
