@@ -98,3 +98,53 @@ def test_gravity_inverse_square_section_3_5():
 def test_staging_drop_is_the_booster_inert_weight_table_3_1():
     # 1,421,890 lb before, 1,205,010 lb after (ERRATA item 2): the drop is 216,880 lb.
     assert model.weight_lb(D.staging_drop_mass_slug, D) == pytest.approx(1421890.0 - 1205010.0, rel=1e-12)
+
+
+# ----------------------------------------------------------------------
+# Engine what-if (model.with_isp_scale): an I_sp change at unchanged mass flow, Eqs. (3.7)-(3.8)
+
+@pytest.mark.parametrize("k", [0.99, 0.9, 0.5, 1.01, 1.5, 0.123456789])
+def test_isp_scale_keeps_the_mass_flow_of_eqs_3_7_3_8(k):
+    s = model.with_isp_scale(D, k)
+    for stage in (1, 2):  # sigma' T_vac' = (1 / (k I_sp g_s)) (k T_vac) = sigma T_vac
+        assert s.mass_flow_slug_s(stage) == pytest.approx(D.mass_flow_slug_s(stage), rel=1e-15, abs=0.0)
+        assert s.weight_flow_lb_s(stage) == pytest.approx(D.weight_flow_lb_s(stage), rel=1e-15, abs=0.0)
+    # The mass rate of the equations of motion (3.7) and the staging time from the propellant (section 3.4)
+    m_dot = model.equations_of_motion(1e5, 8000.0, 0.3, 4e4, 0.02, 3, s)[4]
+    assert m_dot == pytest.approx(-D.mass_flow_slug_s(2), rel=1e-15, abs=0.0)
+    assert s.staging_time_from_propellant_s() == pytest.approx(D.staging_time_from_propellant_s(), rel=1e-15)
+
+
+@pytest.mark.parametrize("k", [0.99, 0.9, 1.2])
+def test_isp_scale_scales_vacuum_thrust_and_isp_but_not_the_back_pressure_loss_section_3_2(k):
+    s = model.with_isp_scale(D, k)
+    assert s.isp_s == 430.0 * k and s.thrust_vac_per_engine_lbf == 580110.0 * k
+    for stage in (1, 2):
+        assert s.thrust_vac_lbf(stage) == pytest.approx(k * D.thrust_vac_lbf(stage), rel=1e-15)
+    for n in (10, 3):
+        for h in (0.0, 30000.0, 3e5):  # T = n (k T_vac,e - p A_e): the loss against nominal is (1 - k) n T_vac,e
+            loss = model.thrust_lbf(h, n, D) - model.thrust_lbf(h, n, s)
+            assert loss == pytest.approx((1.0 - k) * n * 580110.0, rel=1e-9)
+        # vacuum limit: the thrust itself scales by k
+        assert model.thrust_lbf(0.0, n, s.replace(back_pressure=False)) == pytest.approx(
+            k * model.thrust_lbf(0.0, n, D.replace(back_pressure=False)), rel=1e-15)
+    changed = {f for f, *_ in VehicleData.field_specs() if getattr(s, f) != getattr(D, f)}
+    assert changed == {"isp_s", "thrust_vac_per_engine_lbf"}
+
+
+def test_isp_scale_one_is_the_nominal_data_bit_for_bit():
+    s = model.with_isp_scale(D, 1.0)
+    assert s == D
+    assert all(repr(getattr(s, f)) == repr(getattr(D, f)) for f, *_ in VehicleData.field_specs())
+    # and from dispersed data too (x * 1.0 == x for every float)
+    d = D.replace(isp_s=430.123456789, thrust_vac_per_engine_lbf=581234.56789)
+    assert model.with_isp_scale(d, 1.0) == d
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.99, float("nan"), float("inf"), -float("inf"), 1.5000000001, 99.0])
+def test_bad_isp_scale_is_refused_naming_it_the_value_and_the_range(bad):
+    with pytest.raises(ValueError) as info:
+        model.with_isp_scale(D, bad)
+    msg = str(info.value)
+    assert "isp_scale" in msg and repr(float(bad)) in msg and "0 < isp_scale <= 1.5" in msg
+    assert model.with_isp_scale(D, model.ISP_SCALE_MAX).isp_s == 430.0 * 1.5  # the bound itself is valid
