@@ -72,3 +72,33 @@ def test_a_branch_on_a_fixed_parameter_is_refused_before_flying(scenario, tmp_pa
         run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_BRANCH_S,
                      branches=[{"vehicle": {"isp_s": 425.0}}], settings=settings)
     assert not (tmp_path / "br").exists()
+
+
+def test_engine_what_if_branch_equals_the_run_with_the_same_event_and_isp_scale_one_the_straight_run(scenario,
+                                                                                                    tmp_path):
+    """vehicle.isp_scale (a tunable plant parameter; fmus/vehicle/model.with_isp_scale): the 1 % I_sp loss at
+    200 s equals a straight run with a scenario event setting it at 200 s, to the last bit; 1.0 equals the
+    straight run; the guidance (nominal model) adapts by feedback and the vehicle ends lighter."""
+    sc, settings = scenario
+    res = run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_BRANCH_S,
+                       branches=[{"vehicle": {"isp_scale": 1.0}}, {"vehicle": {"isp_scale": 0.99}}],
+                       settings=settings)
+    straight = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "straight",
+                                       settings=settings, plot=False)
+    event = replace(settings, events=(Event(T_BRANCH_S, "vehicle", "isp_scale", 0.99),))
+    degraded = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "event",
+                                       settings=event, plot=False)
+    for r, ref, name in ((res[0], straight, "straight"), (res[1], degraded, "event")):
+        assert (r.status, r.final_time_s, r.final_weight_lb, r.terminal_error, r.verdict) == \
+            (ref.status, ref.final_time_s, ref.final_weight_lb, ref.terminal_error, ref.verdict), name
+        rows = _rows(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv")
+        assert rows[1:] == _rows(tmp_path / name / "trajectory.csv")[-(len(rows) - 1):], name
+    assert res[1].status == "ok"
+    # 1 % less thrust after 200 s at the same mass flow: a later cut-off, and a vehicle lighter by exactly the
+    # propellant that the unchanged stage-2 flow (3 x 580,110 lbf / 430 s = 4,047.28 lb/s) burns meanwhile.
+    from fmus.vehicle.model import VehicleData
+
+    dt_s = res[1].final_time_s - straight.final_time_s
+    assert 0.3 < dt_s < 2.0
+    assert straight.final_weight_lb - res[1].final_weight_lb == pytest.approx(
+        dt_s * VehicleData().weight_flow_lb_s(2), rel=1e-8)

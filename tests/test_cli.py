@@ -143,6 +143,37 @@ def test_table_7_1_zeroth_order_row_closed_loop_cli(tmp_path, built_fmus):
           f"wall {s['wall_time_s']:.2f} s (Table 7.1: {TABLE_7_1_ZEROTH})")
 
 
+def test_run_branch_engine_what_if_and_retarget_cli(tmp_path, built_fmus):
+    """README's what-if command (report chapter 9): ``--branch-at 200 --branch 'vehicle.isp_scale=0.99'
+    --branch 'guidance.h_f_ft=496080'`` (plus isp_scale = 1.0) at 60 steps per stage (zeroth order: its
+    verdict tolerances, 100 ft and 0.5 deg, hold at that step count). References: a straight run of the same
+    command without branches (the 1.0 branch must equal it to the last bit) and the physics of the what-if
+    (a later cut-off, a lighter vehicle)."""
+    fmu_dir = Path(built_fmus["Guidance"]).parent
+    common = ("--fmu-dir", fmu_dir, "--steps-per-stage", "60")
+    ssd = REPO / "ssp" / "closed_loop.ssd"
+    p = cli("run", ssd, *common, "--out", tmp_path / "br", "--branch-at", "200",
+            "--branch", "vehicle.isp_scale=0.99", "--branch", "guidance.h_f_ft=496080",
+            "--branch", "vehicle.isp_scale=1.0", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    straight = cli("run", ssd, *common, "--out", tmp_path / "straight", cwd=tmp_path)
+    assert straight.returncode == 0, straight.stderr
+    ref = json.loads((tmp_path / "straight" / "summary.json").read_text())
+    summaries = [json.loads((tmp_path / "br" / f"branch_{i}" / "summary.json").read_text()) for i in range(3)]
+    listed = json.loads((tmp_path / "br" / "branches.json").read_text())
+    assert [b["branch"]["changes"] for b in listed] == [{"vehicle": {"isp_scale": 0.99}},
+                                                        {"guidance": {"h_f_ft": 496080.0}},
+                                                        {"vehicle": {"isp_scale": 1.0}}]
+    assert all(s["status"] == "ok" and s["verdict"]["met"] for s in summaries), [s["verdict"] for s in summaries]
+    engine, retarget, nominal = summaries
+    assert (nominal["final_time_s"], nominal["final_weight_lb"]) == (ref["final_time_s"], ref["final_weight_lb"])
+    assert nominal["terminal_error"] == ref["terminal_error"]
+    assert engine["final_time_s"] > ref["final_time_s"] + 0.3  # 1 % less thrust: later, lighter
+    assert engine["final_weight_lb"] < ref["final_weight_lb"] - 1000.0
+    assert retarget["final_time_s"] != ref["final_time_s"]
+    assert "branch 0 (vehicle.isp_scale=0.99): ok" in p.stdout
+
+
 def test_every_documented_command_is_registered():
     """README and the module docstring name these commands; compare3d was once lost in a merge."""
     from orchestrator import cli
