@@ -136,3 +136,76 @@ def test_freeze_and_targets_parameters_reach_the_law(guidance_fmu, fmu_instance)
     assert inst.get("t_f_pred_s") == pytest.approx(o.t_f_pred_s, abs=1e-9)
     inst.do_step(35.0, 0.3)
     assert inst.get("status") == 3  # frozen: time-to-go < 400 s
+
+
+# ----------------------------------------------------------------------
+# The guidance's tunable isp_scale (telling it of an engine what-if, chapter 9)
+
+def _guidance(fmu_instance, guidance_fmu, name, s, **parameters):
+    inst = fmu_instance(guidance_fmu, name)
+    inst.fmu.setupExperiment(startTime=s.t_s)
+    inst.set(order="first_pulse", **parameters)
+    inst.fmu.enterInitializationMode()
+    inst.set(**_inputs(s))
+    inst.fmu.exitInitializationMode()
+    return inst
+
+
+GUIDANCE_OUT = ["alpha_deg", "theta_p_deg", "lambda_V", "lambda_gamma", "lambda_h", "t_f_pred_s", "weight_f_pred_lb",
+                "status", "iterations"]
+
+
+def test_isp_scale_equals_the_guidance_given_the_scaled_vehicle_data_parameters(guidance_fmu, fmu_instance):
+    """Reference: the same FMU with the fixed vehicle-data parameters isp_s and thrust_vac_per_engine_lbf set to
+    with_isp_scale's values; isp_scale = 0.99 from t0 gives the same commands to the last bit, and other
+    commands than the nominal guidance (a 1 % I_sp loss costs about 7,300 lb of predicted final weight)."""
+    scaled = model.with_isp_scale(DATA, 0.99)
+    s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
+                                3021107.44 / DATA.g_s_ft_s2, DATA)
+    told = _guidance(fmu_instance, guidance_fmu, "told", s, isp_scale=0.99)
+    given = _guidance(fmu_instance, guidance_fmu, "given", s, isp_s=scaled.isp_s,
+                      thrust_vac_per_engine_lbf=scaled.thrust_vac_per_engine_lbf)
+    nominal = _guidance(fmu_instance, guidance_fmu, "nominal", s)
+    for k in range(4):
+        t = 35.0 + 3.0 * k
+        outs = []
+        for inst in (told, given, nominal):
+            inst.set(**_inputs(s))
+            inst.do_step(t, 3.0)
+            outs.append(inst.get_many(GUIDANCE_OUT))
+        assert outs[0] == outs[1], t
+        assert outs[0]["status"] == 0 and outs[0]["alpha_deg"] != outs[2]["alpha_deg"]
+        assert outs[2]["weight_f_pred_lb"] - outs[0]["weight_f_pred_lb"] == pytest.approx(7300.0, abs=300.0)
+        s = integrate.advance(s, 3.0, math.radians(outs[0]["alpha_deg"]), scaled)
+
+
+def test_isp_scale_set_in_flight_reaches_the_law_from_the_next_update(guidance_fmu, fmu_instance):
+    """Reference: GuidanceLaw in-process whose data become with_isp_scale(DATA, 0.99) before the update at 41 s;
+    a NaN first is refused naming isp_scale and the range, with the outputs kept."""
+    s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
+                                3021107.44 / DATA.g_s_ft_s2, DATA)
+    inst = _guidance(fmu_instance, guidance_fmu, "switch", s)
+    law = GuidanceLaw("first_pulse")
+    inp = _inputs(s)
+    law.update(35.0, inp["h_ft"], inp["V_ft_s"], math.radians(inp["gamma_deg"]), inp["weight_lb"] / DATA.g_s_ft_s2)
+    for k in range(4):
+        t = 35.0 + 3.0 * k
+        inp = _inputs(s)
+        inst.set(**inp)
+        if t == 41.0:
+            before = inst.get_many(GUIDANCE_OUT)
+            inst.set(isp_scale=float("nan"))
+            n = len(inst.messages)
+            with pytest.raises(FMICallException):
+                inst.do_step(t, 3.0)
+            assert any(st == 3 and "isp_scale = nan" in m and "0 < isp_scale <= 1.5" in m
+                       for st, _, m in inst.messages[n:]), inst.messages[n:]
+            assert inst.get_many(GUIDANCE_OUT) == before
+            inst.set(isp_scale=0.99)
+            law.data = model.with_isp_scale(DATA, 0.99)
+        inst.do_step(t, 3.0)
+        o = law.update(t, inp["h_ft"], inp["V_ft_s"], math.radians(inp["gamma_deg"]), inp["weight_lb"] / DATA.g_s_ft_s2)
+        got = inst.get_many(GUIDANCE_OUT)
+        assert (got["alpha_deg"], got["t_f_pred_s"], got["weight_f_pred_lb"]) == \
+            (math.degrees(o.alpha_rad), o.t_f_pred_s, o.weight_f_pred_lb), t
+        s = integrate.advance(s, 3.0, o.alpha_rad, DATA)

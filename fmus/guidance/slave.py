@@ -20,8 +20,16 @@ is kept for the same parameters, inputs and start time) and by
 initialization mode are the values after it. ``update_time_s`` is the wall
 time of that update (a measurement of this run, not a start value).
 
+Engine what-if: by default the guidance keeps its nominal engine model when
+the plant's ``isp_scale`` changes (it adapts by feedback). Its own tunable
+``isp_scale`` (the same meaning, :func:`fmus.vehicle.model.with_isp_scale`)
+tells it: from the next update on the law solves with the scaled data
+(``law.data``, read at every update), warm-started from its last solution.
+A NaN, infinite or out-of-range value refuses that ``doStep`` naming it.
+
 FMU state: the table variables plus the law (its last solution, the order's
-warm start, solution history and pulse data), the time, the experiment start
+warm start, solution history and pulse data), the vehicle data (nominal and
+as flown, with their ``isp_scale``), the time, the experiment start
 time and the initialization bookkeeping (:data:`GuidanceSlave.STATE_ATTRS`); with the
 3-D option the law in ``_law`` is a :class:`~fmus.guidance.law_3d.GuidanceLaw3D`
 (its solution, warm start and pulse data are pickled with it), and with a
@@ -58,6 +66,7 @@ from fmus.common.slave import SlaveCore, input_, output, parameter, vehicle_data
 from fmus.guidance import guidance_fmu3d
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
 from fmus.guidance.limits import check_state_inputs
+from fmus.vehicle.model import ISP_SCALE_MAX, check_isp_scale, with_isp_scale
 
 #: |currentCommunicationPoint - own time| accepted by doStep, s.
 TIME_TOL_S = 1e-6
@@ -85,6 +94,10 @@ VARIABLES = (
     parameter("h_f_ft", "ft", "target altitude at cut-off (tunable)", 486080.0, tunable=True),
     parameter("V_f_ft_s", "ft/s", "target speed at cut-off (tunable)", 25770.0, tunable=True),
     parameter("gamma_f_deg", "deg", "target flight-path angle at cut-off (tunable)", 0.0, tunable=True),
+    # Tunable: tell the guidance of an engine what-if (chapter 9); by default it keeps its nominal model.
+    parameter("isp_scale", "1", "the guidance's model of the engine: I_sp / isp_s at unchanged mass flow, vacuum "
+              "thrust and I_sp both scaled (fmus/vehicle/model.py with_isp_scale, Eqs. 3.7-3.8; tunable: from the "
+              f"next update on; 0 < isp_scale <= {ISP_SCALE_MAX!r}; 1: nominal)", 1.0, tunable=True),
     parameter("freeze_time_to_go_s", "s",
               "end game: when the predicted time-to-go is below this, hold the last solution and fly "
               f"its open-loop law (default {DEFAULT_FREEZE_TIME_TO_GO_S} s: only a step starting closer "
@@ -117,15 +130,18 @@ class GuidanceSlave(SlaveCore):
     """Approximate optimal HJB launch guidance of NASA CR-4568."""
 
     VARIABLES = VARIABLES
-    STATE_ATTRS = ("_law", "_data", "_error", "_time_s", "_start_time_s", "_init_signature", "_init_message")
-    STATE_VERSION = 1
+    STATE_ATTRS = ("_law", "_data", "_nominal_data", "_isp_scale", "_error", "_time_s", "_start_time_s",
+                   "_init_signature", "_init_message")
+    STATE_VERSION = 2  # 2: the engine what-if (_nominal_data, _isp_scale)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self._declare_variables()
         self.status = 2  # no solution yet
         self._law = None
-        self._data = None
+        self._data = None  # the law's vehicle data: _nominal_data with isp_scale applied
+        self._nominal_data = None  # the vehicle-data parameters
+        self._isp_scale = 1.0  # the isp_scale that _data was made with
         self._error: Optional[str] = None
         self._time_s: Optional[float] = None
         self._start_time_s = DEFAULT_START_TIME_S
@@ -141,7 +157,9 @@ class GuidanceSlave(SlaveCore):
         from fmus.guidance.law import GuidanceLaw
 
         try:
-            data = vehicle_data_from(self)
+            nominal = vehicle_data_from(self)
+            isp_scale = check_isp_scale(self.isp_scale, "parameter isp_scale")
+            data = with_isp_scale(nominal, isp_scale)
             targets = self._targets()
             freeze = float(self.freeze_time_to_go_s)
             if not (math.isfinite(freeze) and freeze >= 0.0):
@@ -160,7 +178,7 @@ class GuidanceSlave(SlaveCore):
             self._law = None
             return
         self._law = law
-        self._data = data
+        self._data, self._nominal_data, self._isp_scale = data, nominal, isp_scale
         self._error = None
 
     def _targets(self):
@@ -200,6 +218,22 @@ class GuidanceSlave(SlaveCore):
             self._law.targets = new
             self._log_info(f"t = {t_s!r} s: new targets h_f_ft = {float(self.h_f_ft)!r}, "
                            f"V_f_ft_s = {float(self.V_f_ft_s)!r}, gamma_f_deg = {float(self.gamma_f_deg)!r}")
+
+    def _apply_isp_scale(self, t_s: float) -> None:
+        """Pass a changed (tunable) ``isp_scale`` to the law: its engine model from this update on.
+
+        The law reads its vehicle data at every update (``law.data``), so the next solve uses the scaled
+        data, warm-started from the last solution. Raises ValueError naming ``isp_scale``, its value and
+        the range (the step is then refused, nothing changed). One float compare when unchanged.
+        """
+        if self.isp_scale == self._isp_scale:
+            return
+        k = check_isp_scale(self.isp_scale, "parameter isp_scale")
+        self._data = with_isp_scale(self._nominal_data, k)
+        self._law.data = self._data
+        self._isp_scale = k
+        self._log_info(f"t = {t_s!r} s: isp_scale = {k!r}: the guidance's engine model has I_sp = "
+                       f"{self._data.isp_s!r} s, vacuum thrust per engine {self._data.thrust_vac_per_engine_lbf!r} lbf")
 
     def _update(self, t_s: float) -> None:
         """One guidance update at ``t_s`` from the current inputs; sets every output.
@@ -284,6 +318,7 @@ class GuidanceSlave(SlaveCore):
             if not (math.isfinite(t) and abs(t - self._time_s) <= TIME_TOL_S):
                 raise ValueError(f"currentCommunicationPoint = {current_time!r} s but the guidance is at "
                                  f"t = {self._time_s!r} s (to go back in time, set an FMU state)")
+            self._apply_isp_scale(self._time_s)
             self._retarget(self._time_s)
             self._update(self._time_s)
         except ValueError as exc:
