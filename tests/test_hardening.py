@@ -412,7 +412,8 @@ def test_plant_refusing_a_step_stops_the_run_with_the_plants_reason(built_fmus, 
 
 _BAD_FLOATS = st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e-300, 1e300, -1e300, 5e-324])
 _VEHICLE_PARAMS = ["h0_ft", "V0_ft_s", "gamma0_deg", "weight0_lb", "isp_s", "thrust_vac_per_engine_lbf",
-                   "rho_s_slug_ft3", "s_ref_ft2", "t_stage_s", "cutoff_velocity_ft_s", "g_s_ft_s2", "h_s_ft"]
+                   "rho_s_slug_ft3", "s_ref_ft2", "t_stage_s", "cutoff_velocity_ft_s", "g_s_ft_s2", "h_s_ft",
+                   "isp_scale"]
 
 
 @pytest.fixture(scope="module")
@@ -457,7 +458,7 @@ _GUIDANCE_PARAMS = {"h_f_ft": _BAD_FLOATS | st.floats(-1e6, 1e7), "V_f_ft_s": _B
                     "gamma_f_deg": _BAD_FLOATS | st.floats(-720, 720),
                     "freeze_time_to_go_s": _BAD_FLOATS | st.floats(-10, 1e4),
                     "order": st.sampled_from(["", "zeroth", "second", "FIRST", "first_pulse\x00", "z" * 300]),
-                    "isp_s": _BAD_FLOATS}
+                    "isp_s": _BAD_FLOATS, "isp_scale": _BAD_FLOATS | st.floats(-1.0, 3.0)}
 
 
 @pytest.fixture(scope="module")

@@ -189,11 +189,11 @@ def with_isp_scale(data: VehicleData, isp_scale: float) -> VehicleData:
     the same flow and the exhaust velocity changes. So both the specific impulse and the vacuum thrust
     per engine scale by ``isp_scale`` (I_sp' = k I_sp, T_vac' = k T_vac, section 3.2), and the mass flow
     sigma' T_vac' = k T_vac / (k I_sp g_s) = sigma T_vac of Eqs. (3.7)-(3.8) stays the same (to the
-    rounding of the two products, 1e-16 relative). The staging time from the booster propellant,
-    t_stage = W_p / (7 sigma T_vac) (section 3.4), and the propellant budget therefore stay as they are,
-    consistent with the fixed staging time ``t_stage_s``; the back-pressure loss n p A_e of the thrust
-    T = n (T_vac,e - p A_e) (section 3.2: same nozzle, same ambient pressure) is unchanged, so the
-    thrust loss at altitude h is (1 - k) n T_vac,e exactly. (The other reading, the same thrust at a
+    rounding of the two products, below 1e-15 relative). The staging time from the booster propellant,
+    t_stage = W_p / (7 T_vac,e / I_sp) (section 3.4), and the propellant budget therefore stay as they
+    are, consistent with the fixed staging time ``t_stage_s``; the back-pressure loss n p A_e of the
+    thrust T = n (T_vac,e - p A_e) (section 3.2: same nozzle, same ambient pressure) is unchanged, so
+    the thrust loses (1 - k) n T_vac,e at every altitude. (The other reading, the same thrust at a
     higher flow, would burn the booster's propellant before the fixed staging time.)
 
     ``isp_scale`` = 1.0 returns data equal to ``data`` field for field (x * 1.0 == x in IEEE
