@@ -292,13 +292,27 @@ def _run_branches(args: argparse.Namespace, structure, mds, out: Path, settings,
                 for spec in args.branches]
     results = run_branches(structure, mds, out, branch_at_s=args.branch_at, branches=branches,
                            settings=settings, overrides=typed)
-    status = 0
+    codes = []
     for i, r in enumerate(results):
         print(f"branch {i} ({args.branches[i]}): {r.status}: t_f = {r.final_time_s:.4f} s, "
               f"weight = {r.final_weight_lb:,.1f} lb, errors {r.terminal_error}  -> {out / f'branch_{i}'}")
-        if r.status != "ok":
-            status = 1
-    return status
+        codes.append(exit_code(r.status, (r.failure or {}).get("kind")))
+    return branches_exit_code(codes)
+
+
+def branches_exit_code(codes: Sequence[int]) -> int:
+    """The exit code of several branches: the worst, a failure before a timeout before a missed target.
+
+    0 only when every branch is ``ok``; a failed branch (1, 5, 130, 143: the first such) wins over a
+    timeout (4), which wins over a missed target (3).
+    """
+    failed = [c for c in codes if c not in (EXIT_OK, EXIT_MISSED_TARGET, EXIT_TIMEOUT)]
+    if failed:
+        return failed[0]
+    for c in (EXIT_TIMEOUT, EXIT_MISSED_TARGET):
+        if c in codes:
+            return c
+    return EXIT_OK
 
 
 def _unavailable(name: str, exc: Exception) -> int:

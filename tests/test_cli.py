@@ -182,3 +182,18 @@ def test_every_documented_command_is_registered():
     sub = next(a for a in parser._actions if a.dest == "command")
     assert {"build", "run", "jacobi", "compare", "campaign", "compare3d"} <= set(sub.choices)
     assert sub.choices["compare3d"].get_default("func") is not None
+
+
+def test_branches_exit_with_the_worst_branch_code():
+    """``run --branch``: 0 only if every branch is ok; a failure beats a timeout beats a missed target
+    (the exit codes of a single run, EXIT_CODES_HELP)."""
+    from orchestrator.cli import branches_exit_code, exit_code
+
+    ok, missed, timeout = exit_code("ok"), exit_code("missed_target"), exit_code("timeout")
+    failed, io = exit_code("failed"), exit_code("failed", "io")
+    assert (ok, missed, timeout, failed, io) == (0, 3, 4, 1, 5)
+    assert branches_exit_code([ok, ok]) == 0
+    assert branches_exit_code([ok, missed]) == 3
+    assert branches_exit_code([missed, timeout, ok]) == 4
+    assert branches_exit_code([missed, io, failed]) == 5
+    assert branches_exit_code([]) == 0
