@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 from scipy.optimize import brentq
@@ -265,7 +265,7 @@ def _rk4_step_floats(y, tau_s, alpha_rad, n_engines, burning, data) -> np.ndarra
     return np.array([y0[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(5)])
 
 
-def _apply_staging(state: PlantState, data: VehicleData) -> PlantState:
+def _apply_staging(state, data: VehicleData):
     """Drop the booster's inert mass and go to stage 2 (section 3.4)."""
     return replace(state, stage=2, m_slug=state.m_slug - data.staging_drop_mass_slug)
 
@@ -331,26 +331,71 @@ def step(state: PlantState, dt_s: float, alpha_rad: float, data: VehicleData, su
     limit = check_finite("max_below_ground_ft", max_below_ground_ft, "ft")
     validate_state(state, limit, "at the start of the step")
 
+    n = split_at_events(state, dt, substeps, v_cut, t_cut, data,
+                         rk4=lambda y, tau, n_engines, burning: rk4_step(y, tau, alpha, n_engines, burning, data),
+                         speed=lambda y: y[1], state_speed=lambda st: st.V_ft_s,
+                         check=lambda st, where: validate_state(st, limit, where),
+                         controls=f"alpha_rad = {alpha!r}", speed_label="", speed_symbol="V")
+    return StepResult(state=n.state, status=1 if n.events else 0,
+                      message="; ".join(n.events) if n.events else "no event", n_pieces=n.n_pieces,
+                      nfev=n.nfev, iterations=n.iterations, residual_ft_s=n.residual,
+                      cutoff_state=n.cutoff_state, staged=n.staged,
+                      wall_time_s=time.perf_counter() - wall0)
+
+
+@dataclass
+class Pieces:
+    """What :func:`split_at_events` did in one communication step."""
+
+    state: Any
+    events: list
+    staged: bool = False
+    cutoff_state: Any = None
+    nfev: int = 0
+    iterations: int = 0
+    residual: float = 0.0
+    n_pieces: int = 0
+
+
+def split_at_events(state, dt: float, substeps: int, v_cut: float, t_cut: float, data: VehicleData, *,
+                     rk4: Callable, speed: Callable, state_speed: Callable, check: Callable,
+                     controls: str, speed_label: str, speed_symbol: str) -> Pieces:
+    """One communication step in RK4 pieces split at the events: the loop of the 2-D and 3-D plants.
+
+    The step [t, t + dt] is cut at the ``substeps`` sub-step boundaries, at
+    staging (``data.t_stage_s``: the mass drop, section 3.4) and at the
+    backstop cut-off ``t_cut``; inside a burning piece whose cut-off speed
+    crosses ``v_cut`` the crossing is found by Brent's method on the piece
+    length, and the rest of the piece is coasted.
+
+    Parameters
+    ----------
+    state : PlantState or PlantState3D
+        State at the start of the step (``y()``, ``with_y``, ``stage``, ``burning``, ``t_s``).
+    rk4 : callable
+        ``rk4(y, tau_s, n_engines, burning) -> y``: one RK4 piece of length tau with the held controls.
+    speed, state_speed : callable
+        The cut-off speed (ft/s) of an integrated vector ``y`` and of a state.
+    check : callable
+        ``check(state, where)``: raise ValueError for an impossible state, naming ``where``.
+    controls, speed_label, speed_symbol : str
+        Text for the messages: the held controls, the cut-off speed's kind (e.g. ``", inertial"``)
+        and symbol (``V``, ``V_I``).
+    """
     t_start = state.t_s
     t_end = t_start + dt
-    events: list[str] = []
-    staged = False
-    cutoff_state: Optional[PlantState] = None
-    nfev = 0
-    iterations = 0
-    residual = 0.0
-    n_pieces = 0
-
+    out = Pieces(state=state, events=[])
+    events = out.events
     s = state
     # Events due at the very start of the step.
     if s.stage == 1 and s.t_s >= data.t_stage_s:
         s = _apply_staging(s, data)
-        staged = True
+        out.staged = True
         events.append(f"staging at t = {s.t_s!r} s (start of step)")
-    if s.burning and (s.t_s >= t_cut or s.V_ft_s >= v_cut):
+    if s.burning and (s.t_s >= t_cut or state_speed(s) >= v_cut):
         why = "cutoff_time_s" if s.t_s >= t_cut else "cutoff_velocity_ft_s"
         s = replace(s, burning=False, cutoff_time_s=s.t_s)
-        cutoff_state = s
+        out.cutoff_state = s
         events.append(f"cut-off ({why}) at t = {s.t_s!r} s (start of step)")
 
     # Break points: sub-step boundaries plus the events inside (t_start, t_end).
@@ -363,59 +408,53 @@ def step(state: PlantState, dt_s: float, alpha_rad: float, data: VehicleData, su
     breaks = sorted(p for p in points if p > t_start)
     breaks[-1] = t_end  # (t_end is the largest point)
 
-    # (rk4_step handles floating-point trouble itself: no numpy error state needed here)
     a = t_start
     for b in breaks:
         if b <= a:
             continue
         n = data.engines(s.stage)
         y0 = s.y()
-        y1 = rk4_step(y0, b - a, alpha, n, s.burning, data)
-        nfev += 4
-        n_pieces += 1
-        if s.burning and y0[1] < v_cut <= y1[1]:
-            # Velocity cut-off inside the piece: root of V(RK4(y0, tau)) - V_cut.
+        y1 = rk4(y0, b - a, n, s.burning)
+        out.nfev += 4
+        out.n_pieces += 1
+        if s.burning and speed(y0) < v_cut <= speed(y1):
+            # Velocity cut-off inside the piece: root of speed(RK4(y0, tau)) - V_cut.
             def f(tau: float) -> float:
-                return float(rk4_step(y0, tau, alpha, n, True, data)[1] - v_cut)
+                return float(speed(rk4(y0, tau, n, True)) - v_cut)
 
             tau, info = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S, full_output=True)
-            iterations += info.iterations
-            nfev += 4 * info.function_calls
-            yc = rk4_step(y0, tau, alpha, n, True, data)
-            nfev += 4
+            out.iterations += info.iterations
+            out.nfev += 4 * info.function_calls
+            yc = rk4(y0, tau, n, True)
+            out.nfev += 4
             tc = a + tau
-            residual = abs(float(yc[1]) - v_cut)
+            out.residual = abs(float(speed(yc)) - v_cut)
             s = replace(s.with_y(tc, yc), burning=False, cutoff_time_s=tc)
-            validate_state(s, limit, f"at the velocity cut-off at t = {tc!r} s")
-            cutoff_state = s
-            events.append(f"cut-off (cutoff_velocity_ft_s = {v_cut!r}) at t = {tc!r} s, "
-                          f"|V - V_cut| = {residual:.3g} ft/s, {info.iterations} Brent iterations")
+            check(s, f"at the velocity cut-off at t = {tc!r} s")
+            out.cutoff_state = s
+            events.append(f"cut-off (cutoff_velocity_ft_s = {v_cut!r}{speed_label}) at t = {tc!r} s, "
+                          f"|{speed_symbol} - V_cut| = {out.residual:.3g} ft/s, {info.iterations} Brent iterations")
             if b - tc > 0.0:
-                y1 = rk4_step(yc, b - tc, alpha, n, False, data)
-                nfev += 4
-                n_pieces += 1
+                y1 = rk4(yc, b - tc, n, False)
+                out.nfev += 4
+                out.n_pieces += 1
             else:
                 y1 = yc
         s = s.with_y(b, y1)
-        validate_state(s, limit, f"after the RK4 piece ending at t = {b!r} s "
-                                 f"(step from t = {t_start!r} s, dt_s = {dt!r}, alpha_rad = {alpha!r})")
+        check(s, f"after the RK4 piece ending at t = {b!r} s (step from t = {t_start!r} s, dt_s = {dt!r}, "
+                 f"{controls})")
         if s.stage == 1 and b == data.t_stage_s:
             s = _apply_staging(s, data)
-            staged = True
+            out.staged = True
             events.append(f"staging at t = {b!r} s")
-            validate_state(s, limit, f"after staging at t = {b!r} s")
+            check(s, f"after staging at t = {b!r} s")
         if s.burning and b >= t_cut:
             s = replace(s, burning=False, cutoff_time_s=b)
-            cutoff_state = s
+            out.cutoff_state = s
             events.append(f"cut-off (cutoff_time_s = {t_cut!r}) at t = {b!r} s")
         a = b
-
-    s = replace(s, t_s=t_end)
-    message = "; ".join(events) if events else "no event"
-    return StepResult(state=s, status=1 if events else 0, message=message, n_pieces=n_pieces,
-                      nfev=nfev, iterations=iterations, residual_ft_s=residual,
-                      cutoff_state=cutoff_state, staged=staged,
-                      wall_time_s=time.perf_counter() - wall0)
+    out.state = replace(s, t_s=t_end)
+    return out
 
 
 def advance(state: PlantState, dt_s: float, alpha_rad: float, data: VehicleData, substeps: int = 1,

@@ -24,10 +24,9 @@ from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
-from scipy.optimize import brentq
 
 from fmus.vehicle import model3d
-from fmus.vehicle.integrate import (CUTOFF_XTOL_S, MAX_BELOW_GROUND_FT, check_finite, check_step_options,
+from fmus.vehicle.integrate import (MAX_BELOW_GROUND_FT, split_at_events, check_finite, check_step_options,
                                     validate_alpha, validate_step)
 from fmus.vehicle.model import VehicleData
 
@@ -147,11 +146,6 @@ def rk4_step(y: np.ndarray, tau_s: float, alpha_rad: float, bank_rad: float, n_e
     return y + (tau_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def _apply_staging(state: PlantState3D, data: VehicleData) -> PlantState3D:
-    """Drop the booster's inert mass and go to stage 2 (section 3.4)."""
-    return replace(state, stage=2, m_slug=state.m_slug - data.staging_drop_mass_slug)
-
-
 def step(state: PlantState3D, dt_s: float, alpha_rad: float, bank_rad: float, data: VehicleData,
          omega_rad_s: float = model3d.EARTH_RATE_RAD_S, substeps: int = 1,
          cutoff_velocity_ft_s: float = math.inf, cutoff_time_s: float = math.inf,
@@ -197,84 +191,18 @@ def step(state: PlantState3D, dt_s: float, alpha_rad: float, bank_rad: float, da
     limit = check_finite("max_below_ground_ft", max_below_ground_ft, "ft")
     validate_state(state, limit, "at the start of the step")
 
-    t_start = state.t_s
-    t_end = t_start + dt
-    events: list[str] = []
-    staged = False
-    cutoff_state: Optional[PlantState3D] = None
-    nfev = iterations = n_pieces = 0
-    residual = 0.0
-
-    s = state
-    if s.stage == 1 and s.t_s >= data.t_stage_s:
-        s = _apply_staging(s, data)
-        staged = True
-        events.append(f"staging at t = {s.t_s!r} s (start of step)")
-    if s.burning and (s.t_s >= t_cut or cutoff_speed_ft_s(s.y(), data, w) >= v_cut):
-        why = "cutoff_time_s" if s.t_s >= t_cut else "cutoff_velocity_ft_s"
-        s = replace(s, burning=False, cutoff_time_s=s.t_s)
-        cutoff_state = s
-        events.append(f"cut-off ({why}) at t = {s.t_s!r} s (start of step)")
-
-    points = {t_start + dt * k / substeps for k in range(1, substeps)}
-    points.add(t_end)
-    if s.stage == 1 and t_start < data.t_stage_s < t_end:
-        points.add(data.t_stage_s)
-    if s.burning and t_start < t_cut < t_end:
-        points.add(t_cut)
-    breaks = sorted(p for p in points if p > t_start)
-    breaks[-1] = t_end
-
     with np.errstate(all="ignore"):
-        a = t_start
-        for b in breaks:
-            if b <= a:
-                continue
-            n = data.engines(s.stage)
-            y0 = s.y()
-            y1 = rk4_step(y0, b - a, alpha, bank, n, s.burning, data, w)
-            nfev += 4
-            n_pieces += 1
-            if s.burning and cutoff_speed_ft_s(y0, data, w) < v_cut <= cutoff_speed_ft_s(y1, data, w):
-                def f(tau: float) -> float:
-                    return cutoff_speed_ft_s(rk4_step(y0, tau, alpha, bank, n, True, data, w), data, w) - v_cut
-
-                tau, info = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S, full_output=True)
-                iterations += info.iterations
-                nfev += 4 * info.function_calls
-                yc = rk4_step(y0, tau, alpha, bank, n, True, data, w)
-                nfev += 4
-                tc = a + tau
-                residual = abs(cutoff_speed_ft_s(yc, data, w) - v_cut)
-                s = replace(s.with_y(tc, yc), burning=False, cutoff_time_s=tc)
-                validate_state(s, limit, f"at the velocity cut-off at t = {tc!r} s")
-                cutoff_state = s
-                events.append(f"cut-off (cutoff_velocity_ft_s = {v_cut!r}, inertial) at t = {tc!r} s, "
-                              f"|V_I - V_cut| = {residual:.3g} ft/s, {info.iterations} Brent iterations")
-                if b - tc > 0.0:
-                    y1 = rk4_step(yc, b - tc, alpha, bank, n, False, data, w)
-                    nfev += 4
-                    n_pieces += 1
-                else:
-                    y1 = yc
-            s = s.with_y(b, y1)
-            validate_state(s, limit, f"after the RK4 piece ending at t = {b!r} s (step from t = "
-                                     f"{t_start!r} s, dt_s = {dt!r}, alpha_rad = {alpha!r}, bank_rad = {bank!r})")
-            if s.stage == 1 and b == data.t_stage_s:
-                s = _apply_staging(s, data)
-                staged = True
-                events.append(f"staging at t = {b!r} s")
-                validate_state(s, limit, f"after staging at t = {b!r} s")
-            if s.burning and b >= t_cut:
-                s = replace(s, burning=False, cutoff_time_s=b)
-                cutoff_state = s
-                events.append(f"cut-off (cutoff_time_s = {t_cut!r}) at t = {b!r} s")
-            a = b
-
-    s = replace(s, t_s=t_end)
-    return StepResult3D(state=s, status=1 if events else 0, message="; ".join(events) if events else "no event",
-                        n_pieces=n_pieces, nfev=nfev, iterations=iterations, residual_ft_s=residual,
-                        cutoff_state=cutoff_state, staged=staged, wall_time_s=time.perf_counter() - wall0)
+        n = split_at_events(
+            state, dt, substeps, v_cut, t_cut, data,
+            rk4=lambda y, tau, n_engines, burning: rk4_step(y, tau, alpha, bank, n_engines, burning, data, w),
+            speed=lambda y: cutoff_speed_ft_s(y, data, w),
+            state_speed=lambda st: cutoff_speed_ft_s(st.y(), data, w),
+            check=lambda st, where: validate_state(st, limit, where),
+            controls=f"alpha_rad = {alpha!r}, bank_rad = {bank!r}", speed_label=", inertial", speed_symbol="V_I")
+    return StepResult3D(state=n.state, status=1 if n.events else 0,
+                        message="; ".join(n.events) if n.events else "no event", n_pieces=n.n_pieces,
+                        nfev=n.nfev, iterations=n.iterations, residual_ft_s=n.residual,
+                        cutoff_state=n.cutoff_state, staged=n.staged, wall_time_s=time.perf_counter() - wall0)
 
 
 def initial_state(t0_s: float, h0_ft: float, lat0_rad: float, lon0_rad: float, V0_ft_s: float,
