@@ -44,7 +44,9 @@ def _outcome(r):
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
-def test_a_run_from_the_saved_prefix_equals_the_branch_of_run_branch_at(request, tmp_path, version):
+@pytest.mark.parametrize("change", [{"guidance": {"h_f_ft": 490000.0}}, {"vehicle": {"isp_scale": 0.99}}],
+                         ids=["retarget", "isp_scale"])
+def test_a_run_from_the_saved_prefix_equals_the_branch_of_run_branch_at(request, tmp_path, version, change):
     pool = WorkerPool()
     try:
         entry = pool.get(SSP_DIR / "closed_loop.ssd", [_fmu_dir(request, version)])
@@ -52,7 +54,6 @@ def test_a_run_from_the_saved_prefix_equals_the_branch_of_run_branch_at(request,
         settings = replace(sc.settings, steps_stage1=STEPS, steps_stage2=STEPS)
         manifest = fly_and_save(sc.structure, sc.model_descriptions, settings, ORDER, T_S, tmp_path / "prefix")
         assert manifest["at_s"] >= T_S and (tmp_path / "prefix" / "prefix.json").is_file()
-        change = {"guidance": {"h_f_ft": 490000.0}}
         runs = []
         for i in range(2):  # the second on reset instances
             runs.append(run_from_prefix(tmp_path / "prefix", sc.structure, sc.model_descriptions, tmp_path / f"r{i}",
@@ -215,3 +216,22 @@ def test_prefix_campaign_zero_sigma_reproduces_the_nominal_run_and_resume_does_n
         assert r.outputs["terminal_error"] == nominal.terminal_error
         assert r.outputs["scenario"]["prefix"]["at_s"] >= T_S
         assert r.outputs["rows"] < nominal.rows  # the runs recorded the rows from T on only
+
+
+def test_the_example_dispersions_at_T_pass_the_check_and_the_default_ones_do_not(saved):
+    from orchestrator.campaign.dispersions import load_dispersions
+    from orchestrator.campaign.prefix import check_dispersions
+
+    sc, _, _ = saved
+    for name in ("retarget_at_T.json", "engine_at_T.json"):
+        check_dispersions(load_dispersions(SSP_DIR / "dispersions" / name), sc.structure, sc.model_descriptions, T_S)
+    with pytest.raises(PrefixError, match=r"dispersion 'h0_ft' sets vehicle\.h0_ft, a fixed parameter"):
+        check_dispersions(load_dispersions(SSP_DIR / "dispersions" / "default.json"), sc.structure,
+                          sc.model_descriptions, T_S)
+
+
+def test_a_prefix_time_after_the_cutoff_is_refused(saved, tmp_path):
+    sc, settings, _ = saved
+    with pytest.raises(PrefixError, match=r"the nominal prefix flight failed: the flight reached the cut-off"):
+        fly_and_save(sc.structure, sc.model_descriptions, settings, ORDER, 500.0, tmp_path / "late")
+    assert not (tmp_path / "late").exists() and not (tmp_path / "late.part").exists()

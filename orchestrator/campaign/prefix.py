@@ -193,10 +193,7 @@ def fly_and_save(structure, model_descriptions, settings, init_overrides: Mappin
     PrefixError
         The prefix failed or reached the cut-off before ``at_s``.
     """
-    from orchestrator.master.branch import fly_prefix
-    from orchestrator.master.errors import MasterError, StepFailure
     from orchestrator.master.result import RunResult, provenance
-    from orchestrator.master.session import Session
 
     folder = Path(folder)
     tmp = folder.with_name(folder.name + ".part")
@@ -206,6 +203,20 @@ def fly_and_save(structure, model_descriptions, settings, init_overrides: Mappin
     prefix = RunResult(master="gauss-seidel")
     prefix.scenario, prefix.fmus, prefix.versions = provenance(structure, settings)
     wall0 = time.perf_counter()
+    try:
+        return _fly_and_save(structure, model_descriptions, settings, init_overrides, at_s, folder, tmp, start,
+                             prefix, wall0)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _fly_and_save(structure, model_descriptions, settings, init_overrides, at_s, folder, tmp, start, prefix,
+                  wall0) -> dict:
+    from orchestrator.master.branch import fly_prefix
+    from orchestrator.master.errors import MasterError, StepFailure
+    from orchestrator.master.session import Session
+
     files: dict[str, str] = {}
     with Session(structure, model_descriptions, tmp, settings) as session:
         try:
