@@ -92,7 +92,7 @@ class CampaignConfig:
                 "apply_to": {d.name: list(d.apply_to) for d in self.dispersions.dispersions},
                 "units": {d.name: d.unit for d in self.dispersions.dispersions},
                 "steps_per_stage": self.steps_per_stage, "out_dir": out, "reuse": bool(self.reuse),
-                **({"prefix": str(Path(self.out_dir) / "prefix" / controller)}
+                **({"prefix": str(Path(self.out_dir).resolve() / "prefix" / controller)}
                    if self.common_prefix_to_s is not None else {}),
                 **self.extra}
 

@@ -231,7 +231,7 @@ def master_run(spec: dict) -> dict:
             settings = replace(settings, steps_stage1=int(n), steps_stage2=int(n))
         out = Path(spec["out_dir"]) if spec.get("out_dir") else Path(work) / "run"
         limits = RunLimits(max_step_wall_time_s=spec.get("max_step_wall_time_s"))
-        if entry is not None:
+        if entry is not None and settings.schedule != "fixed":  # a fixed-schedule run makes its own session
             try:
                 components = entry.instances()
             except BaseException:
@@ -248,9 +248,9 @@ def master_run(spec: dict) -> dict:
             else:
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
                                                  plot=False, limits=limits, components=components)
-        except BaseException:
+        except BaseException as exc:  # the run could not start (or was interrupted): its instances not reused
             if entry is not None:
-                WORKER_POOL.drop(entry, call_fmi=False)
+                WORKER_POOL.drop(entry, call_fmi=isinstance(exc, Exception))
             raise
         summary = result.summary()
         if entry is not None and result.status not in ("ok", "missed_target"):
