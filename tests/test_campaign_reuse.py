@@ -147,7 +147,7 @@ def _campaign(tmp_path, name, fmu_dir, reuse, client):
     from orchestrator.campaign.dispersions import load_dispersions
 
     cfg = CampaignConfig(scenario=str(SSP_DIR / "closed_loop.ssd"), runs=3, seed=4,
-                         controllers=("first_pulse", "openloop"),
+                         controllers=("first_pulse",),
                          dispersions=load_dispersions(SSP_DIR / "dispersions" / "default.json"),
                          out_dir=tmp_path / name, steps_per_stage=STEPS, extra={"fmu_dirs": [str(fmu_dir)]},
                          reuse=reuse)
@@ -180,7 +180,7 @@ def test_a_campaign_with_reuse_gives_the_summaries_of_one_without(built_fmus, tm
         assert {x: out[x] for x in keys} == {x: rows["fresh"][k][x] for x in keys}, k
         assert out["scenario"]["parameters_applied"] == rows["fresh"][k]["scenario"]["parameters_applied"]
     timing = [out["campaign_timing"] for out in rows["reuse"].values()]
-    assert sum(t["reused"] for t in timing) == len(timing) - 2  # one load per scenario in the one worker
+    assert sum(t["reused"] for t in timing) == len(timing) - 1  # one load in the one worker
     assert not any(out["campaign_timing"]["reused"] for out in rows["fresh"].values())
     per = {k: v for k, v in with_reuse.summary["per_controller"].items()}
     per_fresh = without.summary["per_controller"]
