@@ -178,6 +178,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"campaign {result.status}: {result.message}; {result.stored} new runs in "
           f"{result.wall_time_s:.1f} s ({result.runs_per_minute:.1f} runs/min on {result.workers} workers); "
           f"summary {result.summary_path}")
+    mem = result.summary.get("workers_memory") or {}
+    if mem:
+        print("  workers' peak RSS: " + ", ".join(f"{v:.0f}" for v in mem["peak_rss_mib"].values()) + " MiB")
     for c, s in result.summary["per_controller"].items():
         w = s["final_weight_lb"]
         v = s["verdicts"]
