@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Mapping, Optional, TextIO
 
 from orchestrator.campaign.config import FAILED_STATUSES, STORE_NAME, CampaignConfig, CampaignResult, Runner
-from orchestrator.campaign.runners import synthetic_run
+from orchestrator.campaign.runners import ensure_prefixes, synthetic_run
 from orchestrator.campaign.store import RunStore, StoreLock
 from orchestrator.campaign.summary import _write_json_atomic, plot_campaign, summarize
 
@@ -169,8 +169,6 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
     t_last = t_run0
     try:
         if todo and config.common_prefix_to_s is not None:  # checked and flown before anything is dispatched
-            from orchestrator.campaign.prefix import ensure_prefixes
-
             flown = {c: m.get("flown_now", False) for c, m in ensure_prefixes(config, progress).items()}
         else:
             flown = {}

@@ -39,7 +39,7 @@ import pickle
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Mapping, Optional, TextIO
+from typing import Any, Mapping, Optional
 
 #: Layout version of a saved prefix (bump when the files or the master state change).
 PREFIX_FORMAT = 1
@@ -247,63 +247,6 @@ def _fly_and_save(structure, model_descriptions, settings, init_overrides, at_s,
     return manifest
 
 
-def ensure_prefixes(config, progress: Optional[TextIO] = None) -> dict[str, dict]:
-    """Check the dispersions and make sure every controller's prefix is saved (flown now if missing).
-
-    Runs in the campaign's client before any run is dispatched. A prefix whose manifest matches is
-    used as it is (a resumed campaign does not fly it again).
-
-    Returns
-    -------
-    dict
-        ``controller -> manifest`` (with ``"flown_now"``: True if flown by this call).
-
-    Raises
-    ------
-    PrefixError
-        A dispersion that cannot be applied at T, a failed prefix, or a saved prefix of another
-        scenario or FMU build.
-    """
-    from orchestrator import master, ssp
-    from orchestrator.campaign.runners import master_overrides, scenario_of
-    from orchestrator.master import runtemp
-    from orchestrator.master.result import provenance
-
-    at_s = float(config.common_prefix_to_s)
-    out: dict[str, dict] = {}
-    for c in config.controllers:
-        spec = config.spec(0, c)
-        work = runtemp.make_temp_dir("orchestrator_prefix_")
-        try:
-            fmu_dirs = [Path(d) for d in spec["fmu_dirs"]] if spec.get("fmu_dirs") else None
-            sc = master.load_scenario(Path(scenario_of(spec)), Path(work), fmu_dirs)
-            structure, mds = sc.structure, sc.model_descriptions
-            settings = run_settings(sc.settings, spec)
-            check_dispersions(config.dispersions, structure, mds, at_s)
-            init = ssp.check_overrides(structure, mds, master_overrides({**spec, "overrides": {}}, structure, mds))
-            folder = prefix_folder(config.out_dir, c)
-            want = prefix_identity(structure, provenance(structure, settings)[1], settings, init, at_s)
-            manifest = read_manifest(folder)
-            if manifest is not None:
-                check_identity(folder, manifest, want)
-                manifest["flown_now"] = False
-                msg = (f"common prefix of {c!r} to t = {manifest['at_s']!r} s: saved in {folder} "
-                       f"({manifest['created_at']}), not flown again")
-            else:
-                t0 = time.perf_counter()
-                manifest = fly_and_save(structure, mds, settings, init, at_s, folder)
-                manifest["flown_now"] = True
-                msg = (f"common prefix of {c!r} flown to t = {manifest['at_s']!r} s in "
-                       f"{time.perf_counter() - t0:.1f} s, saved in {folder}")
-            if progress is not None:
-                progress.write(msg + "\n")
-                progress.flush()
-            out[c] = manifest
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
-    return out
-
-
 def run_settings(settings, spec: Mapping[str, Any]):
     """The master settings of a run: the scenario's, with ``steps_per_stage`` from the spec."""
     from dataclasses import replace
@@ -340,7 +283,7 @@ def run_from_prefix(folder: Path, structure, model_descriptions, out_dir: Path, 
     folder = Path(folder)
     manifest = read_manifest(folder)
     if manifest is None:
-        raise PrefixError(f"no saved prefix in {folder} (no {MANIFEST}): fly it first (ensure_prefixes)")
+        raise PrefixError(f"no saved prefix in {folder} (no {MANIFEST}): fly it first (orchestrator.campaign.runners.ensure_prefixes)")
     r = RunResult(master="gauss-seidel")
     r.scenario, r.fmus, r.versions = provenance(structure, settings)
     check_identity(folder, manifest, prefix_identity(structure, r.fmus, settings, init_overrides,
