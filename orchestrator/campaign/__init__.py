@@ -5,6 +5,8 @@ Modules
 ``dispersions``  the dispersion laws of a campaign (JSON/TOML), draws per run
 ``config``       :class:`CampaignConfig` (what runs), :class:`CampaignResult` (what happened)
 ``runners``      ``run_one(spec) -> summary`` in a worker: the master (:func:`master_run`) or a synthetic one
+``pool``         a worker's loaded scenarios and FMU instances, reused from run to run (reset)
+``prefix``       common-prefix campaigns: the nominal flight to T saved once, every run from T
 ``executor``     :func:`run_campaign` on a dask cluster, every finished run stored at once
 ``store``        :class:`RunStore`, the SQLite store of runs (resume, no duplicates)
 ``summary``      the campaign's summary.json and plots
