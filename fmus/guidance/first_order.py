@@ -140,30 +140,65 @@ def integrand_cartesian(t_s, h_ft, u_ft_s, w_ft_s, lambda_u, lambda_w, m_slug, d
     body-axes pitch (6.16) theta_p = theta_eff - atan(A_N/(T + A_A)).
     Complex-step safe in every state and multiplier argument.
     """
+    return _integrand(_IntegrandContext.at(t_s, data, pulses), h_ft, u_ft_s, w_ft_s, lambda_u, lambda_w, m_slug)
+
+
+@dataclass(frozen=True)
+class _IntegrandContext:
+    """What the integrand needs at a set of times besides the states: engines, pulse forces, the
+    zeroth-order model (built once per correction and shared by its real and complex-step passes)."""
+
+    n: np.ndarray
+    kw: dict
+    body: bool
+    data: VehicleData
+    zeroth_data: VehicleData
+
+    @classmethod
+    def at(cls, t_s, data: VehicleData, pulses: Optional[PulseSchedule], zeroth_data=None) -> "_IntegrandContext":
+        kw = {} if pulses is None else pulses.kwargs(t_s)
+        return cls(engines_at(t_s, data), kw, pulses is not None and pulses.frame == "body", data,
+                   data.vacuum_flat_earth() if zeroth_data is None else zeroth_data)
+
+    def take(self, sl) -> "_IntegrandContext":
+        """The context at a subset (slice or index array) of its times."""
+        return _IntegrandContext(self.n[sl], {k: v[sl] for k, v in self.kw.items()}, self.body, self.data,
+                                 self.zeroth_data)
+
+
+def _integrand(ctx: _IntegrandContext, h_ft, u_ft_s, w_ft_s, lambda_u, lambda_w, m_slug):
+    """:func:`integrand_cartesian` with the time-dependent inputs of ``ctx`` (the same operations)."""
+    data = ctx.data
     V = np.sqrt(u_ft_s * u_ft_s + w_ft_s * w_ft_s)  # Eq. (4.16)
     gamma = np.arctan(-w_ft_s / u_ft_s)  # Eq. (4.17), u > 0
     lam_V = lambda_u * np.cos(gamma) - lambda_w * np.sin(gamma)  # Eq. (4.12)
     lam_g = -V * (lambda_u * np.sin(gamma) + lambda_w * np.cos(gamma))  # Eq. (4.13)
     theta = np.arctan(-lambda_w / lambda_u)  # Eq. (4.25)
-    n = engines_at(t_s, data)
-    kw = {}
-    if pulses is not None:
-        kw = pulses.kwargs(t_s)
-        if pulses.frame == "body":
-            T = n * data.thrust_vac_per_engine_lbf
-            theta = theta - np.arctan(kw["A_N_lbf"] / (T + kw["A_A_lbf"]))  # Eq. (6.16)
-    return first_order_integrand(lam_V, lam_g, h_ft, V, gamma, m_slug, theta - gamma, n, data, **kw)
+    n, kw = ctx.n, ctx.kw
+    if ctx.body:
+        T = n * data.thrust_vac_per_engine_lbf
+        theta = theta - np.arctan(kw["A_N_lbf"] / (T + kw["A_A_lbf"]))  # Eq. (6.16)
+    return first_order_integrand(lam_V, lam_g, h_ft, V, gamma, m_slug, theta - gamma, n, data,
+                                 zeroth_data=ctx.zeroth_data, **kw)
 
 
-def _integrand_gradient(t, h, u, w, lu, lw, m, data, pulses):
-    """F and dF/d(h, u, w, lambda_u, lambda_w) at arrays of nodes, by complex step."""
+def _integrand_gradient(t, h, u, w, lu, lw, m, data, pulses, ctx: Optional[_IntegrandContext] = None,
+                        F=None):
+    """F and dF/d(h, u, w, lambda_u, lambda_w) at arrays of nodes, by complex step.
+
+    ``ctx``: the :class:`_IntegrandContext` at ``t`` if the caller has it; ``F``: the real
+    integrand at the nodes if the caller has computed it already (e.g. with more nodes).
+    """
+    if ctx is None:
+        ctx = _IntegrandContext.at(t, data, pulses)
     args = [np.asarray(a, dtype=float) for a in (h, u, w, lu, lw)]
-    F = integrand_cartesian(t, *args, m, data, pulses)
+    if F is None:
+        F = _integrand(ctx, *args, m)
     # The five complex-step directions in one vectorised evaluation: row j perturbs argument j.
     shape = (5,) + np.shape(F)
     eye = 1j * _CS * np.eye(5).reshape((5, 5) + (1,) * len(np.shape(F)))
     z = [np.broadcast_to(a, shape) + eye[:, j] for j, a in enumerate(args)]
-    grad = np.imag(integrand_cartesian(t, *z, m, data, pulses)) / _CS
+    grad = np.imag(_integrand(ctx, *z, m)) / _CS
     return np.real(F), grad
 
 
@@ -241,7 +276,12 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     lw = lw_all[q]
     lu = np.full_like(t, path.c_u)
     _check_path(u_all[q], lu, "quadrature nodes")
-    F, grad = _integrand_gradient(t, h_all[q], u_all[q], w_all[q], lu, lw, m_all[q], data, pulses)
+    # The real integrand at the nodes and at t_f in one pass; the complex-step pass at the nodes.
+    ctx = _IntegrandContext.at(t_all[:nq + 1], data, pulses)
+    F_all = np.real(_integrand(ctx, h_all[:nq + 1], u_all[:nq + 1], w_all[:nq + 1], np.full(nq + 1, path.c_u),
+                               lw_all[:nq + 1], m_all[:nq + 1]))
+    F, grad = _integrand_gradient(t, h_all[q], u_all[q], w_all[q], lu, lw, m_all[q], data, pulses,
+                                  ctx=ctx.take(q), F=F_all[q])
     dp3 = dp_dx[:3]  # (3, 2)
     s = (t - t0)[:, None]
     du = dx0[0][None, :] + d_u @ dp3
@@ -253,10 +293,7 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
           + grad[3][:, None] * dlu + grad[4][:, None] * dlw)  # (N, 2)
     P1 = float(np.sum(wq * F))  # Eq. (2.26), ERRATA 17
     integral = np.sum(wq[:, None] * dF, axis=0)  # Eq. (2.39)
-    f = slice(nq, nq + 1)
-    tf = t_all[f]
-    Ff = float(np.real(integrand_cartesian(tf, h_all[f], u_all[f], w_all[f], np.array([path.c_u]),
-                                           lw_all[f], m_all[f], data, pulses))[0])
+    Ff = float(F_all[nq])
     terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
     P1x = integral + terminal  # Eq. (6.13)
     V0, g0 = cartesian_to_wind_state(u_all[nq + 1:], w_all[nq + 1:])  # the path at t0
@@ -316,8 +353,15 @@ class FirstOrderStrategy:
     name = "first"
     uses_pulses = False
 
+    #: Converged solutions kept for the warm-start predictor (:func:`fmus.guidance.bvp.extrapolate`).
+    HISTORY = 4
+    #: Degree of the warm-start predictor (as :class:`fmus.guidance.strategy.ZerothOrderStrategy`).
+    PREDICTOR_DEGREE = 3
+
     def __init__(self, n_nodes: int = DEFAULT_NODES, pulses_per_stage: int = 1, pulse_nodes: int = 48,
                  reaverage: int = 0, relaxation: float = 1.0, weighting: str = "time") -> None:
+        self._vacuum_history: tuple = ()
+        self._history: tuple = ()
         self.n_nodes = int(n_nodes)
         self.pulses_per_stage = int(pulses_per_stage)
         self.pulse_nodes = int(pulse_nodes)
@@ -340,15 +384,42 @@ class FirstOrderStrategy:
     def _pulse_solve(self, state, targets, data, vacuum, guess, tol, max_iter):
         return vacuum, None
 
+    def _warm_starts(self, history: tuple, last, t0_s: float):
+        """Warm starts for a solve at ``t0_s``: the extrapolation of ``history`` (when it has two or
+        more solutions), then ``last``; None without ``last`` (cold start)."""
+        if last is None:
+            return None
+        if len(history) > 1:
+            pred = bvp.extrapolate(history, t0_s, self.PREDICTOR_DEGREE)
+            if pred is not None:
+                return [pred, last]
+        return [last]
+
     def solve(self, state, targets, data: VehicleData, guess, tol, max_iter: int):
-        vguess = self._vacuum if self._vacuum is not None else (guess if not self.uses_pulses else None)
+        # Warm starts: each problem (vacuum, and the pulse problem) from the extrapolation of its own
+        # last converged solutions, then from its last solution (one Newton iteration instead of two
+        # along a closed loop).
+        if self._vacuum is not None:
+            if not self._vacuum_history or self._vacuum_history[-1] is not self._vacuum:
+                self._vacuum_history = (self._vacuum,)
+            vguess = self._warm_starts(self._vacuum_history, self._vacuum, state.t0_s)
+        else:
+            vguess = guess if not self.uses_pulses else None
         vac = bvp.solve(state, targets, data, guess=vguess, tol=tol, max_iter=max_iter)
         if not vac.converged:
             return vac
         self._vacuum = vac
-        sol, pulses = self._pulse_solve(state, targets, data, vac, guess, tol, max_iter)
+        self._vacuum_history = (self._vacuum_history + (vac,))[-self.HISTORY:]
+        if guess is None:
+            self._history = ()
+        elif not self._history or self._history[-1] is not guess:
+            self._history = (guess,)
+        pguess = self._warm_starts(self._history, guess, state.t0_s) if self.uses_pulses else guess
+        sol, pulses = self._pulse_solve(state, targets, data, vac, pguess, tol, max_iter)
         if not sol.converged:
             return sol
+        if self.uses_pulses:
+            self._history = (self._history + (sol,))[-self.HISTORY:]
         try:
             res = self._first_order(sol, data, pulses)
         except ValueError as exc:  # e.g. u <= 0 on the path: report as a failed solve

@@ -29,7 +29,7 @@ safe, like the vehicle model.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -85,7 +85,8 @@ def pulse_wind_accelerations(V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: Ar
 def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: ArrayLike,
                       alpha_rad: ArrayLike, n_engines: ArrayLike, data: VehicleData, *,
                       A_x_lbf: ArrayLike = 0.0, A_z_lbf: ArrayLike = 0.0, A_A_lbf: ArrayLike = 0.0,
-                      A_N_lbf: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                      A_N_lbf: ArrayLike = 0.0, zeroth_data: Optional[VehicleData] = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """The perturbation eps g = f_full - f_zeroth of (dV/dt, dgamma/dt). Eqs. (5.2), (6.12), (6.20).
 
     ``f_zeroth`` is the vacuum, flat-Earth model plus the constant pulse forces
@@ -105,6 +106,9 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
         zeroth-order problem.
     A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf : float or ndarray
         Pulse forces carried by the zeroth-order problem, lbf.
+    zeroth_data : VehicleData, optional
+        ``data.vacuum_flat_earth()`` if the caller has it already (a loop over many
+        evaluations builds it once); must be that limit of ``data``.
 
     Returns
     -------
@@ -113,7 +117,7 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
     """
     full = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data)
     zero = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
-                                     data.vacuum_flat_earth())
+                                     data.vacuum_flat_earth() if zeroth_data is None else zeroth_data)
     pV, pg = pulse_wind_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf=A_x_lbf,
                                       A_z_lbf=A_z_lbf, A_A_lbf=A_A_lbf, A_N_lbf=A_N_lbf)
     return full[1] - zero[1] - pV, full[2] - zero[2] - pg
@@ -122,7 +126,7 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
 def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: ArrayLike,
                           V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: ArrayLike,
                           alpha_rad: ArrayLike, n_engines: ArrayLike, data: VehicleData,
-                          **pulses: ArrayLike) -> np.ndarray:
+                          zeroth_data: Optional[VehicleData] = None, **pulses: ArrayLike) -> np.ndarray:
     """``lambda0^T eps g`` = ``-eps R1`` along the zeroth-order path, s/s (dimensionless).
 
     Eqs. (5.2), (6.12), (6.20) with the sign of ERRATA.md item 17: eps P1 is the
@@ -136,6 +140,8 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
         Zeroth-order multipliers in wind axes.
     h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data
         As :func:`perturbation_wind`.
+    zeroth_data : VehicleData, optional
+        As :func:`perturbation_wind`.
     **pulses
         ``A_x_lbf``, ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf`` as :func:`perturbation_wind`.
 
@@ -144,7 +150,8 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
     ndarray
         lambda_V eps g_V + lambda_gamma eps g_gamma.
     """
-    gV, gg = perturbation_wind(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data, **pulses)
+    gV, gg = perturbation_wind(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data,
+                               zeroth_data=zeroth_data, **pulses)
     return lambda_V * gV + lambda_gamma * gg
 
 

@@ -300,10 +300,21 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     """Zeroth-order BVP with body-axes pulses: damped Newton on (lambda_h, C_u, C_w, t_f).
 
     Same residual, scaling and convergence test as :func:`fmus.guidance.bvp.solve`
-    (G0's :class:`~fmus.guidance.bvp.Tolerances`), on :func:`body_arcs`. Returns a
+    (G0's :class:`~fmus.guidance.bvp.Tolerances`), on :func:`body_arcs`. ``guess``: a
+    :class:`~fmus.guidance.bvp.BVPResult` or :class:`~fmus.guidance.bvp.Unknowns`, or a list of
+    them tried in order (the first converged solve is returned, else the last). Returns a
     :class:`fmus.guidance.bvp.BVPResult` (so ``sensitivity()`` and the first-order
     quadratures work on it); failures are a status.
     """
+    if isinstance(guess, (list, tuple)):  # warm starts tried in order: the first that converges
+        if not guess:
+            raise ValueError("solve_body_bvp: empty list of warm starts")
+        sol = None
+        for g in guess:
+            sol = solve_body_bvp(state, targets, data, schedule, g, max_iter=max_iter, tol=tol)
+            if sol.converged:
+                return sol
+        return sol
     wall0 = time.perf_counter()
     tolv = (tol or bvp.Tolerances()).vector()
     g = guess.unknowns() if isinstance(guess, bvp.BVPResult) else guess
