@@ -583,6 +583,31 @@ def _lagrange(x, y, x0: float) -> np.ndarray:
     return np.array(out).reshape(np.shape(y)[1:])
 
 
+def _lagrange_floats(xs: Sequence[float], ys: Sequence[float], x0: float) -> float:
+    """:func:`_lagrange` of one column of plain floats (the same operations in the same order)."""
+    out = 0.0
+    n = len(xs)
+    for i in range(n):
+        li = 1.0
+        xi = xs[i]
+        for j in range(n):
+            if j != i:
+                li *= (x0 - xs[j]) / (xi - xs[j])
+        out = out + li * ys[i]
+    return out
+
+
+def _zeta_of(sol: BVPResult) -> tuple:
+    """:func:`_to_angles` of a solution at its own t0, as floats, computed once per solution."""
+    z = sol.__dict__.get("_zeta")
+    if z is None:
+        lh, cu, cw, tf = float(sol.lambda_h), float(sol.c_u), float(sol.c_w), float(sol.t_f_s)
+        t0 = sol.t0_s
+        z = (math.log(math.hypot(cu, cw)), math.atan2(cw, -cu), math.atan((cw + lh * (tf - t0)) / -cu), tf)
+        object.__setattr__(sol, "_zeta", z)  # a cache of a pure function of the frozen fields
+    return z
+
+
 def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> Optional[Unknowns]:
     """Predictor for a warm start: the unknowns extrapolated from earlier solutions.
 
@@ -606,8 +631,8 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
     ts = [h.t0_s for h in hist]
     if any(b <= a for a, b in zip(ts[:-1], ts[1:])) or not t0_s > ts[-1]:
         return hist[-1].unknowns().at(t0_s)
-    zs = [_to_angles((h.lambda_h, h.c_u, h.c_w, h.t_f_s), h.t0_s) for h in hist]
-    t_f = float(_lagrange(ts, [z[3:] for z in zs], t0_s)[0])
+    zs = [_zeta_of(h) for h in hist]
+    t_f = _lagrange_floats(ts, [z[3] for z in zs], t0_s)
     if not (math.isfinite(t_f) and t_f > t0_s):
         return None
     try:
@@ -617,8 +642,8 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
     s_new = math.log(t_f - t0_s)
     if any(b == a for a, b in zip(s_hist[:-1], s_hist[1:])):
         return hist[-1].unknowns().at(t0_s)
-    zeta = np.append(_lagrange(s_hist, [z[:3] for z in zs], s_new), t_f)
-    if not np.all(np.isfinite(zeta)) or abs(zeta[2]) >= 0.5 * math.pi:
+    zeta = [_lagrange_floats(s_hist, [z[j] for z in zs], s_new) for j in range(3)] + [t_f]
+    if not all(math.isfinite(v) for v in zeta) or abs(zeta[2]) >= 0.5 * math.pi:
         return None
     try:
         z, _ = _from_angles(zeta, t0_s)

@@ -34,7 +34,8 @@ import numpy as np
 from fmus.guidance import bvp
 from fmus.guidance.perturbation import aerodynamic_force_components
 from fmus.guidance.pulse_schedule import FRAMES, PulseSchedule
-from fmus.guidance.zeroth_order import ZerothOrderPath, make_arcs
+from fmus.guidance.frames import cartesian_to_wind_state
+from fmus.guidance.zeroth_order import ZerothOrderPath, angle_of_attack_rad, make_arcs, pitch_angle_rad
 from fmus.vehicle.model import VehicleData, weight_lb
 
 __all__ = ["FRAMES", "PulseSchedule", "WEIGHTINGS", "default_edges", "reference_rule", "gauss_legendre",
@@ -179,10 +180,19 @@ def to_bvp_pulses(schedule: PulseSchedule) -> PulseSchedule:
 def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
     """``path(t)`` for :func:`average_pulses` from a vacuum :class:`fmus.guidance.bvp.BVPResult`:
     states and the zeroth-order alpha along the vacuum zeroth-order path."""
+    zop = vacuum.path
+
     def path(t: np.ndarray) -> dict[str, np.ndarray]:
-        s = vacuum.evaluate(np.asarray(t, dtype=float))
-        return {"h_ft": s.h_ft, "V_ft_s": s.V_ft_s, "gamma_rad": s.gamma_rad, "alpha_rad": s.alpha_rad,
-                "m_slug": s.m_slug, "lambda_u": s.lambda_u, "lambda_w": s.lambda_w}
+        # What the averages need, not all of ZerothOrderPath.evaluate (no H, no wind-axes multipliers);
+        # the same functions, so the same values as evaluate.
+        t = np.asarray(t, dtype=float)
+        s = zop.states(t)
+        V, gamma = cartesian_to_wind_state(s.u_ft_s, s.w_ft_s)
+        lu = np.full_like(t, zop.c_u)
+        lw = zop.lambda_w(t)
+        alpha = angle_of_attack_rad(pitch_angle_rad(lu, lw), gamma)
+        return {"h_ft": s.h_ft, "V_ft_s": V, "gamma_rad": gamma, "alpha_rad": alpha,
+                "m_slug": zop.mass_slug(t), "lambda_u": lu, "lambda_w": lw}
     return path
 
 
