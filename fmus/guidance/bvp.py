@@ -404,24 +404,50 @@ def _project_scale(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrde
     rounding), d(h, u, w)/d z_mult -> /kappa, dH/dt_f -> * kappa, dH/dz_mult
     unchanged. Returns (z, r, J, path); unchanged if H_f >= 0 (wrong branch).
     """
+    z, r, J, lazy = _project_scale_lazy(z, r, J, path, w_f_ft_s)
+    return z, r, J, _materialise(lazy)
+
+
+def _project_scale_lazy(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrderPath, w_f_ft_s: float):
+    """:func:`_project_scale` with the rescaled path left for later: returns (z, r, J, (path, kappa))
+    (kappa None: not rescaled); :func:`_materialise` builds the rescaled path (the same one
+    :func:`_project_scale` returns). A Newton iteration needs only z, r and J, so the path is
+    rescaled once per solve instead of once per evaluation."""
     H = r[3] - 1.0
     if not (math.isfinite(H) and H < 0.0):
-        return z, r, J, path
+        return z, r, J, (path, None)
     kappa = -1.0 / H
     z = z.copy()
     z[:3] *= kappa
     r = r.copy()
-    new = path.rescaled(kappa)
-    r[3] = new.terminal_hamiltonian(float(w_f_ft_s)) + 1.0  # Eq. (5.29)
+    # Eq. (5.29) with the rescaled multipliers (the same products as path.rescaled(kappa) forms).
+    r[3] = path.terminal_hamiltonian(float(w_f_ft_s), (kappa * path.lambda_h, kappa * path.c_u,
+                                                        kappa * path.c_w)) + 1.0
     J = J.copy()
     J[:3, :3] /= kappa
     J[3, 3] *= kappa
-    return z, r, J, new
+    return z, r, J, (path, kappa)
+
+
+def _materialise(lazy):
+    """The path of a :func:`_project_scale_lazy` result (None stays None)."""
+    if lazy is None:
+        return None
+    path, kappa = lazy
+    return path if kappa is None else path.rescaled(kappa)
 
 
 def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
             pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
-    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations).
+    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations). See :func:`_newton_lazy`."""
+    z, r, J, lazy, ok, msg, it = _newton_lazy(z0, state, targets, data, pulses, tol, max_iter, counters)
+    return z, r, J, _materialise(lazy), ok, msg, it
+
+
+def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
+                 pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
+    """Damped Newton from z0; returns (z, r, J, (path, kappa), ok, message, iterations)
+    (the path as :func:`_project_scale_lazy` leaves it; ``None`` if the guess is unusable).
 
     The iteration runs in zeta = (ln rho_0, theta_0, theta_f, t_f) (:func:`_to_angles`),
     a change of variables in which the final states depend almost linearly on
@@ -439,8 +465,7 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
     def evaluate(z):
         r, J, path = residual_and_jacobian(z, state, targets, data, pulses)
         counters["nfev"] += 1
-        z, r, J, path = _project_scale(z, r, J, path, r[2] + targets.w_f_ft_s)
-        return z, r, J, path
+        return _project_scale_lazy(z, r, J, path, r[2] + targets.w_f_ft_s)
 
     t_max = _t_max(state, data)
     try:

@@ -816,13 +816,17 @@ class ZerothOrderPath:
         w_dot = (-last.thrust_lbf * lw / rho + last.az_lbf) / m + self.g_s_ft_s2  # Eq. (4.21)
         return u_dot, w_dot, -float(s.w_ft_s), float(s.u_ft_s)  # (4.19), (4.18)
 
-    def terminal_hamiltonian(self, w_ft_s: float) -> float:
-        """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29)."""
+    def terminal_hamiltonian(self, w_ft_s: float, multipliers: Optional[tuple[float, float, float]] = None) -> float:
+        """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29).
+
+        ``multipliers``: (lambda_h, C_u, C_w) to use instead of the path's (e.g. the path's times a
+        scale factor: the states do not depend on the scale, see :meth:`rescaled`)."""
+        lh, cu, cw = (self.lambda_h, self.c_u, self.c_w) if multipliers is None else multipliers
         last = self.arcs[-1]
-        lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
+        lw = cw + lh * (self.t_f_s - self.t0_s)
         m = last.m_start_slug - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
-        rho = math.hypot(self.c_u, lw)
-        return (-self.lambda_h * w_ft_s - last.thrust_lbf * rho / m + (self.c_u * last.ax_lbf + lw * last.az_lbf) / m
+        rho = math.hypot(cu, lw)
+        return (-lh * w_ft_s - last.thrust_lbf * rho / m + (cu * last.ax_lbf + lw * last.az_lbf) / m
                 + lw * self.g_s_ft_s2)
 
     def terminal_hamiltonian_rate(self) -> float:
