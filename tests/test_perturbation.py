@@ -101,3 +101,43 @@ def test_complex_step_safe():
     fd = (pt.first_order_integrand(-0.01, -1.0, 5e4, 3000.0 + 1e-3, 0.5, 6e4, 0.05, 10, D)
           - pt.first_order_integrand(-0.01, -1.0, 5e4, 3000.0 - 1e-3, 0.5, 6e4, 0.05, 10, D)) / 2e-3
     assert np.imag(d) / h == pytest.approx(fd, rel=1e-6)
+
+
+def _complex_rows(x, scale):
+    """Complex-step-like inputs: x + i * scale * (a different small number per element)."""
+    return x + 1j * scale * RNG.uniform(0.5, 2.0, np.shape(x))
+
+
+def test_fast_zeroth_order_rates_equal_the_vehicle_model_bit_for_bit():
+    """perturbation's vacuum, flat-Earth (dV, dgamma) with the vanishing terms dropped is
+    model.equations_of_motion with data.vacuum_flat_earth() to the last bit, real and complex."""
+    from fmus.vehicle import model
+
+    Z = D.vacuum_flat_earth()
+    cases = [(H, V, G, M, A, NE),
+             (_complex_rows(H, 1e-30), _complex_rows(V, 1e-30), _complex_rows(G, 1e-30), M,
+              _complex_rows(A, 1e-30), NE),
+             (5e4, 3000.0 + 1e-30j, 0.5, 6e4, 0.05, 10), (5e4, 3000.0, 0.5, 6e4, 0.05, 3)]
+    for h, v, g, m, a, n in cases:
+        ref = model.equations_of_motion(h, v, g, m, a, n, Z)
+        got = pt._zeroth_wind_rates(h, v, g, m, a, n, Z)
+        for r, x in zip((ref[1], ref[2]), got):
+            np.testing.assert_array_equal(np.real(x), np.real(r))
+            np.testing.assert_array_equal(np.imag(x), np.imag(r))
+    # with a switch on the model itself is used
+    W = Z.replace(atmosphere=True)
+    ref = model.equations_of_motion(H, V, G, M, A, NE, W)
+    np.testing.assert_array_equal(pt._zeroth_wind_rates(H, V, G, M, A, NE, W)[0], ref[1])
+
+
+@pytest.mark.parametrize("frame", ["local", "body"])
+def test_pulse_terms_of_one_frame_equal_the_four_term_formula(frame):
+    """_pulse_wind drops the other frame's scalar zeros: the same values as pulse_wind_accelerations."""
+    f1, f2 = RNG.uniform(-4e5, 4e5, N), RNG.uniform(-4e5, 4e5, N)
+    kw = {"A_x_lbf": f1, "A_z_lbf": f2} if frame == "local" else {"A_A_lbf": f1, "A_N_lbf": f2}
+    for g, a in ((G, A), (_complex_rows(G, 1e-30), _complex_rows(A, 1e-30))):
+        ref = pt.pulse_wind_accelerations(V, g, M, a, **kw)
+        full = {"A_x_lbf": 0.0, "A_z_lbf": 0.0, "A_A_lbf": 0.0, "A_N_lbf": 0.0, **kw}
+        got = pt._pulse_wind(V, g, M, a, full["A_x_lbf"], full["A_z_lbf"], full["A_A_lbf"], full["A_N_lbf"])
+        for r, x in zip(ref, got):
+            np.testing.assert_array_equal(x, r)

@@ -116,11 +116,54 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
         (eps g_V ft/s^2, eps g_gamma rad/s).
     """
     full = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data)
-    zero = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
-                                     data.vacuum_flat_earth() if zeroth_data is None else zeroth_data)
-    pV, pg = pulse_wind_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf=A_x_lbf,
-                                      A_z_lbf=A_z_lbf, A_A_lbf=A_A_lbf, A_N_lbf=A_N_lbf)
-    return full[1] - zero[1] - pV, full[2] - zero[2] - pg
+    zero = _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
+                              data.vacuum_flat_earth() if zeroth_data is None else zeroth_data)
+    pV, pg = _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf)
+    return full[1] - zero[0] - pV, full[2] - zero[1] - pg
+
+
+def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth: VehicleData):
+    """(dV/dt, dgamma/dt) of :func:`fmus.vehicle.model.equations_of_motion` with ``zeroth`` data.
+
+    With every perturbation switch off (the vacuum, flat-Earth limit: the one the guidance uses)
+    the model's terms that vanish are dropped: D = L = 0, g = g_s, no back-pressure loss, no V/r,
+    leaving (T cos a)/m - g_s sin g and (T sin a)/(m V) - (g_s/V) cos g (3.25)-(3.26). Dropping an
+    exact zero from a sum does not change a floating-point value, so this is the model's result to
+    the bit (tests/test_perturbation.py checks it, real and complex step); otherwise the model is
+    called.
+    """
+    if zeroth.atmosphere or zeroth.back_pressure or zeroth.spherical_earth:
+        r = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth)
+        return r[1], r[2]
+    T = n_engines * zeroth.thrust_vac_per_engine_lbf  # Sec. 3.2 without n p A_e
+    g = zeroth.g_s_ft_s2
+    sin, cos = model._sin, model._cos  # the model's own elementary functions (float, complex or numpy)
+    V_dot = (T * cos(alpha_rad)) / m_slug - g * sin(gamma_rad)  # Eq. (3.2) -> (3.25)
+    gamma_dot = (T * sin(alpha_rad)) / (m_slug * V_ft_s) - (g / V_ft_s) * cos(gamma_rad)  # Eq. (3.3) -> (3.26)
+    return V_dot, gamma_dot
+
+
+def _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf):
+    """:func:`pulse_wind_accelerations` without the terms of pulse components that are the scalar 0
+    (the frame not in use): adding an exact zero does not change the other terms' sum."""
+    local = not (_is_zero(A_x_lbf) and _is_zero(A_z_lbf))
+    body = not (_is_zero(A_A_lbf) and _is_zero(A_N_lbf))
+    if local and body or not (local or body):
+        return pulse_wind_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf=A_x_lbf, A_z_lbf=A_z_lbf,
+                                        A_A_lbf=A_A_lbf, A_N_lbf=A_N_lbf)
+    if local:
+        sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
+        drag_like = A_x_lbf * cg - A_z_lbf * sg  # Eq. (6.2)
+        lift_like = -(A_x_lbf * sg + A_z_lbf * cg)  # Eq. (6.2)
+    else:
+        sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
+        drag_like = A_A_lbf * ca - A_N_lbf * sa  # Eq. (6.21)
+        lift_like = A_A_lbf * sa + A_N_lbf * ca  # Eq. (6.21)
+    return drag_like / m_slug, lift_like / (m_slug * V_ft_s)
+
+
+def _is_zero(x) -> bool:
+    return type(x) in (float, int) and x == 0
 
 
 def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: ArrayLike,
