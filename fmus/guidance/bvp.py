@@ -460,7 +460,11 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
     backtracking on the weighted residual.
     """
     tolv = tol.vector()
+    tl = tolv.tolist()
     t0 = state.t0_s
+
+    def converged(r) -> bool:  # np.all(np.abs(r) < tolv) on four floats (False for NaN)
+        return all(abs(x) < t for x, t in zip(r.tolist(), tl))
 
     def evaluate(z):
         r, J, path = residual_and_jacobian(z, state, targets, data, pulses)
@@ -476,9 +480,9 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
         return np.asarray(z0, dtype=float), np.full(4, np.nan), None, None, False, f"initial guess unusable: {exc}", 0
     it = 0
     while True:
-        if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
+        if not (_all_finite(r) and _all_finite(J)):
             return z, r, J, path, False, "non-finite residual or Jacobian", it
-        if np.all(np.abs(r) < tolv):
+        if converged(r):
             return z, r, J, path, True, f"converged in {it} iterations", it
         if it >= max_iter:
             return z, r, J, path, False, f"no convergence in {max_iter} iterations", it
@@ -491,10 +495,11 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
             step = d * np.linalg.solve(Js, -rs)
         except np.linalg.LinAlgError:
             return z, r, J, path, False, "singular Jacobian", it
-        if not np.all(np.isfinite(step)):
+        if not _all_finite(step):
             return z, r, J, path, False, "singular Jacobian (non-finite Newton step)", it
         it += 1
-        lam = min(1.0, 0.5 / max(np.max(np.abs(step[1:3])), 1e-300))
+        s1, s2 = abs(float(step[1])), abs(float(step[2]))
+        lam = min(1.0, 0.5 / max(s1 if s1 >= s2 else s2, 1e-300))
         if step[3] < 0.0:
             lam = min(lam, 0.5 * ttg / -step[3])
         if step[3] > 0.0 and zeta[3] + lam * step[3] > t_max:
@@ -512,14 +517,19 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
                 continue
             rst = w * rt
             phit = 0.5 * float(rst @ rst)
-            if np.all(np.isfinite(rt)) and np.all(np.isfinite(Jt)) and (
-                    phit <= (1.0 - 1e-4 * lam) * phi0 or np.all(np.abs(rt) < tolv)):
+            if _all_finite(rt) and _all_finite(Jt) and (
+                    phit <= (1.0 - 1e-4 * lam) * phi0 or converged(rt)):
                 accepted = True
                 break
             lam *= 0.5
         if not accepted:
             return z, r, J, path, False, f"line search failed at iteration {it}", it
         zeta, z, M, r, J, path = zetat, zt, Mt, rt, Jt, pt
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    """np.all(np.isfinite(a)) for the small arrays of the Newton loop, without numpy's overhead."""
+    return all(map(math.isfinite, a.ravel().tolist()))
 
 
 def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,

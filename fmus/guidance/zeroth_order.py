@@ -156,13 +156,20 @@ def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
     direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
     if not np.any(small):
         return lnr, m0 * direct
-    # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1))
-    series = np.zeros_like(e)
-    p = e * e
+    # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1)), summed where |e| is small only
+    # (elementwise: the same values as the sum over every element, then selected).
+    es = e[small] if e.ndim else e
+    series = np.zeros_like(es)
+    p = es * es
     for n in range(2, 12):
         series = series + p / (n * (n - 1))
-        p = p * e
-    return lnr, m0 * np.where(small, series, direct)
+        p = p * es
+    if e.ndim:
+        out = np.array(direct, dtype=float, copy=True)
+        out[small] = series
+    else:
+        out = series
+    return lnr, m0 * out
 
 
 # ----------------------------------------------------------------------
@@ -276,11 +283,20 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     dg1_cu = -cu * q0
     dg1_l0 = cu2 * p0
     dg1_lh = tau * tau * cu2 * wn / (r2 * (r1 + r2))  # int s C_u^2/rho^3 ds
-    d_u = np.stack(np.broadcast_arrays(-T * cu * df1_lh, -T * f1 - T * cu * df1_cu, -T * cu * df1_l0), axis=-1)
-    d_w = np.stack(np.broadcast_arrays(-T * df2_lh, -T * df2_cu, -T * df2_l0), axis=-1)
-    d_h = np.stack(np.broadcast_arrays((T / q) * (dg1_lh - m * df2_lh), (T / q) * (dg1_cu - m * df2_cu),
-                                       (T / q) * (dg1_l0 - m * df2_l0)), axis=-1)
+    d_u = _stack3(-T * cu * df1_lh, -T * f1 - T * cu * df1_cu, -T * cu * df1_l0)
+    d_w = _stack3(-T * df2_lh, -T * df2_cu, -T * df2_l0)
+    d_h = _stack3((T / q) * (dg1_lh - m * df2_lh), (T / q) * (dg1_cu - m * df2_cu), (T / q) * (dg1_l0 - m * df2_l0))
     return ArcPartials(state, d_u, d_w, d_h, np.asarray(tau, dtype=float))
+
+
+def _stack3(a, b, c) -> np.ndarray:
+    """np.stack(np.broadcast_arrays(a, b, c), axis=-1) (float), without the intermediate copies."""
+    shape = np.broadcast_shapes(np.shape(a), np.shape(b), np.shape(c))
+    out = np.empty(shape + (3,))
+    out[..., 0] = a
+    out[..., 1] = b
+    out[..., 2] = c
+    return out
 
 
 _ARITH_ERRORS = (ValueError, ZeroDivisionError, OverflowError)
