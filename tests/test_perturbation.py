@@ -124,6 +124,10 @@ def test_fast_zeroth_order_rates_equal_the_vehicle_model_bit_for_bit():
         for r, x in zip((ref[1], ref[2]), got):
             np.testing.assert_array_equal(np.real(x), np.real(r))
             np.testing.assert_array_equal(np.imag(x), np.imag(r))
+        got = pt._zeroth_wind_rates(h, v, g, m, a, n, D, limit=True)  # the full data standing for its limit
+        for r, x in zip((ref[1], ref[2]), got):
+            np.testing.assert_array_equal(np.real(x), np.real(r))
+            np.testing.assert_array_equal(np.imag(x), np.imag(r))
     # with a switch on the model itself is used
     W = Z.replace(atmosphere=True)
     ref = model.equations_of_motion(H, V, G, M, A, NE, W)

@@ -152,13 +152,12 @@ class _IntegrandContext:
     kw: dict
     body: bool
     data: VehicleData
-    zeroth_data: VehicleData
+    zeroth_data: Optional[VehicleData]  # None: data.vacuum_flat_earth() (perturbation_wind's default)
 
     @classmethod
     def at(cls, t_s, data: VehicleData, pulses: Optional[PulseSchedule], zeroth_data=None) -> "_IntegrandContext":
         kw = {} if pulses is None else pulses.kwargs(t_s)
-        return cls(engines_at(t_s, data), kw, pulses is not None and pulses.frame == "body", data,
-                   data.vacuum_flat_earth() if zeroth_data is None else zeroth_data)
+        return cls(engines_at(t_s, data), kw, pulses is not None and pulses.frame == "body", data, zeroth_data)
 
     def take(self, sl) -> "_IntegrandContext":
         """The context at a subset (slice or index array) of its times."""

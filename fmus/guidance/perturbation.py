@@ -116,14 +116,18 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
         (eps g_V ft/s^2, eps g_gamma rad/s).
     """
     full = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data)
+    # The vacuum, flat-Earth limit keeps data's thrust and g_s: without zeroth_data, data itself
+    # stands for its limit (no copy of the data).
     zero = _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
-                              data.vacuum_flat_earth() if zeroth_data is None else zeroth_data)
+                              data if zeroth_data is None else zeroth_data, limit=zeroth_data is None)
     pV, pg = _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf)
     return full[1] - zero[0] - pV, full[2] - zero[1] - pg
 
 
-def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth: VehicleData):
-    """(dV/dt, dgamma/dt) of :func:`fmus.vehicle.model.equations_of_motion` with ``zeroth`` data.
+def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth: VehicleData,
+                       limit: bool = False):
+    """(dV/dt, dgamma/dt) of :func:`fmus.vehicle.model.equations_of_motion` with ``zeroth`` data
+    (``limit``: with ``zeroth.vacuum_flat_earth()``, which has the same thrust and g_s).
 
     With every perturbation switch off (the vacuum, flat-Earth limit: the one the guidance uses)
     the model's terms that vanish are dropped: D = L = 0, g = g_s, no back-pressure loss, no V/r,
@@ -132,7 +136,7 @@ def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, ze
     the bit (tests/test_perturbation.py checks it, real and complex step); otherwise the model is
     called.
     """
-    if zeroth.atmosphere or zeroth.back_pressure or zeroth.spherical_earth:
+    if not limit and (zeroth.atmosphere or zeroth.back_pressure or zeroth.spherical_earth):
         r = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth)
         return r[1], r[2]
     T = n_engines * zeroth.thrust_vac_per_engine_lbf  # Sec. 3.2 without n p A_e
@@ -199,15 +203,25 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
 
 
 def aerodynamic_force_components(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike,
-                                 alpha_rad: ArrayLike, data: VehicleData) -> dict[str, np.ndarray]:
+                                 alpha_rad: ArrayLike, data: VehicleData,
+                                 frame: Optional[str] = None) -> dict[str, np.ndarray]:
     """Aerodynamic force of the full model in the pulse frames, lbf. Eqs. (6.6), (8.37)-(8.38).
 
     Returns ``A_x = -D cos g - L sin g`` and ``A_z = D sin g - L cos g`` (local
     horizon, z down), and ``A_A = -D cos a + L sin a``, ``A_N = D sin a + L cos a``
     (body axes, Eq. 6.14's convention), as a dict with keys ``A_x_lbf``,
-    ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf``, ``L_lbf``, ``D_lbf``.
+    ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf``, ``L_lbf``, ``D_lbf``; with ``frame`` = ``"local"``
+    or ``"body"`` only that frame's two components (the same values).
     """
     L, D = model.aero_forces_lbf(h_ft, V_ft_s, alpha_rad, data)
+    if frame == "local":  # the two local-horizon components only (the averages of one frame)
+        sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
+        return {"A_x_lbf": -D * cg - L * sg, "A_z_lbf": D * sg - L * cg}  # Eq. (6.6)
+    if frame == "body":
+        sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
+        return {"A_A_lbf": -D * ca + L * sa, "A_N_lbf": D * sa + L * ca}
+    if frame is not None:
+        raise ValueError(f"aerodynamic_force_components: frame = {frame!r}: expected 'local', 'body' or None")
     sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
     sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
     return {

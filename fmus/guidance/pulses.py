@@ -147,7 +147,7 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
     n = len(rules[0][0])
     p_all = path(np.concatenate([t for t, _ in rules]))
     f_all = aerodynamic_force_components(p_all["h_ft"], p_all["V_ft_s"], p_all["gamma_rad"], p_all["alpha_rad"],
-                                         data)
+                                         data, frame=frame)
     for i, ((a, b), (t, w)) in enumerate(zip(spans, rules)):
         sl = slice(i * n, (i + 1) * n)
         f = {k1: f_all[k1][sl], k2: f_all[k2][sl]}
