@@ -151,3 +151,81 @@ def test_table_7_1_rows_beside_the_report(flights, order, t_f, weight):
     f = flights[order]
     assert f.t_f_s == pytest.approx(t_f, abs=0.1)
     assert f.weight_f_lb == pytest.approx(weight, rel=1e-3)
+
+
+# ----------------------------------------------------------------------
+# The fast paths against their references (issue 12)
+
+def _reference_correction(path, data, V0, g0, dp_dx, pulses, n_nodes=fo.DEFAULT_NODES):
+    """P1 and P1x as the correction computed them before the passes were merged: three calls of the
+    public integrand_cartesian (real at the nodes, complex step at the nodes, real at t_f)."""
+    from fmus.guidance.pulses import arc_nodes
+    t, wq = arc_nodes(path.arcs, n_nodes)
+    st, d_u, d_w, d_h = path.partials(t)
+    lu, lw, m = np.full_like(t, path.c_u), path.lambda_w(t), path.mass_slug(t)
+    args = [st.h_ft, st.u_ft_s, st.w_ft_s, lu, lw]
+    F = np.real(fo.integrand_cartesian(t, *args, m, data, pulses))
+    eye = 1j * fo._CS * np.eye(5).reshape(5, 5, 1)
+    z = [np.broadcast_to(a, (5, t.size)) + eye[:, j] for j, a in enumerate(args)]
+    grad = np.imag(fo.integrand_cartesian(t, *z, m, data, pulses)) / fo._CS
+    dx0 = fo.initial_state_partials(V0, g0)
+    s = (t - path.t0_s)[:, None]
+    du = dx0[0][None, :] + d_u @ dp_dx[:3]
+    dw = dx0[1][None, :] + d_w @ dp_dx[:3]
+    dh = -s * dx0[1][None, :] + d_h @ dp_dx[:3]
+    dF = (grad[0][:, None] * dh + grad[1][:, None] * du + grad[2][:, None] * dw
+          + grad[3][:, None] * dp_dx[1][None, :] + grad[4][:, None] * (dp_dx[2][None, :] + s * dp_dx[0][None, :]))
+    tf = np.array([path.t_f_s])
+    sf = path.states(tf)
+    Ff = float(np.real(fo.integrand_cartesian(tf, sf.h_ft, sf.u_ft_s, sf.w_ft_s, np.array([path.c_u]),
+                                              path.lambda_w(tf), path.mass_slug(tf), data, pulses))[0])
+    return float(np.sum(wq * F)), np.sum(wq[:, None] * dF, axis=0) + Ff * dp_dx[3]
+
+
+@pytest.mark.parametrize("frame", ["vacuum", "local", "body"])
+def test_merged_quadrature_passes_equal_the_three_call_reference(at35, frame):
+    """first_order_correction (one real pass over the nodes and t_f, one complex-step pass) gives the
+    P1 and P1x of three separate integrand_cartesian calls, to 1e-12 relative."""
+    from fmus.guidance import pulses as pu
+    st = at35.state
+    if frame == "vacuum":
+        sol, sched = at35, None
+    elif frame == "local":
+        sol, sched = pu.solve_with_pulses(st, TARGETS, D, at35)
+    else:
+        sol, sched = pu.solve_with_body_pulses(st, TARGETS, D, at35)
+    assert sol.converged, sol.message
+    dp = fo.constant_sensitivities(sol)
+    got = fo.first_order_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, dp, pulses=sched)
+    P1, P1x = _reference_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, dp, sched)
+    assert got.P1_s == pytest.approx(P1, rel=1e-12, abs=0.0)
+    np.testing.assert_allclose(got.P1x, P1x, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("order", ["first", "first_pulse", "first_pulse_body"])
+def test_warm_start_predictor_gives_the_same_multipliers_in_fewer_iterations(order):
+    """Along a closed loop the extrapolated warm starts of the vacuum and pulse BVPs converge to the
+    multipliers of the plain warm start (the last solution) within 1e-9, with fewer Newton iterations."""
+    from fmus.guidance.law import GuidanceLaw
+    from fmus.vehicle import integrate, model
+
+    fast, ref = GuidanceLaw(order=order, data=D), GuidanceLaw(order=order, data=D)
+    ref.strategy.PREDICTOR_DEGREE = 0
+    s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
+                                model.mass_from_weight_slug(3021107.44, D), D)
+    its = {"fast": 0, "ref": 0}
+    worst = 0.0
+    for k in range(24):
+        a = fast.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+        b = ref.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+        assert a.status_name == b.status_name == "converged"
+        if k > 0:
+            its["fast"] += a.iterations
+            its["ref"] += b.iterations
+        for x, y in ((a.lambda_V, b.lambda_V), (a.lambda_gamma, b.lambda_gamma), (a.t_f_pred_s, b.t_f_pred_s)):
+            assert x == pytest.approx(y, rel=1e-9)
+            worst = max(worst, abs(x - y) / abs(y))
+        assert a.alpha_rad == pytest.approx(b.alpha_rad, abs=1e-9)
+        s = integrate.step(s, (D.t_stage_s - 35.0) / 18 if k < 18 else 1.0, b.alpha_rad, D).state  # across staging
+    assert its["fast"] < its["ref"], its
+    print(f"{order}: worst relative difference {worst:.1e}, Newton iterations {its}")

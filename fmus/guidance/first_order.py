@@ -354,7 +354,8 @@ class FirstOrderStrategy:
 
     #: Converged solutions kept for the warm-start predictor (:func:`fmus.guidance.bvp.extrapolate`).
     HISTORY = 4
-    #: Degree of the warm-start predictor (as :class:`fmus.guidance.strategy.ZerothOrderStrategy`).
+    #: Degree of the warm-start predictor (as :class:`fmus.guidance.strategy.ZerothOrderStrategy`);
+    #: 0: warm starts from the last solution only.
     PREDICTOR_DEGREE = 3
 
     def __init__(self, n_nodes: int = DEFAULT_NODES, pulses_per_stage: int = 1, pulse_nodes: int = 48,
@@ -388,7 +389,7 @@ class FirstOrderStrategy:
         more solutions), then ``last``; None without ``last`` (cold start)."""
         if last is None:
             return None
-        if len(history) > 1:
+        if len(history) > 1 and self.PREDICTOR_DEGREE > 0:
             pred = bvp.extrapolate(history, t0_s, self.PREDICTOR_DEGREE)
             if pred is not None:
                 return [pred, last]
