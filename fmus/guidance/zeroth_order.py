@@ -780,12 +780,21 @@ class ZerothOrderPath:
 
     def __getattr__(self, name: str):
         """The per-arc numpy arrays (``_t_start``, ``_u_s``, ``_pu_s``, ...), built from the lists on first use."""
-        lists = self.__dict__.get("_lists")
+        d = self.__dict__
+        lists = d.get("_lists")
         if lists is None or name not in lists:
             raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
-        value = np.array(lists[name])
-        self.__dict__[name] = value
-        return value
+        # Every array not built yet in one numpy call per shape (an evaluation uses most of them):
+        # the per-arc scalars as the rows of one (k, n_arcs) array, the partials as one (k, n_arcs, 3).
+        todo = [k for k in lists if k not in d]
+        flat = [k for k in todo if not (lists[k] and isinstance(lists[k][0], tuple))]
+        rows = [k for k in todo if k not in flat]
+        for names in (flat, rows):
+            if names:
+                block = np.array([lists[k] for k in names], dtype=float)
+                for k, v in zip(names, block):
+                    d[k] = v
+        return d[name]
 
     def _chain(self) -> None:
         """Arc-start states and their partials in (lambda_h, C_u, C_w), vectorised over arcs."""
