@@ -322,8 +322,7 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
     zz = z.at(state.t0_s).vector() if isinstance(z, Unknowns) else np.asarray(z, dtype=float)
     path = _path(zz, state, data, pulses)
     lh, cu = path.lambda_h, path.c_u
-    s, du, dw, dh = path.terminal()
-    u_f, w_f, h_f = float(s.u_ft_s), float(s.w_ft_s), float(s.h_ft)
+    u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()
     H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29)
     r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
     if not jacobian:

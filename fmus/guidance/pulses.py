@@ -282,11 +282,9 @@ def _body_residual(z, state, targets, data, schedule, jacobian=True):
     arcs = body_arcs(state.t0_s, state.m0_slug, float(z[3]), data, schedule, state.stage)
     path = ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
                            float(z[2]), data.g_s_ft_s2)
-    s, du, dw, dh = path.terminal()  # the state at t_f and its partials from the chained arcs
-    w_f = float(s.w_ft_s)
+    u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()  # the state at t_f and its partials
     H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29) with T~
-    r = np.array([float(s.h_ft) - targets.h_f_ft, float(s.u_ft_s) - targets.u_f_ft_s,
-                  w_f - targets.w_f_ft_s, H_f + 1.0])
+    r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
     lh, cu = path.lambda_h, path.c_u
     last = path.arcs[-1]
     m_f = path.m_f_slug

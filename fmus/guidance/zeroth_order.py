@@ -758,12 +758,10 @@ class ZerothOrderPath:
             pu_s.append(tuple(pu))
             pw_s.append(tuple(pw))
             ph_s.append(tuple(ph))
-            if i == n - 1:
-                self._terminal = (ArcState(np.asarray(ui + du), np.asarray(wi + dw),
-                                           np.asarray(h_s[-1] + dh - wi * ta), np.asarray(x_s[-1] + dx + ui * ta)),
-                                  np.array([pu[j] + gu[j] for j in range(3)]),
-                                  np.array([pw[j] + gw[j] for j in range(3)]),
-                                  np.array([ph[j] + gh[j] - ta * pw[j] for j in range(3)]))
+            if i == n - 1:  # floats; terminal() builds the arrays on demand
+                self._tf = (ui + du, wi + dw, h_s[-1] + dh - wi * ta, x_s[-1] + dx + ui * ta,
+                            tuple(pu[j] + gu[j] for j in range(3)), tuple(pw[j] + gw[j] for j in range(3)),
+                            tuple(ph[j] + gh[j] - ta * pw[j] for j in range(3)))
                 break
             su, sw = su + du, sw + dw
             sh, sx = sh + (dh - wi * ta), sx + (dx + ui * ta)
@@ -772,7 +770,7 @@ class ZerothOrderPath:
             pw = [pw[j] + gw[j] for j in range(3)]
         vals = (*u_s, *w_s, *h_s, *x_s)
         if not all(math.isfinite(v) for v in vals) or not all(
-                math.isfinite(v) for v in self._terminal[1]) or not all(math.isfinite(v) for v in self._terminal[2]):
+                math.isfinite(v) for v in self._tf[4]) or not all(math.isfinite(v) for v in self._tf[5]):
             raise ValueError("non-finite arc value")
         self._lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
                             "_ph_s": ph_s})
@@ -824,22 +822,35 @@ class ZerothOrderPath:
                                    np.asarray(h_s[-1] + dh[-1] - w_s[-1] * tau[-1]),
                                    np.asarray(x_s[-1] + dx[-1] + u_s[-1] * tau[-1])),
                           pu_s[-1] + gu[-1], pw_s[-1] + gw[-1], ph_s[-1] + gh[-1] - tau[-1] * pw_s[-1])
+        st, pu, pw, ph = self._terminal
+        self._tf = (float(st.u_ft_s), float(st.w_ft_s), float(st.h_ft), float(st.x_ft),
+                    tuple(float(v) for v in pu), tuple(float(v) for v in pw), tuple(float(v) for v in ph))
         self.n_arcs = n
 
     def terminal(self) -> tuple[ArcState, np.ndarray, np.ndarray, np.ndarray]:
         """State at t_f and d(u, w, h)/d(lambda_h, C_u, C_w) there (as :meth:`partials` at t_f, no new evaluation)."""
-        return self._terminal
+        t = self.__dict__.get("_terminal")
+        if t is None:
+            u, w, h, x, pu, pw, ph = self._tf
+            t = (ArcState(np.asarray(u), np.asarray(w), np.asarray(h), np.asarray(x)),
+                 np.array(pu), np.array(pw), np.array(ph))
+            self.__dict__["_terminal"] = t
+        return t
+
+    def terminal_floats(self) -> tuple:
+        """:meth:`terminal` as floats: (u_f, w_f, h_f, X_f, du_f, dw_f, dh_f), the partials as 3-tuples."""
+        return self._tf
 
     def terminal_rates(self) -> tuple[float, float, float, float]:
         """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s (:func:`burn_arc_rates`, in floats)."""
-        s = self._terminal[0]
+        u_f, w_f = self._tf[0], self._tf[1]
         last = self.arcs[-1]
         lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
         m = self.m_f_slug
         rho = math.hypot(self.c_u, lw)
         u_dot = (-last.thrust_lbf * self.c_u / rho + last.ax_lbf) / m  # Eq. (4.20)
         w_dot = (-last.thrust_lbf * lw / rho + last.az_lbf) / m + self.g_s_ft_s2  # Eq. (4.21)
-        return u_dot, w_dot, -float(s.w_ft_s), float(s.u_ft_s)  # (4.19), (4.18)
+        return u_dot, w_dot, -w_f, u_f  # (4.19), (4.18)
 
     def terminal_hamiltonian(self, w_ft_s: float, multipliers: Optional[tuple[float, float, float]] = None) -> float:
         """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29).
@@ -885,8 +896,10 @@ class ZerothOrderPath:
         else:
             new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
         new._lists = lists
-        st, pu, pw, ph = self._terminal
-        new._terminal = (st, pu / kappa, pw / kappa, ph / kappa)
+        u, w, h, x, pu, pw, ph = self._tf
+        new._tf = (u, w, h, x, tuple(v / kappa for v in pu), tuple(v / kappa for v in pw),
+                   tuple(v / kappa for v in ph))
+        new.__dict__.pop("_terminal", None)
         return new
 
     def _index(self, t: np.ndarray) -> np.ndarray:
