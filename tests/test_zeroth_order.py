@@ -363,3 +363,32 @@ def test_terminal_state_and_partials_equal_the_evaluation_at_t_f():
     for a, b in ((du, du2), (dw, dw2), (dh, dh2)):
         np.testing.assert_allclose(a, b, rtol=1e-11)
     np.testing.assert_allclose(p.terminal_rates(), [float(x) for x in p.rates(np.array(p.t_f_s))], rtol=1e-12)
+
+
+def test_arc_helpers_fast_paths_equal_the_vectorised_reference_bit_for_bit():
+    """_log_ratio_and_l (the small-arc series only where |e| < 1e-2, in floats for a few nodes) and
+    _asinh_over (no selection when nothing is small) give the values of the all-element formulas."""
+    rng = np.random.default_rng(12)
+
+    def log_ratio_ref(m0, m):
+        e = (m0 - m) / m0
+        small = np.abs(e) < 1e-2
+        direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
+        series, p = np.zeros_like(e), e * e
+        for n in range(2, 12):
+            series, p = series + p / (n * (n - 1)), p * e
+        return -np.log1p(-e), m0 * np.where(small, series, direct)
+
+    for k in range(100):
+        n = int(rng.integers(1, 120))
+        m0 = rng.uniform(3e4, 1e5, n)
+        m = m0 * (1.0 - rng.uniform(0.0, 0.3, n) * (rng.uniform(0.0, 1.0, n) < 0.5) - rng.uniform(0.0, 0.012, n))
+        for got, ref in zip(zo._log_ratio_and_l(m0, m), log_ratio_ref(m0, m)):
+            np.testing.assert_array_equal(got, ref)
+        z = rng.uniform(-1e-3, 1e-3, n) * rng.choice([1e-3, 1.0, 100.0], n)
+        small, z2 = np.abs(z) < 1e-4, z * z
+        ref = np.where(small, 1.0 - z2 / 6.0 + 0.075 * z2 * z2, np.arcsinh(np.where(small, 1.0, z)) / np.where(small, 1.0, z))
+        np.testing.assert_array_equal(zo._asinh_over(z), ref)
+    for m in (8.99e4, 5e4):  # 0-d
+        np.testing.assert_array_equal(zo._log_ratio_and_l(np.array(9e4), np.array(m))[1],
+                                      log_ratio_ref(np.array(9e4), np.array(m))[1])

@@ -91,6 +91,8 @@ def _asinh_over(z: np.ndarray) -> np.ndarray:
     """asinh(z)/z, 1 at z = 0 (series for |z| < 1e-4)."""
     z = np.asarray(z, dtype=float)
     small = np.abs(z) < 1e-4
+    if not small.any():  # the common case: the quotient everywhere (the same values as below)
+        return np.arcsinh(z) / z
     zs = np.where(small, 1.0, z)
     z2 = z * z
     return np.where(small, 1.0 - z2 / 6.0 + 0.075 * z2 * z2, np.arcsinh(zs) / zs)
@@ -158,18 +160,35 @@ def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
         return lnr, m0 * direct
     # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1)), summed where |e| is small only
     # (elementwise: the same values as the sum over every element, then selected).
-    es = e[small] if e.ndim else e
-    series = np.zeros_like(es)
-    p = es * es
+    if e.ndim == 0:
+        out = _l_series(float(e))
+    else:
+        out = np.array(direct, dtype=float, copy=True)
+        idx = np.flatnonzero(small)
+        if idx.size <= 8:  # a few nodes near an arc start: the series in floats (the same operations)
+            flat = out.reshape(-1)
+            ef = e.reshape(-1)
+            for j in idx.tolist():
+                flat[j] = _l_series(float(ef[j]))
+        else:
+            es = e[small]
+            series = np.zeros_like(es)
+            p = es * es
+            for n in range(2, 12):
+                series = series + p / (n * (n - 1))
+                p = p * es
+            out[small] = series
+    return lnr, m0 * out
+
+
+def _l_series(e: float) -> float:
+    """sum_{n=2}^{11} e^n / (n (n - 1)) for one float (the loop of :func:`_log_ratio_and_l`)."""
+    series = 0.0
+    p = e * e
     for n in range(2, 12):
         series = series + p / (n * (n - 1))
-        p = p * es
-    if e.ndim:
-        out = np.array(direct, dtype=float, copy=True)
-        out[small] = series
-    else:
-        out = series
-    return lnr, m0 * out
+        p = p * e
+    return series
 
 
 # ----------------------------------------------------------------------
