@@ -109,3 +109,30 @@ def test_second_order_strategy_rejects_bad_options():
         SecondOrderPulseStrategy(truncation="sometimes")
     with pytest.raises(ValueError, match="r_lo"):
         SecondOrderPulseStrategy(r_lo=0.8, r_hi=0.4)
+
+
+@pytest.mark.parametrize("t_s", [35.0, 100.0, 200.0])
+def test_nested_corrections_in_one_pass_equal_the_node_by_node_reference(t_s):
+    """second_order_P2's nested first-order corrections, all nodes in one vectorised pass
+    (experimental._nodes_P1x, first_order.first_order_P1x_batch), against _node_P1x one node at a
+    time (first_order_correction on each tail path): the same P1x to 1e-12 relative."""
+    from fmus.guidance import experimental as ex
+    from fmus.guidance.pulses import arc_nodes
+    from fmus.vehicle import integrate
+
+    law = GuidanceLaw(order="first_pulse", data=DATA)
+    s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
+                                model.mass_from_weight_slug(3021107.44, DATA), DATA)
+    while s.t_s < t_s - 1e-9:  # fly the report's closed loop to t_s (staging on the grid)
+        o = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+        dt = min(5.0, t_s - s.t_s, DATA.t_stage_s - s.t_s if s.t_s < DATA.t_stage_s else 5.0)
+        s = integrate.step(s, dt, o.alpha_rad, DATA).state
+    o = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+    sol, sched = o.solution, law.strategy.last_pulses
+    t, _ = arc_nodes(sol.path.arcs, 4)
+    ev = sol.evaluate(t)
+    ats = [(float(ev.h_ft[k]), float(ev.V_ft_s[k]), float(ev.gamma_rad[k]), float(ev.m_slug[k]))
+           for k in range(t.size)]
+    ref = np.array([ex._node_P1x(sol, float(t[k]), law.targets, DATA, sched, 6, at=ats[k]) for k in range(t.size)])
+    got = ex._nodes_P1x(sol, t, ats, law.targets, DATA, sched, 6)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)

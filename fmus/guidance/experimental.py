@@ -43,7 +43,7 @@ import numpy as np
 from fmus.guidance import bvp
 from fmus.guidance.bvp import BVPResult, BVPState, Targets
 from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, first_order_correction,
-                                       initial_state_partials)
+                                       first_order_P1x_batch, initial_state_partials)
 from fmus.guidance.perturbation import engines_at, first_order_integrand, perturbation_wind
 from fmus.guidance.pulses import PulseSchedule, arc_nodes, to_bvp_pulses
 from fmus.vehicle.model import VehicleData
@@ -101,6 +101,26 @@ def _node_P1x(sol: BVPResult, t_s: float, targets: Targets, data: VehicleData,
     return first_order_correction(path, data, V, g, dp_dx, pulses=schedule, n_nodes=n_nodes).P1x
 
 
+def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: VehicleData,
+               schedule: Optional[PulseSchedule], n_nodes: int) -> np.ndarray:
+    """:func:`_node_P1x` at every time of ``t_s`` (``ats[k]``: h, V, gamma, m there), the nested
+    corrections in one vectorised pass (:func:`fmus.guidance.first_order.first_order_P1x_batch`);
+    (N, 2)."""
+    arc_p = to_bvp_pulses(schedule) if schedule is not None else None
+    paths, dps, Vs, gs = [], [], [], []
+    for tk, (h, V, g, m) in zip(t_s, ats):
+        tk = float(tk)
+        st = BVPState(tk, h, V, g, m, 1 if tk < data.t_stage_s else 2)
+        z = sol.unknowns().at(tk)
+        _, J, path = bvp.residual_and_jacobian(z, st, targets, data, pulses=arc_p)
+        drdx = np.array([[1.0, 0.0, -(z.t_f_s - tk)], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -z.lambda_h]])
+        dps.append((-np.linalg.solve(J, drdx))[:, 1:3] @ initial_state_partials(V, g))  # Eq. (5.31), (5.28)
+        paths.append(path)
+        Vs.append(V)
+        gs.append(g)
+    return first_order_P1x_batch(paths, data, Vs, gs, dps, pulses=schedule, n_nodes=n_nodes)
+
+
 def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
                     n_nodes: int = 8, inner_nodes: int = 12) -> SecondOrderResult:
     """eps^2 P2 = int [P1x g0 - 1/2 H0_uu u1^2] dtau along sol's zeroth-order path (R2 from Eq. 2.11).
@@ -126,8 +146,8 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
     lV, lg = np.asarray(s.lambda_V, dtype=float), np.asarray(s.lambda_gamma, dtype=float)
     n = engines_at(t, data)
     kw = schedule.kwargs(t) if schedule is not None else {}
-    P1x = np.array([_node_P1x(sol, float(t[k]), targets, data, schedule, inner_nodes,
-                              at=(float(h[k]), float(V[k]), float(g[k]), float(m[k]))) for k in range(t.size)])  # (N, 2)
+    P1x = _nodes_P1x(sol, t, [(float(h[k]), float(V[k]), float(g[k]), float(m[k])) for k in range(t.size)],
+                     targets, data, schedule, inner_nodes)  # (N, 2): _node_P1x at every node, one pass
     gV, gg = perturbation_wind(h, V, g, m, a, n, data, **kw)  # eps g0, Eq. (6.12)
     T = n * data.thrust_vac_per_engine_lbf
     f_a = np.stack([-T * np.sin(a) / m, T * np.cos(a) / (m * V)], axis=1)  # d f0/d alpha (vacuum)

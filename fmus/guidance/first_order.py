@@ -306,6 +306,69 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 
+def first_order_P1x_batch(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
+                          pulses: Optional[PulseSchedule] = None, n_nodes: int = DEFAULT_NODES) -> np.ndarray:
+    """eps P1x of :func:`first_order_correction` for several paths in one vectorised pass.
+
+    ``paths[k]`` starts at (``V0_ft_s[k]``, ``gamma0_rad[k]``) with the sensitivities
+    ``dp_dx[k]`` (4, 2); all carry the same ``pulses``. The nodes, partials and integrands of
+    every path are evaluated together (one arc evaluation, one real and one complex-step
+    integrand pass instead of one of each per path): for the nested corrections of
+    :mod:`fmus.guidance.experimental`. Equal to the paths one at a time up to the order of a few
+    sums (tests/test_first_order.py: 1e-12). Returns an array (K, 2).
+
+    Raises
+    ------
+    ValueError
+        As :func:`first_order_correction` (u <= 0 or lambda_u >= 0 on a path).
+    """
+    from fmus.guidance.zeroth_order import batch_partials
+
+    K = len(paths)
+    dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
+    nodes = [arc_nodes(p.arcs, n_nodes) for p in paths]
+    nq = [len(t) for t, _ in nodes]
+    Nq = sum(nq)
+    # Each path's quadrature nodes and t_f in one evaluation of the arcs, reordered to every path's
+    # nodes first, then every path's t_f.
+    st, d_u, d_w, d_h, lw, m, own = batch_partials(paths, [np.append(t, p.t_f_s) for (t, _), p in zip(nodes, paths)])
+    starts = np.cumsum([0] + [n + 1 for n in nq])
+    order = np.concatenate([np.arange(starts[k], starts[k + 1] - 1) for k in range(K)] + [starts[1:] - 1])
+    st = type(st)(st.u_ft_s[order], st.w_ft_s[order], st.h_ft[order], st.x_ft[order])
+    d_u, d_w, d_h, lw, m, own = d_u[order], d_w[order], d_h[order], lw[order], m[order], own[order]
+    t_all = np.concatenate([t for t, _ in nodes] + [np.array([p.t_f_s]) for p in paths])
+    wq = np.concatenate([w for _, w in nodes])
+    lu = np.array([p.c_u for p in paths])[own]
+    q = slice(0, Nq)
+    _check_path(st.u_ft_s[q], lu[q], "quadrature nodes")
+    ctx = _IntegrandContext.at(t_all, data, pulses)
+    F_all = np.real(_integrand(ctx, st.h_ft, st.u_ft_s, st.w_ft_s, lu, lw, m))
+    _, grad = _integrand_gradient(t_all[q], st.h_ft[q], st.u_ft_s[q], st.w_ft_s[q], lu[q], lw[q], m[q], data,
+                                  pulses, ctx=ctx.take(q), F=F_all[q])
+    oq = own[q]
+    V0 = np.asarray(V0_ft_s, dtype=float).reshape(K)
+    g0 = np.asarray(gamma0_rad, dtype=float).reshape(K)
+    dx0 = np.stack([initial_state_partials(float(v), float(g)) for v, g in zip(V0, g0)])[oq]  # (Nq, 2, 2)
+    dpe = dp[oq]  # (Nq, 4, 2)
+    t0 = np.array([p.t0_s for p in paths])[oq]
+    s = (t_all[q] - t0)[:, None]
+    dp3 = dpe[:, :3, :]
+    du = dx0[:, 0, :] + np.einsum("ni,nij->nj", d_u[q], dp3)
+    dw = dx0[:, 1, :] + np.einsum("ni,nij->nj", d_w[q], dp3)
+    dh = -s * dx0[:, 1, :] + np.einsum("ni,nij->nj", d_h[q], dp3)
+    dlu = dpe[:, 1, :]
+    dlw = dpe[:, 2, :] + s * dpe[:, 0, :]
+    dF = (grad[0][:, None] * dh + grad[1][:, None] * du + grad[2][:, None] * dw
+          + grad[3][:, None] * dlu + grad[4][:, None] * dlw)  # (Nq, 2)
+    out = np.empty((K, 2))
+    a = 0
+    for k in range(K):  # Eq. (2.39) per path, + F(t_f) dt_f/dx (6.13)
+        b = a + nq[k]
+        out[k] = np.sum(wq[a:b, None] * dF[a:b], axis=0) + float(F_all[Nq + k]) * dp[k, 3]
+        a = b
+    return out
+
+
 def first_order_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional[PulseSchedule] = None,
                          n_nodes: int = DEFAULT_NODES) -> FirstOrderResult:
     """:func:`first_order_correction` on a converged G0 BVP solution (path, state and sensitivities).

@@ -1042,3 +1042,61 @@ class ZerothOrderPath:
     def final_state(self) -> ArcState:
         """u, w, h, X at t_f."""
         return self.states(np.array(self.t_f_s))
+
+
+def batch_partials(paths: Sequence["ZerothOrderPath"], t_s: Sequence[np.ndarray]):
+    """:meth:`ZerothOrderPath.partials` of several paths, each at its own times, in one vectorised
+    evaluation of the arcs (the same operations element by element as the paths one at a time).
+
+    Parameters
+    ----------
+    paths : sequence of ZerothOrderPath
+        Paths with the same gravity ``g_s_ft_s2``.
+    t_s : sequence of ndarray
+        ``t_s[k]``: the times of ``paths[k]`` (1-D).
+
+    Returns
+    -------
+    state : ArcState
+        u, w, h, X at the concatenated times.
+    d_u, d_w, d_h : ndarray, shape (N, 3)
+        As :meth:`ZerothOrderPath.partials`, rows in the order of the concatenated times.
+    lambda_w, m_slug : ndarray, shape (N,)
+        lambda_w(t) and the mass of each path at its times.
+    owner : ndarray of int, shape (N,)
+        Index of the path of each row.
+    """
+    g = {float(p.g_s_ft_s2) for p in paths}
+    if len(g) != 1:
+        raise ValueError(f"batch_partials: the paths have different g_s_ft_s2 {sorted(g)!r}")
+    names = ("_m_start", "_flow", "_thrust", "_t_start", "_l0", "_u_s", "_w_s", "_h_s", "_x_s", "_ax", "_az")
+    cols = {k: [] for k in names + ("_pu_s", "_pw_s", "_ph_s")}
+    gi, owner, times = [], [], []
+    off = 0
+    for k, (p, t) in enumerate(zip(paths, t_s)):
+        t = np.asarray(t, dtype=float)
+        gi.append(p._index(t) + off)
+        owner.append(np.full(t.shape, k))
+        times.append(t)
+        for name in cols:
+            cols[name].append(getattr(p, name))
+        off += len(p.arcs)
+    i = np.concatenate(gi)
+    own = np.concatenate(owner)
+    t = np.concatenate(times)
+    a = {k: np.concatenate(v)[i] for k, v in cols.items()}
+    lh = np.array([p.lambda_h for p in paths])[own]
+    cu = np.array([p.c_u for p in paths])[own]
+    cw = np.array([p.c_w for p in paths])[own]
+    t0 = np.array([p.t0_s for p in paths])[own]
+    m = a["_m_start"] - a["_flow"] * (t - a["_t_start"])
+    p = burn_arc_partials(m, m0_slug=a["_m_start"], thrust_lbf=a["_thrust"], mass_flow_slug_s=a["_flow"],
+                          lambda_h=lh, c_u=cu, lambda_w0=a["_l0"], u0_ft_s=a["_u_s"], w0_ft_s=a["_w_s"],
+                          h0_ft=a["_h_s"], x0_ft=a["_x_s"], g_s_ft_s2=g.pop(), ax_lbf=a["_ax"], az_lbf=a["_az"])
+    dt = (a["_t_start"] - t0)[..., None]
+    conv = lambda d: np.stack([d[..., 0] + dt[..., 0] * d[..., 2], d[..., 1], d[..., 2]], axis=-1)  # noqa: E731
+    tau = (t - a["_t_start"])[..., None]
+    d_u = a["_pu_s"] + conv(p.d_u)
+    d_w = a["_pw_s"] + conv(p.d_w)
+    d_h = a["_ph_s"] - tau * a["_pw_s"] + conv(p.d_h)
+    return p.state, d_u, d_w, d_h, cw + lh * (t - t0), m, own
