@@ -60,7 +60,6 @@ No module-level mutable state.
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
@@ -900,7 +899,8 @@ class ZerothOrderPath:
         """
         if not (math.isfinite(kappa) and kappa > 0.0):
             raise ValueError(f"rescaled: kappa = {kappa!r} must be finite and > 0")
-        new = copy.copy(self)
+        new = object.__new__(type(self))  # copy.copy without its reduce protocol
+        new.__dict__.update(self.__dict__)
         new.lambda_h, new.c_u, new.c_w = kappa * self.lambda_h, kappa * self.c_u, kappa * self.c_w
         lists = dict(self.__dict__.get("_lists", {}))
         for name in ("_l0", "_pu_s", "_pw_s", "_ph_s"):
@@ -911,13 +911,13 @@ class ZerothOrderPath:
             new._l0 = kappa * self._l0
         if "_pu_s" in lists:
             for name in ("_pu_s", "_pw_s", "_ph_s"):
-                lists[name] = [tuple(v / kappa for v in row) for row in lists[name]]
+                lists[name] = [(a / kappa, b / kappa, c / kappa) for a, b, c in lists[name]]
         else:
             new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
         new._lists = lists
         u, w, h, x, pu, pw, ph = self._tf
-        new._tf = (u, w, h, x, tuple(v / kappa for v in pu), tuple(v / kappa for v in pw),
-                   tuple(v / kappa for v in ph))
+        new._tf = (u, w, h, x, (pu[0] / kappa, pu[1] / kappa, pu[2] / kappa),
+                   (pw[0] / kappa, pw[1] / kappa, pw[2] / kappa), (ph[0] / kappa, ph[1] / kappa, ph[2] / kappa))
         new.__dict__.pop("_terminal", None)
         return new
 
