@@ -679,11 +679,15 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
     zeta = [_lagrange_floats(s_hist, [z[j] for z in zs], s_new) for j in range(3)] + [t_f]
     if not all(math.isfinite(v) for v in zeta) or abs(zeta[2]) >= 0.5 * math.pi:
         return None
-    try:
-        z, _ = _from_angles(zeta, t0_s)
+    try:  # the z part of _from_angles (the same operations, no Jacobian matrix)
+        s_, a, b, tf = zeta
+        rho = math.exp(s_)
+        ca, sa, tb = math.cos(a), math.sin(a), math.tan(b)
+        lh = rho * (ca * tb - sa) / (tf - t0_s)
+        cu, cw = -rho * ca, rho * sa
     except (ValueError, ZeroDivisionError, OverflowError):
         return None
-    return Unknowns(float(z[0]), float(z[1]), float(z[2]), float(z[3]), float(t0_s))
+    return Unknowns(float(lh), float(cu), float(cw), float(tf), float(t0_s))
 
 
 def cold_guess(state: BVPState, targets: Targets, data: VehicleData,
