@@ -145,3 +145,15 @@ def test_pulse_terms_of_one_frame_equal_the_four_term_formula(frame):
         got = pt._pulse_wind(V, g, M, a, full["A_x_lbf"], full["A_z_lbf"], full["A_A_lbf"], full["A_N_lbf"])
         for r, x in zip(ref, got):
             np.testing.assert_array_equal(x, r)
+
+
+def test_shared_trigonometry_gives_the_same_perturbation():
+    """perturbation_wind with the caller's (sin, cos) of gamma and alpha (the first-order integrand
+    computes them once) equals the call that computes its own, bit for bit, real and complex step."""
+    f1, f2 = RNG.uniform(-4e5, 4e5, N), RNG.uniform(-4e5, 4e5, N)
+    for kw in ({}, {"A_x_lbf": f1, "A_z_lbf": f2}, {"A_A_lbf": f1, "A_N_lbf": f2}):
+        for g, a in ((G, A), (_complex_rows(G, 1e-30), _complex_rows(A, 1e-30))):
+            ref = pt.perturbation_wind(H, V, g, M, a, NE, D, **kw)
+            got = pt.perturbation_wind(H, V, g, M, a, NE, D, trig=(np.sin(g), np.cos(g), np.sin(a), np.cos(a)), **kw)
+            for r, x in zip(ref, got):
+                np.testing.assert_array_equal(x, r)

@@ -170,15 +170,20 @@ def _integrand(ctx: _IntegrandContext, h_ft, u_ft_s, w_ft_s, lambda_u, lambda_w,
     data = ctx.data
     V = np.sqrt(u_ft_s * u_ft_s + w_ft_s * w_ft_s)  # Eq. (4.16)
     gamma = np.arctan(-w_ft_s / u_ft_s)  # Eq. (4.17), u > 0
-    lam_V = lambda_u * np.cos(gamma) - lambda_w * np.sin(gamma)  # Eq. (4.12)
-    lam_g = -V * (lambda_u * np.sin(gamma) + lambda_w * np.cos(gamma))  # Eq. (4.13)
+    sg, cg = np.sin(gamma), np.cos(gamma)  # once for the frames, the zeroth-order model and the pulses
+    lam_V = lambda_u * cg - lambda_w * sg  # Eq. (4.12)
+    lam_g = -V * (lambda_u * sg + lambda_w * cg)  # Eq. (4.13)
     theta = np.arctan(-lambda_w / lambda_u)  # Eq. (4.25)
     n, kw = ctx.n, ctx.kw
     if ctx.body:
         T = n * data.thrust_vac_per_engine_lbf
         theta = theta - np.arctan(kw["A_N_lbf"] / (T + kw["A_A_lbf"]))  # Eq. (6.16)
-    return first_order_integrand(lam_V, lam_g, h_ft, V, gamma, m_slug, theta - gamma, n, data,
-                                 zeroth_data=ctx.zeroth_data, **kw)
+    alpha = theta - gamma
+    trig = None
+    if isinstance(gamma, np.ndarray) and isinstance(alpha, np.ndarray):
+        trig = (sg, cg, np.sin(alpha), np.cos(alpha))
+    return first_order_integrand(lam_V, lam_g, h_ft, V, gamma, m_slug, alpha, n, data,
+                                 zeroth_data=ctx.zeroth_data, trig=trig, **kw)
 
 
 def _integrand_gradient(t, h, u, w, lu, lw, m, data, pulses, ctx: Optional[_IntegrandContext] = None,

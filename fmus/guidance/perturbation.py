@@ -85,8 +85,8 @@ def pulse_wind_accelerations(V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: Ar
 def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: ArrayLike,
                       alpha_rad: ArrayLike, n_engines: ArrayLike, data: VehicleData, *,
                       A_x_lbf: ArrayLike = 0.0, A_z_lbf: ArrayLike = 0.0, A_A_lbf: ArrayLike = 0.0,
-                      A_N_lbf: ArrayLike = 0.0, zeroth_data: Optional[VehicleData] = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      A_N_lbf: ArrayLike = 0.0, zeroth_data: Optional[VehicleData] = None,
+                      trig=None) -> tuple[np.ndarray, np.ndarray]:
     """The perturbation eps g = f_full - f_zeroth of (dV/dt, dgamma/dt). Eqs. (5.2), (6.12), (6.20).
 
     ``f_zeroth`` is the vacuum, flat-Earth model plus the constant pulse forces
@@ -109,6 +109,9 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
     zeroth_data : VehicleData, optional
         ``data.vacuum_flat_earth()`` if the caller has it already (a loop over many
         evaluations builds it once); must be that limit of ``data``.
+    trig : tuple of ndarray, optional
+        (sin gamma, cos gamma, sin alpha, cos alpha) from np.sin/np.cos if the caller has
+        them (array inputs only; the same values, computed once).
 
     Returns
     -------
@@ -119,15 +122,17 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
     # The vacuum, flat-Earth limit keeps data's thrust and g_s: without zeroth_data, data itself
     # stands for its limit (no copy of the data).
     zero = _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
-                              data if zeroth_data is None else zeroth_data, limit=zeroth_data is None)
-    pV, pg = _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf)
+                              data if zeroth_data is None else zeroth_data, limit=zeroth_data is None, trig=trig)
+    pV, pg = _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf, trig=trig)
     return full[1] - zero[0] - pV, full[2] - zero[1] - pg
 
 
 def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth: VehicleData,
-                       limit: bool = False):
+                       limit: bool = False, trig=None):
     """(dV/dt, dgamma/dt) of :func:`fmus.vehicle.model.equations_of_motion` with ``zeroth`` data
     (``limit``: with ``zeroth.vacuum_flat_earth()``, which has the same thrust and g_s).
+    ``trig``: (sin gamma, cos gamma, sin alpha, cos alpha) if the caller has them (numpy arrays:
+    the values np.sin/np.cos, i.e. the model's functions, give).
 
     With every perturbation switch off (the vacuum, flat-Earth limit: the one the guidance uses)
     the model's terms that vanish are dropped: D = L = 0, g = g_s, no back-pressure loss, no V/r,
@@ -141,13 +146,17 @@ def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, ze
         return r[1], r[2]
     T = n_engines * zeroth.thrust_vac_per_engine_lbf  # Sec. 3.2 without n p A_e
     g = zeroth.g_s_ft_s2
-    sin, cos = model._sin, model._cos  # the model's own elementary functions (float, complex or numpy)
-    V_dot = (T * cos(alpha_rad)) / m_slug - g * sin(gamma_rad)  # Eq. (3.2) -> (3.25)
-    gamma_dot = (T * sin(alpha_rad)) / (m_slug * V_ft_s) - (g / V_ft_s) * cos(gamma_rad)  # Eq. (3.3) -> (3.26)
+    if trig is None:
+        sin, cos = model._sin, model._cos  # the model's own elementary functions (float, complex or numpy)
+        sg, cg, sa, ca = sin(gamma_rad), cos(gamma_rad), sin(alpha_rad), cos(alpha_rad)
+    else:
+        sg, cg, sa, ca = trig
+    V_dot = (T * ca) / m_slug - g * sg  # Eq. (3.2) -> (3.25)
+    gamma_dot = (T * sa) / (m_slug * V_ft_s) - (g / V_ft_s) * cg  # Eq. (3.3) -> (3.26)
     return V_dot, gamma_dot
 
 
-def _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf):
+def _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf, trig=None):
     """:func:`pulse_wind_accelerations` without the terms of pulse components that are the scalar 0
     (the frame not in use): adding an exact zero does not change the other terms' sum."""
     local = not (_is_zero(A_x_lbf) and _is_zero(A_z_lbf))
@@ -156,11 +165,11 @@ def _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf,
         return pulse_wind_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf=A_x_lbf, A_z_lbf=A_z_lbf,
                                         A_A_lbf=A_A_lbf, A_N_lbf=A_N_lbf)
     if local:
-        sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
+        sg, cg = (np.sin(gamma_rad), np.cos(gamma_rad)) if trig is None else trig[:2]
         drag_like = A_x_lbf * cg - A_z_lbf * sg  # Eq. (6.2)
         lift_like = -(A_x_lbf * sg + A_z_lbf * cg)  # Eq. (6.2)
     else:
-        sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
+        sa, ca = (np.sin(alpha_rad), np.cos(alpha_rad)) if trig is None else trig[2:]
         drag_like = A_A_lbf * ca - A_N_lbf * sa  # Eq. (6.21)
         lift_like = A_A_lbf * sa + A_N_lbf * ca  # Eq. (6.21)
     return drag_like / m_slug, lift_like / (m_slug * V_ft_s)
@@ -173,7 +182,8 @@ def _is_zero(x) -> bool:
 def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: ArrayLike,
                           V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: ArrayLike,
                           alpha_rad: ArrayLike, n_engines: ArrayLike, data: VehicleData,
-                          zeroth_data: Optional[VehicleData] = None, **pulses: ArrayLike) -> np.ndarray:
+                          zeroth_data: Optional[VehicleData] = None, trig=None,
+                          **pulses: ArrayLike) -> np.ndarray:
     """``lambda0^T eps g`` = ``-eps R1`` along the zeroth-order path, s/s (dimensionless).
 
     Eqs. (5.2), (6.12), (6.20) with the sign of ERRATA.md item 17: eps P1 is the
@@ -187,7 +197,7 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
         Zeroth-order multipliers in wind axes.
     h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data
         As :func:`perturbation_wind`.
-    zeroth_data : VehicleData, optional
+    zeroth_data, trig : optional
         As :func:`perturbation_wind`.
     **pulses
         ``A_x_lbf``, ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf`` as :func:`perturbation_wind`.
@@ -198,7 +208,7 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
         lambda_V eps g_V + lambda_gamma eps g_gamma.
     """
     gV, gg = perturbation_wind(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data,
-                               zeroth_data=zeroth_data, **pulses)
+                               zeroth_data=zeroth_data, trig=trig, **pulses)
     return lambda_V * gV + lambda_gamma * gg
 
 
