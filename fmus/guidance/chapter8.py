@@ -47,7 +47,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
-from fmus.guidance.perturbation import engines_at, pulse_wind_accelerations
+from fmus.guidance.perturbation import _pulse_wind, _zeroth_wind_rates, engines_at
 from fmus.guidance.pulses import PulseSchedule
 from fmus.vehicle import model
 from fmus.vehicle.model import VehicleData
@@ -186,11 +186,21 @@ def cartesian_rates(y, theta_p, m, n, data: VehicleData, pulse_kw: Optional[dict
     w, u, h = y
     V, g = wind_from_cartesian(w, u)
     alpha = theta_p - g
-    hd, Vd, gd, _, _ = model.equations_of_motion(h, V, g, m, alpha, n, data)
-    if pulse_kw:
-        pV, pg = pulse_wind_accelerations(V, g, m, alpha, **pulse_kw)
-        Vd, gd = Vd + pV, gd + pg
+    # V and gamma come from numpy (wind_from_cartesian), so np.sin/np.cos are the model's own functions
+    # for them: the sines and cosines are computed once and shared (the same values).
     sg, cg = np.sin(g), np.cos(g)
+    trig = (sg, cg, np.sin(alpha), np.cos(alpha))
+    if not (data.atmosphere or data.back_pressure or data.spherical_earth):
+        # The vacuum, flat-Earth model (the zeroth-order f0): the model's rates without its vanishing
+        # terms (fmus.guidance.perturbation._zeroth_wind_rates: bit for bit the model's values).
+        Vd, gd = _zeroth_wind_rates(h, V, g, m, alpha, n, data, trig=trig)
+        hd = V * sg  # Eq. (3.1)
+    else:
+        hd, Vd, gd, _, _ = model.equations_of_motion(h, V, g, m, alpha, n, data)
+    if pulse_kw:
+        pV, pg = _pulse_wind(V, g, m, alpha, pulse_kw.get("A_x_lbf", 0.0), pulse_kw.get("A_z_lbf", 0.0),
+                             pulse_kw.get("A_A_lbf", 0.0), pulse_kw.get("A_N_lbf", 0.0), trig=trig)
+        Vd, gd = Vd + pV, gd + pg
     return np.array([-Vd * sg - V * gd * cg, Vd * cg - V * gd * sg, hd])
 
 

@@ -213,10 +213,9 @@ def first_order_multipliers_ch8_collocation(c: ZerothConstants, data: VehicleDat
     G = G.reshape(N, s, 6)
     # Collocation: Y_i = y_k + h sum_j a_ij (A_j Y_j + G_j)  =>  M Y = E y_k + h (a x I) G.
     hA = h_k[:, None, None, None] * A  # (N, s, 6, 6)
-    M = np.zeros((N, s, 6, s, 6))
+    # M[:, i, :, j, :] = -a_ij hA_j (one broadcast product, the same values), plus I on the diagonal blocks.
+    M = (-a)[None, :, None, :, None] * hA.transpose(0, 2, 1, 3)[:, None, :, :, :]
     for i in range(s):
-        for j in range(s):
-            M[:, i, :, j, :] = -a[i, j] * hA[:, j]
         M[:, i, :, i, :] += np.eye(6)
     M = M.reshape(N, 6 * s, 6 * s)
     rhs = np.empty((N, s, 6, 7))
