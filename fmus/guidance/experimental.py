@@ -282,7 +282,9 @@ class FirstPulsePlusStrategy(SecondOrderPulseStrategy):
     (P2x within 1-3 % of 8 / 12 nodes). Measured (default scenario, 400 RK4 steps per stage,
     benchmarks/explore_gap.py): 330,594.0 lb against first_pulse's 330,552.5 lb and the shooting
     optimum's 330,645.2 lb (8 / 12 nodes: 330,593.6 lb); eps^2 P2x is added from about 58 s on;
-    median 58 ms per stage-1 update (first_pulse 4.6 ms), stage 2 as first_pulse."""
+    median 58 ms per stage-1 update then (first_pulse 4.6 ms); with the nested corrections of P2 in one
+    vectorised pass per P2 (:func:`_nodes_P1x`) 12.5 ms against first_pulse's 1.8 ms (400 steps per stage,
+    same machine, 2026-12-15); stage 2 as first_pulse."""
 
     name = "first_pulse_plus"
 
