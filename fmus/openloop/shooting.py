@@ -139,6 +139,15 @@ class ShootingOptions:
         tolerances: the answer meets the same tolerances. None: one phase at ``rtol``.
         Measured on the chapter 7 case: 15,500 right-hand sides instead of 47,200, the same
         t_f to 1e-13 s.
+    coarse_rtol : float or None
+        Before the loose phase, the direct start first converges with this DOP853 tolerance,
+        the convergence tolerances times ``coarse_tol_factor`` and forward differences of
+        ``coarse_fd_rel_step`` (larger than ``fd_rel_step``: the differences must stand above
+        the coarse integration error); the loose phase then continues from there with that
+        phase's Broyden matrix. The far iterations (the residual norm from 1.6e3 down to 1e-3 on
+        the chapter 7 case) need no more; measured there: 7,400 right-hand sides before the
+        sampling instead of 13,400, t_f the same to 1e-10 s. If the coarse phase does not
+        converge, the loose phase starts from the guess as before. None: no coarse phase.
     max_rhs_per_integration : int
         An integration needing more right-hand-side calls fails (a runaway
         trajectory, e.g. diving into the dense atmosphere).
@@ -165,6 +174,9 @@ class ShootingOptions:
     jacobian: str = "broyden"
     loose_rtol: Optional[float] = 1e-8
     loose_tol_factor: float = 1e3
+    coarse_rtol: Optional[float] = 1e-4
+    coarse_tol_factor: float = 1e6
+    coarse_fd_rel_step: float = 1e-4
 
 
 @dataclass(frozen=True)
@@ -708,19 +720,45 @@ def solve_shooting(problem: ShootingProblem = ShootingProblem(), guess: Optional
     # 1. direct start on the target problem (first with loose integration tolerances, see
     # ShootingOptions.loose_rtol, then to the full tolerances from there).
     lam_start, tf_start, source = guess.lam0, guess.t_f_s, guess.source
+    pre = None
     if options.loose_rtol is not None and options.loose_rtol > options.rtol:
+        lam_loose, tf_loose, J_loose, src_loose = guess.lam0, guess.t_f_s, None, guess.source
+        if options.coarse_rtol is not None and options.coarse_rtol > options.loose_rtol:
+            # 0. the far iterations with coarse integrations (ShootingOptions.coarse_rtol)
+            k = options.coarse_tol_factor
+            coarse = replace(options, rtol=options.coarse_rtol, fd_rel_step=options.coarse_fd_rel_step,
+                             tol_h_ft=k * options.tol_h_ft, tol_V_ft_s=k * options.tol_V_ft_s,
+                             tol_gamma_deg=k * options.tol_gamma_deg, tol_H=k * options.tol_H)
+            c = _newton(problem, guess.lam0, guess.t_f_s, Dynamics(problem.data, s), coarse, lam_scale)
+            total_iter += c.iterations
+            total_nfev += c.nfev
+            path.append(dict(s=s, iterations=c.iterations, converged=c.converged,
+                             residual_norm=float(np.linalg.norm(_scaled(c.res, options))),
+                             message=f"coarse phase (rtol {options.coarse_rtol:g}): {c.message}",
+                             start=guess.source))
+            if c.converged:
+                lam_loose, tf_loose, J_loose = c.lam0, c.t_f_s, c.jacobian
+                src_loose = f"{guess.source}, coarse phase"
         k = options.loose_tol_factor
         loose = replace(options, rtol=options.loose_rtol, tol_h_ft=k * options.tol_h_ft,
                         tol_V_ft_s=k * options.tol_V_ft_s, tol_gamma_deg=k * options.tol_gamma_deg,
                         tol_H=k * options.tol_H)
-        pre = _newton(problem, guess.lam0, guess.t_f_s, Dynamics(problem.data, s), loose, lam_scale)
+        pre = _newton(problem, lam_loose, tf_loose, Dynamics(problem.data, s), loose, lam_scale, J0=J_loose)
+        if not pre.converged and J_loose is not None:  # the coarse phase led astray: the loose one from the guess
+            total_iter += pre.iterations
+            total_nfev += pre.nfev
+            path.append(dict(s=s, iterations=pre.iterations, converged=pre.converged,
+                             residual_norm=float(np.linalg.norm(_scaled(pre.res, options))),
+                             message=f"loose phase (rtol {options.loose_rtol:g}): {pre.message}", start=src_loose))
+            src_loose = guess.source
+            pre = _newton(problem, guess.lam0, guess.t_f_s, Dynamics(problem.data, s), loose, lam_scale)
         total_iter += pre.iterations
         total_nfev += pre.nfev
         path.append(dict(s=s, iterations=pre.iterations, converged=pre.converged,
                          residual_norm=float(np.linalg.norm(_scaled(pre.res, options))),
-                         message=f"loose phase (rtol {options.loose_rtol:g}): {pre.message}", start=guess.source))
+                         message=f"loose phase (rtol {options.loose_rtol:g}): {pre.message}", start=src_loose))
         if pre.converged:
-            lam_start, tf_start, source = pre.lam0, pre.t_f_s, f"{guess.source}, loose phase"
+            lam_start, tf_start, source = pre.lam0, pre.t_f_s, f"{src_loose}, loose phase"
     out = _newton(problem, lam_start, tf_start, Dynamics(problem.data, s), options, lam_scale,
                   J0=pre.jacobian if lam_start is not guess.lam0 else None)
     total_iter += out.iterations
