@@ -78,6 +78,12 @@ class FmuComponent:
             self._instantiate3(unzip, logging_on)
         else:
             self._instantiate2(unzip, logging_on)
+        self._accessors: dict[str, Any] = {}
+        self._readers = [self._reader(typ, vs) for typ, vs in self._by_type.items()]
+        # NaN check on the buffers just read (when every Real block has one), else on values.
+        self._real_buffers = [r[2] for r in self._readers if r[3] and r[2] is not None]
+        self._nan_fast = all(r[2] is not None for r in self._readers if r[3])
+        self._raw_do_step = self._raw("fmi2DoStep") if self.fmi_version == "2.0" else None
 
     def _instantiate2(self, unzip: Path, logging_on: bool) -> None:
         from fmpy import calloc, free
@@ -125,6 +131,72 @@ class FmuComponent:
         return self._sink.setdefault(self.name, [])
 
     # -- values ---------------------------------------------------------
+    def _raw(self, fname: str):
+        """fmpy's ctypes function ``fname`` (argtypes set by fmpy), or None if this fmpy keeps none.
+
+        The hot paths (doStep, reading the outputs, setting the inputs) call it directly with
+        buffers allocated once: fmpy's per-call wrappers build two ctypes arrays and go through a
+        logging dispatcher on every call. The status check is fmpy's: above warning raises
+        ``FMICallException`` (with ``status``).
+        """
+        return getattr(self.slave, "_functions", {}).get(fname)
+
+    def _reader(self, typ: str, vs: list):
+        """(names, read(), buffer or None, is_real): one FMI call reading the outputs ``vs`` of type ``typ``."""
+        names = [v.name for v in vs]
+        vrs = [v.valueReference for v in vs]
+        n = len(vrs)
+        real = real_type(typ) == "Real"
+        raw = None
+        if self.fmi_version == "2.0" and typ in ("Real", "Integer", "Enumeration", "Boolean"):
+            from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+
+            fname, ctype = {"Real": ("fmi2GetReal", fmi2Real), "Integer": ("fmi2GetInteger", fmi2Integer),
+                            "Enumeration": ("fmi2GetInteger", fmi2Integer),
+                            "Boolean": ("fmi2GetBoolean", fmi2Boolean)}[typ]
+            raw = self._raw(fname)
+            vr_arr = (fmi2ValueReference * n)(*vrs)
+        elif self.fmi_version == "3.0" and typ in ("Float64", "Int32", "Int64", "Boolean", "Enumeration"):
+            from fmpy.fmi3 import fmi3Boolean, fmi3Float64, fmi3Int32, fmi3Int64, fmi3ValueReference
+
+            fname, ctype = {"Float64": ("fmi3GetFloat64", fmi3Float64), "Int32": ("fmi3GetInt32", fmi3Int32),
+                            "Int64": ("fmi3GetInt64", fmi3Int64), "Enumeration": ("fmi3GetInt64", fmi3Int64),
+                            "Boolean": ("fmi3GetBoolean", fmi3Boolean)}[typ]
+            raw = self._raw(fname)
+            vr_arr = (fmi3ValueReference * n)(*vrs)
+        if raw is None:  # fmpy's own method, one call per type
+            acc = self._getter(typ)
+            if acc is None:
+                def read():
+                    raise TypeError(f"{self.name}: outputs of type {typ} are not supported")
+                return names, read, None, real
+            fn, conv = acc
+            return names, (lambda: [conv(x) for x in fn(vrs)]), None, real
+        from fmpy.fmi1 import FMICallException
+
+        buf = (ctype * n)()
+        component = self.slave.component
+        as_bool = real_type(typ) == "Boolean"
+        if self.fmi_version == "2.0":
+            def call():
+                st = raw(component, vr_arr, n, buf)
+                if st > 1:
+                    raise FMICallException(function=fname, status=st)
+        else:
+            def call():
+                st = raw(component, vr_arr, n, buf, n)
+                if st > 1:
+                    raise FMICallException(function=fname, status=st)
+        if as_bool:  # fmi2Boolean is an int
+            def read():
+                call()
+                return [bool(x) for x in buf]
+        else:  # a ctypes array of c_double / c_int yields Python floats / ints
+            def read():
+                call()
+                return buf
+        return names, read, (buf if real else None), real
+
     def _setter(self, typ: str):
         sl = self.slave
         if self.fmi_version == "2.0":
@@ -146,11 +218,60 @@ class FmuComponent:
     def set(self, name: str, value: Any) -> None:
         """Set one variable by name, by its declared type."""
         v = self.variables[name]
-        acc = self._setter(v.type)
+        acc = self._accessors.get(v.type)
+        if acc is None:
+            acc = self._accessors[v.type] = self._setter(v.type)
         if acc is None:
             raise TypeError(f"{self.name}.{name}: type {v.type} not supported")
         fn, conv = acc
         fn([v.valueReference], [conv(value)])
+
+    def batch_setter(self, names: list):
+        """A function ``set(values)`` setting the variables ``names`` (one type family) in one FMI call.
+
+        The values are converted as :meth:`set` converts them. Returns None where no direct
+        call is available (another type, or an fmpy without its function table): then use
+        :meth:`set` per variable.
+        """
+        vs = [self.variables[n] for n in names]
+        typs = {v.type for v in vs}
+        if len(typs) != 1:
+            return None
+        typ = typs.pop()
+        n = len(vs)
+        vrs = [v.valueReference for v in vs]
+        if self.fmi_version == "2.0" and typ in ("Real", "Integer", "Boolean"):
+            from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+
+            fname, ctype, conv = {"Real": ("fmi2SetReal", fmi2Real, float),
+                                  "Integer": ("fmi2SetInteger", fmi2Integer, int),
+                                  "Boolean": ("fmi2SetBoolean", fmi2Boolean, bool)}[typ]
+            vr_arr = (fmi2ValueReference * n)(*vrs)
+        elif self.fmi_version == "3.0" and typ in ("Float64", "Int32", "Int64", "Boolean"):
+            from fmpy.fmi3 import fmi3Boolean, fmi3Float64, fmi3Int32, fmi3Int64, fmi3ValueReference
+
+            fname, ctype, conv = {"Float64": ("fmi3SetFloat64", fmi3Float64, float),
+                                  "Int32": ("fmi3SetInt32", fmi3Int32, int),
+                                  "Int64": ("fmi3SetInt64", fmi3Int64, int),
+                                  "Boolean": ("fmi3SetBoolean", fmi3Boolean, bool)}[typ]
+            vr_arr = (fmi3ValueReference * n)(*vrs)
+        else:
+            return None
+        raw = self._raw(fname)
+        if raw is None:
+            return None
+        from fmpy.fmi1 import FMICallException
+
+        buf = (ctype * n)()
+        component = self.slave.component
+        three = self.fmi_version == "3.0"
+
+        def set_values(values) -> None:
+            buf[:] = [conv(x) for x in values]
+            st = raw(component, vr_arr, n, buf, n) if three else raw(component, vr_arr, n, buf)
+            if st > 1:
+                raise FMICallException(function=fname, status=st)
+        return set_values
 
     def get(self, name: str) -> Any:
         """Read one variable by name."""
@@ -162,24 +283,22 @@ class FmuComponent:
         return conv(fn([v.valueReference])[0])
 
     def read_outputs(self) -> dict[str, Any]:
-        """Read every output (one FMI call per type) into :attr:`values`; return it."""
-        for typ, vs in self._by_type.items():
-            acc = self._getter(typ)
-            if acc is None:
-                raise TypeError(f"{self.name}: outputs of type {typ} are not supported")
-            fn, conv = acc
-            got = [conv(x) for x in fn([v.valueReference for v in vs])]
-            for v, x in zip(vs, got):
-                self.values[v.name] = x
-        return self.values
+        """Read every output (one FMI call per type, into buffers allocated once) into :attr:`values`; return it."""
+        values = self.values
+        for names, read, _, _ in self._readers:
+            values.update(zip(names, read()))
+        return values
 
     def first_nan(self) -> Optional[str]:
-        """Name of the first Real output that is NaN, or None."""
+        """Name of the first Real output that is NaN, or None (of the values last read)."""
+        isnan = math.isnan
+        if self._nan_fast and not any(any(map(isnan, b)) for b in self._real_buffers):
+            return None
         for typ, vs in self._by_type.items():
             if real_type(typ) != "Real":
                 continue
             for v in vs:
-                if math.isnan(self.values[v.name]):
+                if isnan(self.values[v.name]):
                     return v.name
         return None
 
@@ -209,6 +328,18 @@ class FmuComponent:
 
     def do_step(self, t: float, dt: float) -> None:
         t0 = time.perf_counter()
+        raw = self._raw_do_step
+        if raw is not None:  # FMI 2.0: fmpy's function directly (noSetFMUStatePriorToCurrentPoint = true)
+            try:
+                st = raw(self.slave.component, t, dt, 1)
+                if st > 1:
+                    from fmpy.fmi1 import FMICallException
+
+                    raise FMICallException(function="fmi2DoStep", status=st)
+            finally:
+                self.step_time_s += time.perf_counter() - t0
+                self.steps += 1
+            return
         try:
             out = self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
             if self.fmi_version == "3.0" and out is not None and out[1]:

@@ -109,10 +109,14 @@ class CsvRecorder:
             raise OutputError(exc.errno, f"cannot create {self.path}: {exc.strerror or exc}") from None
         self._append(self.columns)
 
-    def _append(self, cells: Sequence[str]) -> None:
-        buf = io.StringIO()
-        csv.writer(buf).writerow(cells)
-        data = buf.getvalue().encode("utf-8")
+    def _append(self, cells: Sequence[str], plain: bool = False) -> None:
+        """Write one row of ``cells`` (``plain``: none needs CSV quoting, joined directly)."""
+        if plain:
+            data = (",".join(cells) + "\r\n").encode("ascii")  # what csv.writer writes for such cells
+        else:
+            buf = io.StringIO()
+            csv.writer(buf).writerow(cells)
+            data = buf.getvalue().encode("utf-8")
         try:
             _write_all(self._fd, data)
         except OSError as exc:
@@ -130,7 +134,20 @@ class CsvRecorder:
             raise ValueError(f"{len(values)} values for {len(self.columns) - 1} columns")
         if self._fd is None:
             raise OutputError(None, f"{self.path} is closed")
-        self._append([_cell(float(time_s))] + [_cell(v) for v in values])
+        cells = [repr(float(time_s))]
+        plain = True
+        for v in values:
+            tv = type(v)
+            if tv is float:
+                cells.append(repr(v))
+            elif tv is bool:
+                cells.append("1" if v else "0")
+            elif tv is int:
+                cells.append(repr(v))
+            else:  # strings (may need quoting), numpy scalars, ...
+                cells.append(_cell(v))
+                plain = False
+        self._append(cells, plain)
         self.rows += 1
 
     def close(self) -> None:

@@ -65,6 +65,7 @@ class Session:
                                                 cn.factor, cn.offset))
         self.columns: list[tuple[str, str]] = [(n, v.name) for n, comp in self.components.items()
                                                for v in comp.outputs]
+        self._input_plans: dict[str, list] = {}
         self.plant: Optional[FmuComponent] = None
         self.controller: Optional[FmuComponent] = None
         self.controllers: list[FmuComponent] = []
@@ -174,17 +175,63 @@ class Session:
 
     def record(self, t: float) -> None:
         """Record the row of ``t``; then stop (StepFailure) if a limit or a stop request says so."""
-        self.recorder.record(t, [self.components[n].values[var] for n, var in self.columns])
+        comps = self.components
+        self.recorder.record(t, [comps[n].values[var] for n, var in self.columns])
         why = self.limits.check() if self.limits is not None else None
         if why is not None:
             who = self.plant.name if self.plant is not None else "master"
             raise StepFailure(who, t, stop_message(why, t, self.limits, self.recorder.rows), kind=why)
 
     # -- stepping ---------------------------------------------------------
+    def _input_plan(self, comp: FmuComponent) -> list:
+        """``comp``'s connected inputs grouped by type: [(set(values) or None, [wiring entries])].
+
+        A group with a setter is set in one FMI call (:meth:`FmuComponent.batch_setter`); None:
+        one :meth:`FmuComponent.set` per input.
+        """
+        groups: dict[str, list] = {}
+        for entry in self.wiring[comp.name]:
+            v = comp.variables.get(entry[0])
+            groups.setdefault(v.type if v is not None else "", []).append(entry)
+        plan = []
+        for typ, entries in groups.items():
+            names = [e[0] for e in entries]
+            setter = comp.batch_setter(names) if typ and len(set(names)) == len(names) else None
+            plan.append((setter, entries))
+        return plan
+
     def set_inputs(self, comp: FmuComponent, source: Optional[Mapping[str, Mapping[str, Any]]] = None,
                    t: float = math.nan) -> None:
-        """Set ``comp``'s connected inputs from the current (or given snapshot of) outputs."""
-        for inp, src_comp, src_var, factor, offset in self.wiring[comp.name]:
+        """Set ``comp``'s connected inputs from the current (or given snapshot of) outputs.
+
+        The inputs of one type go in one FMI call; if that call fails, they are set one by one
+        again so that the error names the input at fault.
+        """
+        plan = self._input_plans.get(comp.name)
+        if plan is None:
+            plan = self._input_plans[comp.name] = self._input_plan(comp)
+        comps = self.components
+        for setter, entries in plan:
+            if setter is None:
+                self._set_inputs_one_by_one(comp, entries, source, t)
+                continue
+            vals = []
+            for _, src_comp, src_var, factor, offset in entries:
+                v = (source[src_comp] if source is not None else comps[src_comp].values)[src_var]
+                if isinstance(v, float):
+                    v = factor * v + offset
+                vals.append(v)
+            try:
+                setter(vals)
+            except Exception as exc:  # noqa: BLE001 -- name the input: one by one
+                self._set_inputs_one_by_one(comp, entries, source, t)
+                raise StepFailure(comp.name, t, f"setting the inputs {', '.join(e[0] for e in entries)} of "
+                                  f"{comp.name} failed: {exc}; FMU log: {comp.last_error()}",
+                                  entries[0][0]) from None
+
+    def _set_inputs_one_by_one(self, comp: FmuComponent, entries: Sequence[tuple],
+                               source: Optional[Mapping[str, Mapping[str, Any]]], t: float) -> None:
+        for inp, src_comp, src_var, factor, offset in entries:
             values = source[src_comp] if source is not None else self.components[src_comp].values
             v = values[src_var]
             if isinstance(v, float):
