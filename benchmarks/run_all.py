@@ -200,15 +200,54 @@ def _cli(root: Path, *args, timeout: float = 3600.0) -> tuple[float, subprocess.
     return time.perf_counter() - w, p
 
 
+#: The verdict's default tolerances at the report's 400 steps per stage (orchestrator/master/verdict.py).
+_TOLERANCES_400 = {"other": {"h_ft": 1.0, "V_ft_s": 0.1, "gamma_deg": 0.001}}
+
+
+def coarse_tolerances(order: str, steps: int) -> str | None:
+    """The verdict tolerances of a first-order closed loop on a coarse grid (``steps`` < 400 per stage), else None.
+
+    The terminal errors of the first-order orders in h and gamma grow about as the square of the
+    step (first_pulse: gamma 0.00012 deg at 400 steps per stage, 0.00125-0.00143 deg at 100, 10-12
+    times more for 4 times the step): the defaults times (400 / steps)^2; V stays (the engine is cut
+    on velocity). ``zeroth``: None (its tolerances of 100 ft and 0.5 deg are set by the law's own
+    errors, of first order in the aerodynamic forces, not by the grid).
+    """
+    if steps >= 400 or order == "zeroth":
+        return None
+    k = (400.0 / steps) ** 2
+    tol = _TOLERANCES_400["other"]
+    return f"h_ft={tol['h_ft'] * k:g} V_ft_s={tol['V_ft_s']:g} gamma_deg={tol['gamma_deg'] * k:g}"
+
+
+def _has_option(root: Path, command: str, option: str, _cache: dict = {}) -> bool:  # noqa: B006 (a cache)
+    """Whether ``python -m orchestrator COMMAND`` of the tree ``root`` knows ``option``."""
+    key = (str(root), command, option)
+    if key not in _cache:
+        _, p = _cli(root, command, "--help", timeout=120)
+        _cache[key] = option in p.stdout
+    return _cache[key]
+
+
 def _cosim(root: Path, order: str, steps: int) -> dict:
+    """One closed loop through the FMUs. On a coarse grid, with coarse tolerances where the tree's
+    ``run`` takes ``--tolerances`` (:func:`coarse_tolerances`); a run that reaches its cut-off but
+    misses a target (exit 3) is still timed, its status ``missed_target`` and the verdict shown."""
+    tol = coarse_tolerances(order, steps)
+    extra = ["--tolerances", tol] if tol is not None and _has_option(root, "run", "--tolerances") else []
     with tempfile.TemporaryDirectory(prefix="bench_cosim_") as tmp:
         wall, p = _cli(root, "run", str(root / "build" / "closed_loop.ssp"), "--set", f"guidance.order={order}",
-                       "--no-plot", "--steps-per-stage", str(steps), "--out", tmp)
+                       "--no-plot", "--steps-per-stage", str(steps), *extra, "--out", tmp)
         sj = Path(tmp) / "summary.json"
-        if p.returncode != 0 or not sj.exists():
+        if p.returncode not in (0, 3) or not sj.exists():
             return {"status": "failed", "message": (p.stderr or p.stdout).strip().splitlines()[-1:]}
         s = json.loads(sj.read_text())
-    return {"status": s.get("status", "?"), "process_wall_s": wall, "wall_s": s.get("wall_time_s"),
+    out = {"status": s.get("status", "?")}
+    if out["status"] != "ok":
+        out["message"] = s.get("message")
+    if extra:
+        out["tolerances"] = tol
+    return {**out, "process_wall_s": wall, "wall_s": s.get("wall_time_s"),
             "loop_s": s.get("loop_time_s"), "setup_s": s.get("setup_time_s"),
             "controller_s": s.get("guidance_time_s"), "plant_s": s.get("plant_time_s"),
             "t_f_s": s.get("final_time_s"), "weight_f_lb": s.get("final_weight_lb")}
@@ -242,13 +281,14 @@ def _fmt(x: float, unit: str = "") -> str:
     return f"{x:.4g}{unit}"
 
 
-def _goal(value: float, goal: str) -> str:
+def _goal(value: float, goal: str, show: bool = False) -> str:
+    """``met``/``NOT met`` (``show``: with the value judged, e.g. ``met (5.21x)``)."""
     op, lim = goal.split()
     lim = float(lim)
     if not math.isfinite(value):
         return "n/a"
     ok = value <= lim if op == "<=" else value >= lim
-    return "met" if ok else "NOT met"
+    return ("met" if ok else "NOT met") + (f" ({value:.3g}x)" if show else "")
 
 
 def main(argv=None) -> int:
@@ -264,7 +304,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-build", action="store_true", help="use the trees' existing build/ folders")
     ap.add_argument("--sections", default="guidance,plant,shooting,cosim",
                     help="which of guidance, plant, shooting, cosim to run (default all)")
-    ap.add_argument("--out", type=Path, default=None, help="also write the numbers as JSON here")
+    ap.add_argument("--out", type=Path, default=REPO / "results" / "benchmarks.json",
+                    help="write the numbers as JSON here (default results/benchmarks.json of this tree)")
     # internal: one section in a subprocess
     ap.add_argument("--section", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--section-out", default=None, help=argparse.SUPPRESS)
@@ -297,6 +338,11 @@ def main(argv=None) -> int:
                  "trees": {k: str(v) for k, v in trees.items()}, "raw": {k: {} for k in trees}}
     print(f"benchmarks: repeats {repeats}, {steps} steps per stage, trees {', '.join(trees)}"
           + (f" (baseline {args.baseline})" if args.baseline else ""), flush=True)
+    if steps < 400:
+        res["coarse_tolerances"] = {o: coarse_tolerances(o, steps) or "defaults" for o in COSIM_ORDERS}
+        print(f"coarse grid ({steps} steps per stage): the closed loops through the FMUs are judged with the "
+              f"default tolerances x (400/{steps})^2 where a tree's `run` takes --tolerances: "
+              + "; ".join(f"{o}: {t}" for o, t in res["coarse_tolerances"].items()), flush=True)
     try:
         for name, root in trees.items():
             if not args.no_build or not (root / "build" / "closed_loop.ssp").exists():
@@ -398,21 +444,24 @@ def main(argv=None) -> int:
     if "first_pulse" in g:
         row("first_pulse update / warm shooting re-solve", g["first_pulse"] / warm, gb.get("first_pulse", math.nan) / warmb)
     cold, coldb = med("this", "shooting", "cold_s"), med(B, "shooting", "cold_s")
-    row("shooting cold [s]", cold, coldb, ">= 3" if has_base else "", _goal(coldb / cold, ">= 3") if has_base else "")
+    row("shooting cold [s]", cold, coldb, "speed-up >= 3" if has_base else "",
+        _goal(coldb / cold, ">= 3", True) if has_base else "")
     row("shooting warm [s]", warm, warmb)
     if "first_pulse" in orders:
         loop, loopb = med("this", "cosim/first_pulse", "loop_s"), med(B, "cosim/first_pulse", "loop_s")
         fl, flb = med("this", "guidance/first_pulse", "flight_wall_s"), med(B, "guidance/first_pulse", "flight_wall_s")
         ratio("co-simulation (FMUs) / in-process flight, first_pulse", loop, fl, loopb, flb, "<= 1.05")
-        row("first_pulse closed loop through the FMUs [s]", loop, loopb, ">= 5" if has_base else "",
-            _goal(loopb / loop, ">= 5") if has_base else "")
+        row("first_pulse closed loop through the FMUs [s]", loop, loopb, "speed-up >= 5" if has_base else "",
+            _goal(loopb / loop, ">= 5", True) if has_base else "")
     if args.compare:
         c, cb = med("this", "compare", "wall_s"), med(B, "compare", "wall_s")
-        row("compare (the main job) [s]", c, cb, ">= 4" if has_base else "", _goal(cb / c, ">= 4") if has_base else "")
+        row("compare (the main job) [s]", c, cb, "speed-up >= 4" if has_base else "",
+            _goal(cb / c, ">= 4", True) if has_base else "")
     if args.campaign:
         r1, r2 = med("this", "campaign/1", "runs_per_min"), med("this", "campaign/2", "runs_per_min")
         row("campaign first_pulse, 2 workers [runs/min]", r2, med(B, "campaign/2", "runs_per_min"),
-            ">= 4" if has_base else "", _goal(r2 / med(B, "campaign/2", "runs_per_min"), ">= 4") if has_base else "")
+            "speed-up >= 4" if has_base else "",
+            _goal(r2 / med(B, "campaign/2", "runs_per_min"), ">= 4", True) if has_base else "")
         row("campaign 2 workers / 1 worker throughput", r2 / r1, math.nan, ">= 1.8", _goal(r2 / r1, ">= 1.8"))
     print()
     print(f"| figure | this tree | baseline {args.baseline or '-'} | goal | |")
@@ -426,7 +475,7 @@ def main(argv=None) -> int:
             continue
         vals = {}
         for name in trees:
-            rr = [r for r in res["raw"][name].get(f"cosim/{o}", []) if r.get("status") == "ok"]
+            rr = [r for r in res["raw"][name].get(f"cosim/{o}", []) if r.get("status") in ("ok", "missed_target")]
             vals[name] = (f"{rr[0]['t_f_s']:.2f}", f"{rr[0]['weight_f_lb']:,.0f}") if rr else ("n/a", "n/a")
         same = len(set(vals.values())) == 1
         acc.append({"order": o, **{k: v for k, v in vals.items()}, "identical": same})

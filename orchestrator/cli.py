@@ -165,6 +165,10 @@ def add_run_arguments(parser: argparse.ArgumentParser, jacobi: bool = False) -> 
         parser.add_argument("--steps-stage2", type=int, default=None, help="steps in stage 2")
         parser.add_argument("--max-extra-steps", type=int, default=None,
                             help="steps allowed after the planned ones while the engine burns (default 50)")
+        parser.add_argument("--tolerances", default=None, metavar="NAME=TOL[,NAME=TOL]",
+                            help="staged-ascent schedule: the verdict's tolerances, e.g. 'h_ft=16 V_ft_s=0.1 "
+                                 "gamma_deg=0.016' (replaces the master annotation's tolerances and the defaults "
+                                 "of orchestrator/master/verdict.py; for a coarse --steps-per-stage)")
 
 
 def _print_result(result: Any, out: Path) -> None:
@@ -229,7 +233,8 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
             elif sc.settings.schedule == "fixed":
                 staged = [f for f, v in (("--steps-per-stage", args.steps_per_stage), ("--steps-stage1", args.steps_stage1),
                                          ("--steps-stage2", args.steps_stage2),
-                                         ("--max-extra-steps", args.max_extra_steps)) if v is not None]
+                                         ("--max-extra-steps", args.max_extra_steps),
+                                         ("--tolerances", args.tolerances)) if v is not None]
                 if staged:
                     raise ValueError(f"{staged[0]} applies to the staged-ascent schedule; this scenario runs on "
                                      "the fixed schedule (use --step-size)")
@@ -250,6 +255,10 @@ def run_main(args: argparse.Namespace, jacobi: bool = False) -> int:
                                    steps_stage2=n2 or settings.steps_stage2,
                                    max_extra_steps=settings.max_extra_steps if args.max_extra_steps is None
                                    else args.max_extra_steps)
+                if args.tolerances is not None:
+                    from orchestrator.master.verdict import parse_tolerances
+
+                    settings = replace(settings, tolerances=parse_tolerances(args.tolerances))
                 if getattr(args, "branches", None) or getattr(args, "branch_at", None) is not None:
                     return _run_branches(args, structure, mds, out, settings, typed)
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=typed,
