@@ -361,17 +361,15 @@ def main(argv=None) -> int:
 
         sections = set(args.sections.split(","))
         for _ in range(repeats):
-            if "guidance" in sections:
-                for o in orders:
+            for o in orders:  # each order's in-process flight and its closed loop through the FMUs back to back
+                if "guidance" in sections:
                     measure(f"guidance/{o}", _section, "guidance", o, steps)
+                if "cosim" in sections and o in COSIM_ORDERS:
+                    measure(f"cosim/{o}", _cosim, o, steps)
             if "plant" in sections:
                 measure("plant", lambda root: _section(root, "plant", str(root / "build")))
             if "shooting" in sections:
                 measure("shooting", _section, "shooting")
-            if "cosim" in sections:
-                for o in COSIM_ORDERS:
-                    if o in orders:
-                        measure(f"cosim/{o}", _cosim, o, steps)
         if args.compare:
             tables = {}
             for name, root in trees.items():
