@@ -286,6 +286,19 @@ def test_unreachable_target_is_missed_target_with_exit_3(closed_loop, tmp_path):
     assert "missed" in p.stderr
 
 
+def test_run_tolerances_option_replaces_the_verdict_tolerances(closed_loop, tmp_path):
+    """run --tolerances (a coarse grid's tolerances): the verdict judges with them; a bad item exits 2."""
+    out = tmp_path / "out"
+    p = cli("run", closed_loop, "--out", out, "--no-plot", "--set", "guidance.h_f_ft=3e6",
+            "--tolerances", "h_ft=1e7 V_ft_s=0.1 gamma_deg=90", cwd=tmp_path, timeout=120)
+    assert p.returncode == 0, (p.returncode, p.stderr)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "ok" and s["verdict"]["met"] is True
+    assert s["verdict"]["tolerances"] == {"h_ft": 1e7, "V_ft_s": 0.1, "gamma_deg": 90.0}
+    p = cli("run", closed_loop, "--out", tmp_path / "bad", "--no-plot", "--tolerances", "h_ft=x", cwd=tmp_path)
+    assert p.returncode == 2 and "h_ft=x" in p.stderr, (p.returncode, p.stderr)
+
+
 def test_command_missing_its_targets_is_missed_target(tmp_path, fmus):
     ssd = _scenario(tmp_path, fmus, 'stepsStage1="20" stepsStage2="20"',
                     tolerances="h_ft=1 V_ft_s=0.1 gamma_deg=0.001")

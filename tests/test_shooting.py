@@ -199,6 +199,18 @@ def test_cold_start_from_zeroth_order_converges_on_perturbed_cases(name, change)
     assert r.iterations > 0 and r.nfev > 0 and r.wall_time_s > 0
 
 
+def test_coarse_phase_leads_the_cold_start_to_the_optimum_of_the_loose_and_full_phases(default_solution):
+    """Two routes to the same optimum: with the coarse phase (default) and without it (coarse_rtol=None)."""
+    coarse = [p for p in default_solution.path if p["message"].startswith("coarse phase")]
+    assert coarse and coarse[0]["converged"], default_solution.path
+    plain = solve_shooting(P, options=ShootingOptions(coarse_rtol=None), sample=False)
+    assert plain.status == STATUS_OK, plain.message
+    assert not any(p["message"].startswith("coarse phase") for p in plain.path)
+    assert abs(float(default_solution.t_f_s) - float(plain.t_f_s)) < 1e-8
+    np.testing.assert_allclose(default_solution.lam0, plain.lam0, rtol=1e-8)
+    assert default_solution.nfev < plain.nfev  # the coarse iterations are the cheap ones
+
+
 def test_failures_end_with_a_status_and_a_message():
     bad = solve_shooting(P.replace(weight0_lb=-1.0))
     assert bad.status == STATUS_FAILED and "weight0_lb" in bad.message

@@ -175,16 +175,16 @@ class FmuComponent:
         from fmpy.fmi1 import FMICallException
 
         buf = (ctype * n)()
-        component = self.slave.component
+        sl = self.slave  # its ``component`` read at each call (a re-instantiated slave has a new one)
         as_bool = real_type(typ) == "Boolean"
         if self.fmi_version == "2.0":
             def call():
-                st = raw(component, vr_arr, n, buf)
+                st = raw(sl.component, vr_arr, n, buf)
                 if st > 1:
                     raise FMICallException(function=fname, status=st)
         else:
             def call():
-                st = raw(component, vr_arr, n, buf, n)
+                st = raw(sl.component, vr_arr, n, buf, n)
                 if st > 1:
                     raise FMICallException(function=fname, status=st)
         if as_bool:  # fmi2Boolean is an int
@@ -263,12 +263,12 @@ class FmuComponent:
         from fmpy.fmi1 import FMICallException
 
         buf = (ctype * n)()
-        component = self.slave.component
+        sl = self.slave
         three = self.fmi_version == "3.0"
 
         def set_values(values) -> None:
             buf[:] = [conv(x) for x in values]
-            st = raw(component, vr_arr, n, buf, n) if three else raw(component, vr_arr, n, buf)
+            st = raw(sl.component, vr_arr, n, buf, n) if three else raw(sl.component, vr_arr, n, buf)
             if st > 1:
                 raise FMICallException(function=fname, status=st)
         return set_values
