@@ -53,6 +53,9 @@ class FmuComponent:
         Wall time spent in doStep, s.
     """
 
+    #: fmpy's ctypes fmi2DoStep, called directly (None: fmpy's doStep method; set by __init__).
+    _raw_do_step: Any = None
+
     def __init__(self, name: str, fmu: Path, model_description: Any, workdir: Path,
                  log_sink: Optional[dict[str, list[tuple[int, str, str]]]] = None, *,
                  logging_on: bool = True) -> None:
