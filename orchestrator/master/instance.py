@@ -53,8 +53,9 @@ class FmuComponent:
         Wall time spent in doStep, s.
     """
 
-    #: fmpy's ctypes fmi2DoStep, called directly (None: fmpy's doStep method; set by __init__).
+    #: fmpy's ctypes fmi2DoStep / fmi3DoStep, called directly (None: fmpy's doStep method; set by __init__).
     _raw_do_step: Any = None
+    _raw_do_step3: Any = None
 
     def __init__(self, name: str, fmu: Path, model_description: Any, workdir: Path,
                  log_sink: Optional[dict[str, list[tuple[int, str, str]]]] = None, *,
@@ -86,7 +87,17 @@ class FmuComponent:
         # NaN check on the buffers just read (when every Real block has one), else on values.
         self._real_buffers = [r[2] for r in self._readers if r[3] and r[2] is not None]
         self._nan_fast = all(r[2] is not None for r in self._readers if r[3])
-        self._raw_do_step = self._raw("fmi2DoStep") if self.fmi_version == "2.0" else None
+        if self.fmi_version == "2.0":
+            self._raw_do_step = self._raw("fmi2DoStep")
+        else:
+            self._raw_do_step3 = self._raw("fmi3DoStep")
+            if self._raw_do_step3 is not None:
+                from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+                flags = [fmi3Boolean() for _ in range(3)]  # eventHandlingNeeded, terminateSimulation, earlyReturn
+                last = fmi3Float64()
+                self._do_step3_out = (flags[1], fmi3Boolean(True),
+                                      tuple(byref(f) for f in flags) + (byref(last),), flags + [last])
 
     def _instantiate2(self, unzip: Path, logging_on: bool) -> None:
         from fmpy import calloc, free
@@ -339,6 +350,21 @@ class FmuComponent:
                     from fmpy.fmi1 import FMICallException
 
                     raise FMICallException(function="fmi2DoStep", status=st)
+            finally:
+                self.step_time_s += time.perf_counter() - t0
+                self.steps += 1
+            return
+        raw3 = self._raw_do_step3
+        if raw3 is not None:  # FMI 3.0: the same, its four output arguments allocated once
+            terminate, no_set_prior, refs, _ = self._do_step3_out
+            try:
+                st = raw3(self.slave.component, t, dt, no_set_prior, *refs)
+                if st > 1:
+                    from fmpy.fmi1 import FMICallException
+
+                    raise FMICallException(function="fmi3DoStep", status=st)
+                if terminate.value:
+                    raise RuntimeError(f"the FMU requested to terminate the simulation in doStep(t = {t!r} s)")
             finally:
                 self.step_time_s += time.perf_counter() - t0
                 self.steps += 1
