@@ -63,7 +63,7 @@ def section_guidance(order: str, steps_per_stage: int) -> dict:
     from fmus.vehicle.model import VehicleData
 
     data, targets = VehicleData(), Targets()
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     law = GuidanceLaw(order=order, targets=targets, data=data)
     s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
                                 model.mass_from_weight_slug(3021107.44, data), data)
@@ -89,10 +89,10 @@ def section_guidance(order: str, steps_per_stage: int) -> dict:
         r = integrate.step(s, dt, out.alpha_rad, data, cutoff_velocity_ft_s=targets.V_f_ft_s)
         s = r.state
         cut = r.cutoff_state
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     ut = np.asarray(times)
     return {"update_median_s": float(np.median(ut)), "update_p90_s": float(np.percentile(ut, 90)),
-            "updates": len(times), "flight_wall_s": wall, "t_f_s": cut.t_s,
+            "updates": len(times), "flight_wall_s": wall, "flight_cpu_s": cpu, "t_f_s": cut.t_s,
             "weight_f_lb": float(model.weight_lb(cut.m_slug, data))}
 
 
@@ -248,7 +248,8 @@ def _cosim(root: Path, order: str, steps: int) -> dict:
     if extra:
         out["tolerances"] = tol
     return {**out, "process_wall_s": wall, "wall_s": s.get("wall_time_s"),
-            "loop_s": s.get("loop_time_s"), "setup_s": s.get("setup_time_s"),
+            "loop_s": s.get("loop_time_s"), "loop_cpu_s": s.get("loop_cpu_time_s", math.nan),
+            "setup_s": s.get("setup_time_s"),
             "controller_s": s.get("guidance_time_s"), "plant_s": s.get("plant_time_s"),
             "t_f_s": s.get("final_time_s"), "weight_f_lb": s.get("final_weight_lb")}
 
@@ -449,6 +450,11 @@ def main(argv=None) -> int:
         loop, loopb = med("this", "cosim/first_pulse", "loop_s"), med(B, "cosim/first_pulse", "loop_s")
         fl, flb = med("this", "guidance/first_pulse", "flight_wall_s"), med(B, "guidance/first_pulse", "flight_wall_s")
         ratio("co-simulation (FMUs) / in-process flight, first_pulse", loop, fl, loopb, flb, "<= 1.05")
+        # The same in CPU time (trees whose summaries carry loop_cpu_time_s): other processes on a
+        # shared machine lengthen the wall times of the two runs differently, not their CPU times.
+        lc, lcb = med("this", "cosim/first_pulse", "loop_cpu_s"), med(B, "cosim/first_pulse", "loop_cpu_s")
+        fc, fcb = med("this", "guidance/first_pulse", "flight_cpu_s"), med(B, "guidance/first_pulse", "flight_cpu_s")
+        ratio("  the same in CPU time", lc, fc, lcb, fcb, "<= 1.05")
         row("first_pulse closed loop through the FMUs [s]", loop, loopb, "speed-up >= 5" if has_base else "",
             _goal(loopb / loop, ">= 5", True) if has_base else "")
     if args.compare:

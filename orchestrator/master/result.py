@@ -60,6 +60,10 @@ class RunResult:
     setup_time_s, loop_time_s : float
         Wall time to the first recorded point (reading hashes, unpacking,
         instantiation, initialization) and of the stepping loop, s.
+    loop_cpu_time_s : float
+        CPU time of this process in the stepping loop, s (the FMUs' code included: pythonfmu
+        runs it in the master's thread); unlike the wall time, not lengthened by other
+        processes on a shared machine.
     failure : dict or None
         ``component``, ``variable``, ``time_s``, ``kind``, ``message`` of a failure.
     verdict : dict or None
@@ -88,6 +92,7 @@ class RunResult:
     plant_time_s: float = 0.0
     setup_time_s: float = math.nan
     loop_time_s: float = math.nan
+    loop_cpu_time_s: float = math.nan
     staging_time_s: float = math.nan
     coast_after_cutoff_s: float = math.nan
     max_q_lbf_ft2: Optional[float] = None
@@ -116,6 +121,7 @@ class RunResult:
             "guidance_time_s": self.guidance_time_s, "plant_time_s": self.plant_time_s,
             "step_time_s": self.step_time_s,
             "setup_time_s": self.setup_time_s, "loop_time_s": self.loop_time_s,
+            "loop_cpu_time_s": self.loop_cpu_time_s,
             "staging_time_s": self.staging_time_s, "coast_after_cutoff_s": self.coast_after_cutoff_s,
             "max_q_lbf_ft2": self.max_q_lbf_ft2, "max_q_time_s": self.max_q_time_s,
             "q_limit_lbf_ft2": self.q_limit_lbf_ft2,

@@ -204,12 +204,13 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
             if fixed is None:
                 result.staging_time_s = session.plant.get(settings.stage_time_parameter)
             session.record(start)
-            t_loop = time.perf_counter()
+            t_loop, c_loop = time.perf_counter(), time.process_time()
             result.setup_time_s = t_loop - wall0
             try:
                 loop(session, result, start)
             finally:
                 result.loop_time_s = time.perf_counter() - t_loop
+                result.loop_cpu_time_s = time.process_time() - c_loop
             for ev in settings.events[session.events_done:]:
                 result.notes.append(f"event at {ev.time_s!r} s not applied: the run ended before it "
                                     f"({ev.component}.{ev.variable} = {ev.value!r})")
