@@ -270,6 +270,36 @@ def _untimed(csv_path: Path) -> list:
     return [[r[i] for i in keep if i < len(r)] for r in rows]
 
 
+def _untimed_md(md_path: Path) -> list:
+    """The rows of a table's Markdown (the printed digits) without its measured-time columns."""
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in md_path.read_text().splitlines() if line.startswith("|")]
+    rows = [r for r in rows if not all(set(c) <= set("-: ") for c in r)]  # the |---| line
+    if not rows:
+        return rows
+    keep = [i for i, h in enumerate(rows[0]) if not any(k in h for k in _TIMED_COLUMNS)]
+    return [[r[i] for i in keep if i < len(r)] for r in rows]
+
+
+def compare_tables(a_dir: Path, b_dir: Path) -> dict:
+    """Table by table: ``identical`` (every printed digit, the measured times left out),
+    ``identical to the printed digits`` (the CSV's full-precision values differ beyond them)
+    or ``DIFFERENT`` (a printed digit differs)."""
+    out = {}
+    for name in sorted({f.stem for d in (a_dir, b_dir) for f in Path(d).glob("table_*.csv")}):
+        a_md, b_md = Path(a_dir) / f"{name}.md", Path(b_dir) / f"{name}.md"
+        a_csv, b_csv = Path(a_dir) / f"{name}.csv", Path(b_dir) / f"{name}.csv"
+        if not (a_csv.exists() and b_csv.exists()):
+            out[name] = "DIFFERENT (missing in one tree)"
+        elif _untimed(a_csv) == _untimed(b_csv):
+            out[name] = "identical"
+        elif a_md.exists() and b_md.exists() and _untimed_md(a_md) == _untimed_md(b_md):
+            out[name] = "identical to the printed digits"
+        else:
+            out[name] = "DIFFERENT"
+    return out
+
+
 def _median(rows: list, key: str) -> float:
     xs = [r[key] for r in rows if isinstance(r, dict) and isinstance(r.get(key), (int, float))
           and math.isfinite(r[key])]
@@ -372,19 +402,20 @@ def main(argv=None) -> int:
             if "shooting" in sections:
                 measure("shooting", _section, "shooting")
         if args.compare:
-            tables = {}
-            for name, root in trees.items():
-                with tempfile.TemporaryDirectory(prefix="bench_compare_") as tmp:
-                    w, p = _cli(root, "compare", "--out", tmp, timeout=7200)
-                    tables[name] = {f.name: _untimed(f) for f in sorted(Path(tmp).glob("table_*.csv"))}
-                raw[name]["compare"] = [{"wall_s": w, "status": "ok" if p.returncode == 0 else "failed"}]
-                print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} compare wall {w:.1f} s", flush=True)
-            if len(tables) == 2:  # the published tables cell by cell, the measured compute times left out
-                a, b = tables["this"], tables["baseline"]
-                res["compare_tables"] = {k: ("identical" if a.get(k) == b.get(k) else "DIFFERENT")
-                                         for k in sorted(set(a) | set(b))}
-                print("compare tables against the baseline: " + ", ".join(
-                    f"{k} {v}" for k, v in res["compare_tables"].items()), flush=True)
+            outs = {}
+            cmp_tmp = Path(tempfile.mkdtemp(prefix="bench_compare_"))
+            try:
+                for name, root in trees.items():
+                    outs[name] = cmp_tmp / name
+                    w, p = _cli(root, "compare", "--out", str(outs[name]), timeout=7200)
+                    raw[name]["compare"] = [{"wall_s": w, "status": "ok" if p.returncode == 0 else "failed"}]
+                    print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} compare wall {w:.1f} s", flush=True)
+                if len(outs) == 2:  # the published tables cell by cell, the measured compute times left out
+                    res["compare_tables"] = compare_tables(outs["this"], outs["baseline"])
+                    print("compare tables against the baseline: " + ", ".join(
+                        f"{k} {v}" for k, v in res["compare_tables"].items()), flush=True)
+            finally:
+                shutil.rmtree(cmp_tmp, ignore_errors=True)
         if args.campaign:
             for name, root in trees.items():
                 for workers in (1, 2):
