@@ -27,9 +27,9 @@ from typing import Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
 
 from fmus.openloop import hamiltonian as ham
+from fmus.openloop.arc_splines import ArcSplines
 from fmus.openloop.hamiltonian import Dynamics, RhsCounter, Segment
 from fmus.vehicle import model
 from fmus.vehicle.model import VehicleData
@@ -363,7 +363,7 @@ class ShootingResult:
     H: np.ndarray = field(default_factory=lambda: np.zeros(0))
     H_alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))
     H_alpha_alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    _splines: Optional[dict] = field(default=None, repr=False, compare=False)
+    _splines: Optional[ArcSplines] = field(default=None, repr=False, compare=False)
 
     @property
     def success(self) -> bool:
@@ -375,28 +375,14 @@ class ShootingResult:
         return ShootingGuess(tuple(float(v) for v in self.lam0), float(self.t_f_s), "warm")
 
     # -- interpolants ---------------------------------------------------
-    def _arcs(self) -> dict:
+    def _arcs(self) -> ArcSplines:
         if self._splines is None:
-            arcs = {}
-            for st in np.unique(self.stage):
-                k = self.stage == st
-                t = self.t_s[k]
-                vals = np.column_stack((self.states[k], self.costates[k], self.alpha_rad[k]))
-                arcs[int(st)] = (float(t[0]), float(t[-1]), CubicSpline(t, vals, axis=0))
-            self._splines = arcs
+            self._splines = ArcSplines(self.t_s, self.stage,
+                                       np.column_stack((self.states, self.costates, self.alpha_rad)))
         return self._splines
 
     def _eval(self, t_s, col):
-        t = np.atleast_1d(np.asarray(t_s, float))
-        arcs = self._arcs()
-        keys = sorted(arcs)
-        res = []
-        for ti in t:
-            ti = min(max(float(ti), arcs[keys[0]][0]), arcs[keys[-1]][1])
-            arc = next((arcs[k] for k in keys if ti < arcs[k][1]), arcs[keys[-1]])
-            res.append(arc[2](ti)[col])
-        out = np.array(res)
-        return out if np.ndim(t_s) else out[0]
+        return self._arcs().eval(t_s, col)
 
     def alpha(self, t_s):
         """Optimal angle of attack at ``t_s`` (s), rad (held at its end values outside [t0, t_f])."""
@@ -418,20 +404,7 @@ class ShootingResult:
         """
         if t_b < t_a:
             return -self.alpha_integral(t_b, t_a)
-        arcs = self._arcs()
-        keys = sorted(arcs)
-        t0, tf = arcs[keys[0]][0], arcs[keys[-1]][1]
-        total = 0.0
-        if t_a < t0:
-            total += (min(t_b, t0) - t_a) * float(arcs[keys[0]][2](t0)[6])
-        if t_b > tf:
-            total += (t_b - max(t_a, tf)) * float(arcs[keys[-1]][2](tf)[6])
-        for k in keys:
-            lo, hi, sp = arcs[k]
-            a, b = max(t_a, lo), min(t_b, hi)
-            if b > a:
-                total += float(sp.integrate(a, b)[6])
-        return total
+        return self._arcs().integral(t_a, t_b, 6)
 
     def alpha_mean(self, t_a: float, t_b: float) -> float:
         """Mean optimal alpha over [t_a, t_b], rad (alpha at t_a if the interval is empty)."""

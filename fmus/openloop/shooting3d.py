@@ -58,9 +58,9 @@ from typing import Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
 
 from fmus.openloop import hamiltonian as ham
+from fmus.openloop.arc_splines import ArcSplines
 from fmus.openloop.hamiltonian import Dynamics, RhsCounter, Segment
 from fmus.openloop.shooting import STATUS_FAILED, STATUS_OK, ShootingProblem, ShootingResult, solve_shooting
 from fmus.vehicle import model, model3d
@@ -458,7 +458,7 @@ class Result3D:
     bank_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
     H: np.ndarray = field(default_factory=lambda: np.zeros(0))
     H_alpha_alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    _splines: Optional[dict] = field(default=None, repr=False, compare=False)
+    _splines: Optional[ArcSplines] = field(default=None, repr=False, compare=False)
 
     @property
     def success(self) -> bool:
@@ -485,28 +485,14 @@ class Result3D:
                     ascending_node_earth_fixed_at_cutoff_deg=math.degrees(
                         node - p.omega_rad_s * (self.t_f_s - p.t0_s)))
 
-    def _arcs(self) -> dict:
+    def _arcs(self) -> ArcSplines:
         if self._splines is None:
-            arcs = {}
-            for st in np.unique(self.stage):
-                k = self.stage == st
-                t = self.t_s[k]
-                vals = np.column_stack((self.alpha_rad[k], self.bank_rad[k], self.states[k], self.costates[k]))
-                arcs[int(st)] = (float(t[0]), float(t[-1]), CubicSpline(t, vals, axis=0))
-            self._splines = arcs
+            self._splines = ArcSplines(self.t_s, self.stage, np.column_stack(
+                (self.alpha_rad, self.bank_rad, self.states, self.costates)))
         return self._splines
 
     def _eval(self, t_s, col):
-        arcs = self._arcs()
-        keys = sorted(arcs)
-        t = np.atleast_1d(np.asarray(t_s, float))
-        out = []
-        for ti in t:
-            ti = min(max(float(ti), arcs[keys[0]][0]), arcs[keys[-1]][1])
-            arc = next((arcs[k] for k in keys if ti < arcs[k][1]), arcs[keys[-1]])
-            out.append(arc[2](ti)[col])
-        out = np.array(out)
-        return out if np.ndim(t_s) else out[0]
+        return self._arcs().eval(t_s, col)
 
     def alpha(self, t_s):
         """Optimal angle of attack at ``t_s``, rad."""
@@ -525,20 +511,7 @@ class Result3D:
         return self._eval(t_s, slice(8, 13))
 
     def _integral(self, t_a: float, t_b: float, col: int) -> float:
-        arcs = self._arcs()
-        keys = sorted(arcs)
-        t0, tf = arcs[keys[0]][0], arcs[keys[-1]][1]
-        total = 0.0
-        if t_a < t0:
-            total += (min(t_b, t0) - t_a) * float(arcs[keys[0]][2](t0)[col])
-        if t_b > tf:
-            total += (t_b - max(t_a, tf)) * float(arcs[keys[-1]][2](tf)[col])
-        for k in keys:
-            lo, hi, sp = arcs[k]
-            a, b = max(t_a, lo), min(t_b, hi)
-            if b > a:
-                total += float(sp.integrate(a, b)[col])
-        return total
+        return self._arcs().integral(t_a, t_b, col)
 
     def alpha_mean(self, t_a: float, t_b: float) -> float:
         """Mean optimal alpha over [t_a, t_b], rad (the open-loop command of a step)."""
