@@ -322,8 +322,7 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
     zz = z.at(state.t0_s).vector() if isinstance(z, Unknowns) else np.asarray(z, dtype=float)
     path = _path(zz, state, data, pulses)
     lh, cu = path.lambda_h, path.c_u
-    s, du, dw, dh = path.terminal()
-    u_f, w_f, h_f = float(s.u_ft_s), float(s.w_ft_s), float(s.h_ft)
+    u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()
     H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29)
     r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
     if not jacobian:
@@ -404,24 +403,50 @@ def _project_scale(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrde
     rounding), d(h, u, w)/d z_mult -> /kappa, dH/dt_f -> * kappa, dH/dz_mult
     unchanged. Returns (z, r, J, path); unchanged if H_f >= 0 (wrong branch).
     """
+    z, r, J, lazy = _project_scale_lazy(z, r, J, path, w_f_ft_s)
+    return z, r, J, _materialise(lazy)
+
+
+def _project_scale_lazy(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrderPath, w_f_ft_s: float):
+    """:func:`_project_scale` with the rescaled path left for later: returns (z, r, J, (path, kappa))
+    (kappa None: not rescaled); :func:`_materialise` builds the rescaled path (the same one
+    :func:`_project_scale` returns). A Newton iteration needs only z, r and J, so the path is
+    rescaled once per solve instead of once per evaluation."""
     H = r[3] - 1.0
     if not (math.isfinite(H) and H < 0.0):
-        return z, r, J, path
+        return z, r, J, (path, None)
     kappa = -1.0 / H
     z = z.copy()
     z[:3] *= kappa
     r = r.copy()
-    new = path.rescaled(kappa)
-    r[3] = new.terminal_hamiltonian(float(w_f_ft_s)) + 1.0  # Eq. (5.29)
+    # Eq. (5.29) with the rescaled multipliers (the same products as path.rescaled(kappa) forms).
+    r[3] = path.terminal_hamiltonian(float(w_f_ft_s), (kappa * path.lambda_h, kappa * path.c_u,
+                                                        kappa * path.c_w)) + 1.0
     J = J.copy()
     J[:3, :3] /= kappa
     J[3, 3] *= kappa
-    return z, r, J, new
+    return z, r, J, (path, kappa)
+
+
+def _materialise(lazy):
+    """The path of a :func:`_project_scale_lazy` result (None stays None)."""
+    if lazy is None:
+        return None
+    path, kappa = lazy
+    return path if kappa is None else path.rescaled(kappa)
 
 
 def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
             pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
-    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations).
+    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations). See :func:`_newton_lazy`."""
+    z, r, J, lazy, ok, msg, it = _newton_lazy(z0, state, targets, data, pulses, tol, max_iter, counters)
+    return z, r, J, _materialise(lazy), ok, msg, it
+
+
+def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
+                 pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
+    """Damped Newton from z0; returns (z, r, J, (path, kappa), ok, message, iterations)
+    (the path as :func:`_project_scale_lazy` leaves it; ``None`` if the guess is unusable).
 
     The iteration runs in zeta = (ln rho_0, theta_0, theta_f, t_f) (:func:`_to_angles`),
     a change of variables in which the final states depend almost linearly on
@@ -434,13 +459,16 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
     backtracking on the weighted residual.
     """
     tolv = tol.vector()
+    tl = tolv.tolist()
     t0 = state.t0_s
+
+    def converged(r) -> bool:  # np.all(np.abs(r) < tolv) on four floats (False for NaN)
+        return all(abs(x) < t for x, t in zip(r.tolist(), tl))
 
     def evaluate(z):
         r, J, path = residual_and_jacobian(z, state, targets, data, pulses)
         counters["nfev"] += 1
-        z, r, J, path = _project_scale(z, r, J, path, r[2] + targets.w_f_ft_s)
-        return z, r, J, path
+        return _project_scale_lazy(z, r, J, path, r[2] + targets.w_f_ft_s)
 
     t_max = _t_max(state, data)
     try:
@@ -451,9 +479,9 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
         return np.asarray(z0, dtype=float), np.full(4, np.nan), None, None, False, f"initial guess unusable: {exc}", 0
     it = 0
     while True:
-        if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
+        if not (_all_finite(r) and _all_finite(J)):
             return z, r, J, path, False, "non-finite residual or Jacobian", it
-        if np.all(np.abs(r) < tolv):
+        if converged(r):
             return z, r, J, path, True, f"converged in {it} iterations", it
         if it >= max_iter:
             return z, r, J, path, False, f"no convergence in {max_iter} iterations", it
@@ -466,10 +494,11 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
             step = d * np.linalg.solve(Js, -rs)
         except np.linalg.LinAlgError:
             return z, r, J, path, False, "singular Jacobian", it
-        if not np.all(np.isfinite(step)):
+        if not _all_finite(step):
             return z, r, J, path, False, "singular Jacobian (non-finite Newton step)", it
         it += 1
-        lam = min(1.0, 0.5 / max(np.max(np.abs(step[1:3])), 1e-300))
+        s1, s2 = abs(float(step[1])), abs(float(step[2]))
+        lam = min(1.0, 0.5 / max(s1 if s1 >= s2 else s2, 1e-300))
         if step[3] < 0.0:
             lam = min(lam, 0.5 * ttg / -step[3])
         if step[3] > 0.0 and zeta[3] + lam * step[3] > t_max:
@@ -487,14 +516,19 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
                 continue
             rst = w * rt
             phit = 0.5 * float(rst @ rst)
-            if np.all(np.isfinite(rt)) and np.all(np.isfinite(Jt)) and (
-                    phit <= (1.0 - 1e-4 * lam) * phi0 or np.all(np.abs(rt) < tolv)):
+            if _all_finite(rt) and _all_finite(Jt) and (
+                    phit <= (1.0 - 1e-4 * lam) * phi0 or converged(rt)):
                 accepted = True
                 break
             lam *= 0.5
         if not accepted:
             return z, r, J, path, False, f"line search failed at iteration {it}", it
         zeta, z, M, r, J, path = zetat, zt, Mt, rt, Jt, pt
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    """np.all(np.isfinite(a)) for the small arrays of the Newton loop, without numpy's overhead."""
+    return all(map(math.isfinite, a.ravel().tolist()))
 
 
 def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
@@ -583,6 +617,31 @@ def _lagrange(x, y, x0: float) -> np.ndarray:
     return np.array(out).reshape(np.shape(y)[1:])
 
 
+def _lagrange_floats(xs: Sequence[float], ys: Sequence[float], x0: float) -> float:
+    """:func:`_lagrange` of one column of plain floats (the same operations in the same order)."""
+    out = 0.0
+    n = len(xs)
+    for i in range(n):
+        li = 1.0
+        xi = xs[i]
+        for j in range(n):
+            if j != i:
+                li *= (x0 - xs[j]) / (xi - xs[j])
+        out = out + li * ys[i]
+    return out
+
+
+def _zeta_of(sol: BVPResult) -> tuple:
+    """:func:`_to_angles` of a solution at its own t0, as floats, computed once per solution."""
+    z = sol.__dict__.get("_zeta")
+    if z is None:
+        lh, cu, cw, tf = float(sol.lambda_h), float(sol.c_u), float(sol.c_w), float(sol.t_f_s)
+        t0 = sol.t0_s
+        z = (math.log(math.hypot(cu, cw)), math.atan2(cw, -cu), math.atan((cw + lh * (tf - t0)) / -cu), tf)
+        object.__setattr__(sol, "_zeta", z)  # a cache of a pure function of the frozen fields
+    return z
+
+
 def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> Optional[Unknowns]:
     """Predictor for a warm start: the unknowns extrapolated from earlier solutions.
 
@@ -606,8 +665,8 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
     ts = [h.t0_s for h in hist]
     if any(b <= a for a, b in zip(ts[:-1], ts[1:])) or not t0_s > ts[-1]:
         return hist[-1].unknowns().at(t0_s)
-    zs = [_to_angles((h.lambda_h, h.c_u, h.c_w, h.t_f_s), h.t0_s) for h in hist]
-    t_f = float(_lagrange(ts, [z[3:] for z in zs], t0_s)[0])
+    zs = [_zeta_of(h) for h in hist]
+    t_f = _lagrange_floats(ts, [z[3] for z in zs], t0_s)
     if not (math.isfinite(t_f) and t_f > t0_s):
         return None
     try:
@@ -617,14 +676,18 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
     s_new = math.log(t_f - t0_s)
     if any(b == a for a, b in zip(s_hist[:-1], s_hist[1:])):
         return hist[-1].unknowns().at(t0_s)
-    zeta = np.append(_lagrange(s_hist, [z[:3] for z in zs], s_new), t_f)
-    if not np.all(np.isfinite(zeta)) or abs(zeta[2]) >= 0.5 * math.pi:
+    zeta = [_lagrange_floats(s_hist, [z[j] for z in zs], s_new) for j in range(3)] + [t_f]
+    if not all(math.isfinite(v) for v in zeta) or abs(zeta[2]) >= 0.5 * math.pi:
         return None
-    try:
-        z, _ = _from_angles(zeta, t0_s)
+    try:  # the z part of _from_angles (the same operations, no Jacobian matrix)
+        s_, a, b, tf = zeta
+        rho = math.exp(s_)
+        ca, sa, tb = math.cos(a), math.sin(a), math.tan(b)
+        lh = rho * (ca * tb - sa) / (tf - t0_s)
+        cu, cw = -rho * ca, rho * sa
     except (ValueError, ZeroDivisionError, OverflowError):
         return None
-    return Unknowns(float(z[0]), float(z[1]), float(z[2]), float(z[3]), float(t0_s))
+    return Unknowns(float(lh), float(cu), float(cw), float(tf), float(t0_s))
 
 
 def cold_guess(state: BVPState, targets: Targets, data: VehicleData,

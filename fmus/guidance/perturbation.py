@@ -29,7 +29,7 @@ safe, like the vehicle model.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -85,7 +85,8 @@ def pulse_wind_accelerations(V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: Ar
 def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: ArrayLike,
                       alpha_rad: ArrayLike, n_engines: ArrayLike, data: VehicleData, *,
                       A_x_lbf: ArrayLike = 0.0, A_z_lbf: ArrayLike = 0.0, A_A_lbf: ArrayLike = 0.0,
-                      A_N_lbf: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                      A_N_lbf: ArrayLike = 0.0, zeroth_data: Optional[VehicleData] = None,
+                      trig=None) -> tuple[np.ndarray, np.ndarray]:
     """The perturbation eps g = f_full - f_zeroth of (dV/dt, dgamma/dt). Eqs. (5.2), (6.12), (6.20).
 
     ``f_zeroth`` is the vacuum, flat-Earth model plus the constant pulse forces
@@ -105,6 +106,12 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
         zeroth-order problem.
     A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf : float or ndarray
         Pulse forces carried by the zeroth-order problem, lbf.
+    zeroth_data : VehicleData, optional
+        ``data.vacuum_flat_earth()`` if the caller has it already (a loop over many
+        evaluations builds it once); must be that limit of ``data``.
+    trig : tuple of ndarray, optional
+        (sin gamma, cos gamma, sin alpha, cos alpha) from np.sin/np.cos if the caller has
+        them (array inputs only; the same values, computed once).
 
     Returns
     -------
@@ -112,16 +119,70 @@ def perturbation_wind(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike, 
         (eps g_V ft/s^2, eps g_gamma rad/s).
     """
     full = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data)
-    zero = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
-                                     data.vacuum_flat_earth())
-    pV, pg = pulse_wind_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf=A_x_lbf,
-                                      A_z_lbf=A_z_lbf, A_A_lbf=A_A_lbf, A_N_lbf=A_N_lbf)
-    return full[1] - zero[1] - pV, full[2] - zero[2] - pg
+    # The vacuum, flat-Earth limit keeps data's thrust and g_s: without zeroth_data, data itself
+    # stands for its limit (no copy of the data).
+    zero = _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines,
+                              data if zeroth_data is None else zeroth_data, limit=zeroth_data is None, trig=trig)
+    pV, pg = _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf, trig=trig)
+    return full[1] - zero[0] - pV, full[2] - zero[1] - pg
+
+
+def _zeroth_wind_rates(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth: VehicleData,
+                       limit: bool = False, trig=None):
+    """(dV/dt, dgamma/dt) of :func:`fmus.vehicle.model.equations_of_motion` with ``zeroth`` data
+    (``limit``: with ``zeroth.vacuum_flat_earth()``, which has the same thrust and g_s).
+    ``trig``: (sin gamma, cos gamma, sin alpha, cos alpha) if the caller has them (numpy arrays:
+    the values np.sin/np.cos, i.e. the model's functions, give).
+
+    With every perturbation switch off (the vacuum, flat-Earth limit: the one the guidance uses)
+    the model's terms that vanish are dropped: D = L = 0, g = g_s, no back-pressure loss, no V/r,
+    leaving (T cos a)/m - g_s sin g and (T sin a)/(m V) - (g_s/V) cos g (3.25)-(3.26). Dropping an
+    exact zero from a sum does not change a floating-point value, so this is the model's result to
+    the bit (tests/test_perturbation.py checks it, real and complex step); otherwise the model is
+    called.
+    """
+    if not limit and (zeroth.atmosphere or zeroth.back_pressure or zeroth.spherical_earth):
+        r = model.equations_of_motion(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, zeroth)
+        return r[1], r[2]
+    T = n_engines * zeroth.thrust_vac_per_engine_lbf  # Sec. 3.2 without n p A_e
+    g = zeroth.g_s_ft_s2
+    if trig is None:
+        sin, cos = model._sin, model._cos  # the model's own elementary functions (float, complex or numpy)
+        sg, cg, sa, ca = sin(gamma_rad), cos(gamma_rad), sin(alpha_rad), cos(alpha_rad)
+    else:
+        sg, cg, sa, ca = trig
+    V_dot = (T * ca) / m_slug - g * sg  # Eq. (3.2) -> (3.25)
+    gamma_dot = (T * sa) / (m_slug * V_ft_s) - (g / V_ft_s) * cg  # Eq. (3.3) -> (3.26)
+    return V_dot, gamma_dot
+
+
+def _pulse_wind(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf, trig=None):
+    """:func:`pulse_wind_accelerations` without the terms of pulse components that are the scalar 0
+    (the frame not in use): adding an exact zero does not change the other terms' sum."""
+    local = not (_is_zero(A_x_lbf) and _is_zero(A_z_lbf))
+    body = not (_is_zero(A_A_lbf) and _is_zero(A_N_lbf))
+    if local and body or not (local or body):
+        return pulse_wind_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf=A_x_lbf, A_z_lbf=A_z_lbf,
+                                        A_A_lbf=A_A_lbf, A_N_lbf=A_N_lbf)
+    if local:
+        sg, cg = (np.sin(gamma_rad), np.cos(gamma_rad)) if trig is None else trig[:2]
+        drag_like = A_x_lbf * cg - A_z_lbf * sg  # Eq. (6.2)
+        lift_like = -(A_x_lbf * sg + A_z_lbf * cg)  # Eq. (6.2)
+    else:
+        sa, ca = (np.sin(alpha_rad), np.cos(alpha_rad)) if trig is None else trig[2:]
+        drag_like = A_A_lbf * ca - A_N_lbf * sa  # Eq. (6.21)
+        lift_like = A_A_lbf * sa + A_N_lbf * ca  # Eq. (6.21)
+    return drag_like / m_slug, lift_like / (m_slug * V_ft_s)
+
+
+def _is_zero(x) -> bool:
+    return type(x) in (float, int) and x == 0
 
 
 def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: ArrayLike,
                           V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: ArrayLike,
                           alpha_rad: ArrayLike, n_engines: ArrayLike, data: VehicleData,
+                          zeroth_data: Optional[VehicleData] = None, trig=None,
                           **pulses: ArrayLike) -> np.ndarray:
     """``lambda0^T eps g`` = ``-eps R1`` along the zeroth-order path, s/s (dimensionless).
 
@@ -136,6 +197,8 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
         Zeroth-order multipliers in wind axes.
     h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data
         As :func:`perturbation_wind`.
+    zeroth_data, trig : optional
+        As :func:`perturbation_wind`.
     **pulses
         ``A_x_lbf``, ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf`` as :func:`perturbation_wind`.
 
@@ -144,20 +207,31 @@ def first_order_integrand(lambda_V: ArrayLike, lambda_gamma: ArrayLike, h_ft: Ar
     ndarray
         lambda_V eps g_V + lambda_gamma eps g_gamma.
     """
-    gV, gg = perturbation_wind(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data, **pulses)
+    gV, gg = perturbation_wind(h_ft, V_ft_s, gamma_rad, m_slug, alpha_rad, n_engines, data,
+                               zeroth_data=zeroth_data, trig=trig, **pulses)
     return lambda_V * gV + lambda_gamma * gg
 
 
 def aerodynamic_force_components(h_ft: ArrayLike, V_ft_s: ArrayLike, gamma_rad: ArrayLike,
-                                 alpha_rad: ArrayLike, data: VehicleData) -> dict[str, np.ndarray]:
+                                 alpha_rad: ArrayLike, data: VehicleData,
+                                 frame: Optional[str] = None) -> dict[str, np.ndarray]:
     """Aerodynamic force of the full model in the pulse frames, lbf. Eqs. (6.6), (8.37)-(8.38).
 
     Returns ``A_x = -D cos g - L sin g`` and ``A_z = D sin g - L cos g`` (local
     horizon, z down), and ``A_A = -D cos a + L sin a``, ``A_N = D sin a + L cos a``
     (body axes, Eq. 6.14's convention), as a dict with keys ``A_x_lbf``,
-    ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf``, ``L_lbf``, ``D_lbf``.
+    ``A_z_lbf``, ``A_A_lbf``, ``A_N_lbf``, ``L_lbf``, ``D_lbf``; with ``frame`` = ``"local"``
+    or ``"body"`` only that frame's two components (the same values).
     """
     L, D = model.aero_forces_lbf(h_ft, V_ft_s, alpha_rad, data)
+    if frame == "local":  # the two local-horizon components only (the averages of one frame)
+        sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
+        return {"A_x_lbf": -D * cg - L * sg, "A_z_lbf": D * sg - L * cg}  # Eq. (6.6)
+    if frame == "body":
+        sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
+        return {"A_A_lbf": -D * ca + L * sa, "A_N_lbf": D * sa + L * ca}
+    if frame is not None:
+        raise ValueError(f"aerodynamic_force_components: frame = {frame!r}: expected 'local', 'body' or None")
     sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
     sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
     return {

@@ -34,7 +34,8 @@ import numpy as np
 from fmus.guidance import bvp
 from fmus.guidance.perturbation import aerodynamic_force_components
 from fmus.guidance.pulse_schedule import FRAMES, PulseSchedule
-from fmus.guidance.zeroth_order import ZerothOrderPath, make_arcs
+from fmus.guidance.frames import cartesian_to_wind_state
+from fmus.guidance.zeroth_order import ZerothOrderPath, angle_of_attack_rad, make_arcs, pitch_angle_rad
 from fmus.vehicle.model import VehicleData, weight_lb
 
 __all__ = ["FRAMES", "PulseSchedule", "WEIGHTINGS", "default_edges", "reference_rule", "gauss_legendre",
@@ -146,7 +147,7 @@ def average_pulses(path: Callable[[np.ndarray], dict[str, np.ndarray]], t_edges_
     n = len(rules[0][0])
     p_all = path(np.concatenate([t for t, _ in rules]))
     f_all = aerodynamic_force_components(p_all["h_ft"], p_all["V_ft_s"], p_all["gamma_rad"], p_all["alpha_rad"],
-                                         data)
+                                         data, frame=frame)
     for i, ((a, b), (t, w)) in enumerate(zip(spans, rules)):
         sl = slice(i * n, (i + 1) * n)
         f = {k1: f_all[k1][sl], k2: f_all[k2][sl]}
@@ -179,10 +180,19 @@ def to_bvp_pulses(schedule: PulseSchedule) -> PulseSchedule:
 def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
     """``path(t)`` for :func:`average_pulses` from a vacuum :class:`fmus.guidance.bvp.BVPResult`:
     states and the zeroth-order alpha along the vacuum zeroth-order path."""
+    zop = vacuum.path
+
     def path(t: np.ndarray) -> dict[str, np.ndarray]:
-        s = vacuum.evaluate(np.asarray(t, dtype=float))
-        return {"h_ft": s.h_ft, "V_ft_s": s.V_ft_s, "gamma_rad": s.gamma_rad, "alpha_rad": s.alpha_rad,
-                "m_slug": s.m_slug, "lambda_u": s.lambda_u, "lambda_w": s.lambda_w}
+        # What the averages need, not all of ZerothOrderPath.evaluate (no H, no wind-axes multipliers);
+        # the same functions, so the same values as evaluate.
+        t = np.asarray(t, dtype=float)
+        s = zop.states(t)
+        V, gamma = cartesian_to_wind_state(s.u_ft_s, s.w_ft_s)
+        lu = np.full_like(t, zop.c_u)
+        lw = zop.lambda_w(t)
+        alpha = angle_of_attack_rad(pitch_angle_rad(lu, lw), gamma)
+        return {"h_ft": s.h_ft, "V_ft_s": V, "gamma_rad": gamma, "alpha_rad": alpha,
+                "m_slug": zop.mass_slug(t), "lambda_u": lu, "lambda_w": lw}
     return path
 
 
@@ -272,11 +282,9 @@ def _body_residual(z, state, targets, data, schedule, jacobian=True):
     arcs = body_arcs(state.t0_s, state.m0_slug, float(z[3]), data, schedule, state.stage)
     path = ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
                            float(z[2]), data.g_s_ft_s2)
-    s, du, dw, dh = path.terminal()  # the state at t_f and its partials from the chained arcs
-    w_f = float(s.w_ft_s)
+    u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()  # the state at t_f and its partials
     H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29) with T~
-    r = np.array([float(s.h_ft) - targets.h_f_ft, float(s.u_ft_s) - targets.u_f_ft_s,
-                  w_f - targets.w_f_ft_s, H_f + 1.0])
+    r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
     lh, cu = path.lambda_h, path.c_u
     last = path.arcs[-1]
     m_f = path.m_f_slug
@@ -300,10 +308,21 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     """Zeroth-order BVP with body-axes pulses: damped Newton on (lambda_h, C_u, C_w, t_f).
 
     Same residual, scaling and convergence test as :func:`fmus.guidance.bvp.solve`
-    (G0's :class:`~fmus.guidance.bvp.Tolerances`), on :func:`body_arcs`. Returns a
+    (G0's :class:`~fmus.guidance.bvp.Tolerances`), on :func:`body_arcs`. ``guess``: a
+    :class:`~fmus.guidance.bvp.BVPResult` or :class:`~fmus.guidance.bvp.Unknowns`, or a list of
+    them tried in order (the first converged solve is returned, else the last). Returns a
     :class:`fmus.guidance.bvp.BVPResult` (so ``sensitivity()`` and the first-order
     quadratures work on it); failures are a status.
     """
+    if isinstance(guess, (list, tuple)):  # warm starts tried in order: the first that converges
+        if not guess:
+            raise ValueError("solve_body_bvp: empty list of warm starts")
+        sol = None
+        for g in guess:
+            sol = solve_body_bvp(state, targets, data, schedule, g, max_iter=max_iter, tol=tol)
+            if sol.converged:
+                return sol
+        return sol
     wall0 = time.perf_counter()
     tolv = (tol or bvp.Tolerances()).vector()
     g = guess.unknowns() if isinstance(guess, bvp.BVPResult) else guess

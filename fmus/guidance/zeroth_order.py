@@ -60,7 +60,6 @@ No module-level mutable state.
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
@@ -91,6 +90,8 @@ def _asinh_over(z: np.ndarray) -> np.ndarray:
     """asinh(z)/z, 1 at z = 0 (series for |z| < 1e-4)."""
     z = np.asarray(z, dtype=float)
     small = np.abs(z) < 1e-4
+    if not small.any():  # the common case: the quotient everywhere (the same values as below)
+        return np.arcsinh(z) / z
     zs = np.where(small, 1.0, z)
     z2 = z * z
     return np.where(small, 1.0 - z2 / 6.0 + 0.075 * z2 * z2, np.arcsinh(zs) / zs)
@@ -156,13 +157,37 @@ def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
     direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
     if not np.any(small):
         return lnr, m0 * direct
-    # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1))
-    series = np.zeros_like(e)
+    # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1)), summed where |e| is small only
+    # (elementwise: the same values as the sum over every element, then selected).
+    if e.ndim == 0:
+        out = _l_series(float(e))
+    else:
+        out = np.array(direct, dtype=float, copy=True)
+        idx = np.flatnonzero(small)
+        if idx.size <= 8:  # a few nodes near an arc start: the series in floats (the same operations)
+            flat = out.reshape(-1)
+            ef = e.reshape(-1)
+            for j in idx.tolist():
+                flat[j] = _l_series(float(ef[j]))
+        else:
+            es = e[small]
+            series = np.zeros_like(es)
+            p = es * es
+            for n in range(2, 12):
+                series = series + p / (n * (n - 1))
+                p = p * es
+            out[small] = series
+    return lnr, m0 * out
+
+
+def _l_series(e: float) -> float:
+    """sum_{n=2}^{11} e^n / (n (n - 1)) for one float (the loop of :func:`_log_ratio_and_l`)."""
+    series = 0.0
     p = e * e
     for n in range(2, 12):
         series = series + p / (n * (n - 1))
         p = p * e
-    return lnr, m0 * np.where(small, series, direct)
+    return series
 
 
 # ----------------------------------------------------------------------
@@ -276,11 +301,20 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     dg1_cu = -cu * q0
     dg1_l0 = cu2 * p0
     dg1_lh = tau * tau * cu2 * wn / (r2 * (r1 + r2))  # int s C_u^2/rho^3 ds
-    d_u = np.stack(np.broadcast_arrays(-T * cu * df1_lh, -T * f1 - T * cu * df1_cu, -T * cu * df1_l0), axis=-1)
-    d_w = np.stack(np.broadcast_arrays(-T * df2_lh, -T * df2_cu, -T * df2_l0), axis=-1)
-    d_h = np.stack(np.broadcast_arrays((T / q) * (dg1_lh - m * df2_lh), (T / q) * (dg1_cu - m * df2_cu),
-                                       (T / q) * (dg1_l0 - m * df2_l0)), axis=-1)
+    d_u = _stack3(-T * cu * df1_lh, -T * f1 - T * cu * df1_cu, -T * cu * df1_l0)
+    d_w = _stack3(-T * df2_lh, -T * df2_cu, -T * df2_l0)
+    d_h = _stack3((T / q) * (dg1_lh - m * df2_lh), (T / q) * (dg1_cu - m * df2_cu), (T / q) * (dg1_l0 - m * df2_l0))
     return ArcPartials(state, d_u, d_w, d_h, np.asarray(tau, dtype=float))
+
+
+def _stack3(a, b, c) -> np.ndarray:
+    """np.stack(np.broadcast_arrays(a, b, c), axis=-1) (float), without the intermediate copies."""
+    shape = np.broadcast_shapes(np.shape(a), np.shape(b), np.shape(c))
+    out = np.empty(shape + (3,))
+    out[..., 0] = a
+    out[..., 1] = b
+    out[..., 2] = c
+    return out
 
 
 _ARITH_ERRORS = (ValueError, ZeroDivisionError, OverflowError)
@@ -742,12 +776,10 @@ class ZerothOrderPath:
             pu_s.append(tuple(pu))
             pw_s.append(tuple(pw))
             ph_s.append(tuple(ph))
-            if i == n - 1:
-                self._terminal = (ArcState(np.asarray(ui + du), np.asarray(wi + dw),
-                                           np.asarray(h_s[-1] + dh - wi * ta), np.asarray(x_s[-1] + dx + ui * ta)),
-                                  np.array([pu[j] + gu[j] for j in range(3)]),
-                                  np.array([pw[j] + gw[j] for j in range(3)]),
-                                  np.array([ph[j] + gh[j] - ta * pw[j] for j in range(3)]))
+            if i == n - 1:  # floats; terminal() builds the arrays on demand
+                self._tf = (ui + du, wi + dw, h_s[-1] + dh - wi * ta, x_s[-1] + dx + ui * ta,
+                            tuple(pu[j] + gu[j] for j in range(3)), tuple(pw[j] + gw[j] for j in range(3)),
+                            tuple(ph[j] + gh[j] - ta * pw[j] for j in range(3)))
                 break
             su, sw = su + du, sw + dw
             sh, sx = sh + (dh - wi * ta), sx + (dx + ui * ta)
@@ -756,7 +788,7 @@ class ZerothOrderPath:
             pw = [pw[j] + gw[j] for j in range(3)]
         vals = (*u_s, *w_s, *h_s, *x_s)
         if not all(math.isfinite(v) for v in vals) or not all(
-                math.isfinite(v) for v in self._terminal[1]) or not all(math.isfinite(v) for v in self._terminal[2]):
+                math.isfinite(v) for v in self._tf[4]) or not all(math.isfinite(v) for v in self._tf[5]):
             raise ValueError("non-finite arc value")
         self._lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
                             "_ph_s": ph_s})
@@ -764,12 +796,21 @@ class ZerothOrderPath:
 
     def __getattr__(self, name: str):
         """The per-arc numpy arrays (``_t_start``, ``_u_s``, ``_pu_s``, ...), built from the lists on first use."""
-        lists = self.__dict__.get("_lists")
+        d = self.__dict__
+        lists = d.get("_lists")
         if lists is None or name not in lists:
             raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
-        value = np.array(lists[name])
-        self.__dict__[name] = value
-        return value
+        # Every array not built yet in one numpy call per shape (an evaluation uses most of them):
+        # the per-arc scalars as the rows of one (k, n_arcs) array, the partials as one (k, n_arcs, 3).
+        todo = [k for k in lists if k not in d]
+        flat = [k for k in todo if not (lists[k] and isinstance(lists[k][0], tuple))]
+        rows = [k for k in todo if k not in flat]
+        for names in (flat, rows):
+            if names:
+                block = np.array([lists[k] for k in names], dtype=float)
+                for k, v in zip(names, block):
+                    d[k] = v
+        return d[name]
 
     def _chain(self) -> None:
         """Arc-start states and their partials in (lambda_h, C_u, C_w), vectorised over arcs."""
@@ -799,30 +840,47 @@ class ZerothOrderPath:
                                    np.asarray(h_s[-1] + dh[-1] - w_s[-1] * tau[-1]),
                                    np.asarray(x_s[-1] + dx[-1] + u_s[-1] * tau[-1])),
                           pu_s[-1] + gu[-1], pw_s[-1] + gw[-1], ph_s[-1] + gh[-1] - tau[-1] * pw_s[-1])
+        st, pu, pw, ph = self._terminal
+        self._tf = (float(st.u_ft_s), float(st.w_ft_s), float(st.h_ft), float(st.x_ft),
+                    tuple(float(v) for v in pu), tuple(float(v) for v in pw), tuple(float(v) for v in ph))
         self.n_arcs = n
 
     def terminal(self) -> tuple[ArcState, np.ndarray, np.ndarray, np.ndarray]:
         """State at t_f and d(u, w, h)/d(lambda_h, C_u, C_w) there (as :meth:`partials` at t_f, no new evaluation)."""
-        return self._terminal
+        t = self.__dict__.get("_terminal")
+        if t is None:
+            u, w, h, x, pu, pw, ph = self._tf
+            t = (ArcState(np.asarray(u), np.asarray(w), np.asarray(h), np.asarray(x)),
+                 np.array(pu), np.array(pw), np.array(ph))
+            self.__dict__["_terminal"] = t
+        return t
+
+    def terminal_floats(self) -> tuple:
+        """:meth:`terminal` as floats: (u_f, w_f, h_f, X_f, du_f, dw_f, dh_f), the partials as 3-tuples."""
+        return self._tf
 
     def terminal_rates(self) -> tuple[float, float, float, float]:
         """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s (:func:`burn_arc_rates`, in floats)."""
-        s = self._terminal[0]
+        u_f, w_f = self._tf[0], self._tf[1]
         last = self.arcs[-1]
         lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
         m = self.m_f_slug
         rho = math.hypot(self.c_u, lw)
         u_dot = (-last.thrust_lbf * self.c_u / rho + last.ax_lbf) / m  # Eq. (4.20)
         w_dot = (-last.thrust_lbf * lw / rho + last.az_lbf) / m + self.g_s_ft_s2  # Eq. (4.21)
-        return u_dot, w_dot, -float(s.w_ft_s), float(s.u_ft_s)  # (4.19), (4.18)
+        return u_dot, w_dot, -w_f, u_f  # (4.19), (4.18)
 
-    def terminal_hamiltonian(self, w_ft_s: float) -> float:
-        """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29)."""
+    def terminal_hamiltonian(self, w_ft_s: float, multipliers: Optional[tuple[float, float, float]] = None) -> float:
+        """:meth:`hamiltonian` at t_f with vertical speed ``w_ft_s``, in floats. Eqs. (4.23), (6.7), (5.29).
+
+        ``multipliers``: (lambda_h, C_u, C_w) to use instead of the path's (e.g. the path's times a
+        scale factor: the states do not depend on the scale, see :meth:`rescaled`)."""
+        lh, cu, cw = (self.lambda_h, self.c_u, self.c_w) if multipliers is None else multipliers
         last = self.arcs[-1]
-        lw = self.c_w + self.lambda_h * (self.t_f_s - self.t0_s)
+        lw = cw + lh * (self.t_f_s - self.t0_s)
         m = last.m_start_slug - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
-        rho = math.hypot(self.c_u, lw)
-        return (-self.lambda_h * w_ft_s - last.thrust_lbf * rho / m + (self.c_u * last.ax_lbf + lw * last.az_lbf) / m
+        rho = math.hypot(cu, lw)
+        return (-lh * w_ft_s - last.thrust_lbf * rho / m + (cu * last.ax_lbf + lw * last.az_lbf) / m
                 + lw * self.g_s_ft_s2)
 
     def terminal_hamiltonian_rate(self) -> float:
@@ -841,7 +899,8 @@ class ZerothOrderPath:
         """
         if not (math.isfinite(kappa) and kappa > 0.0):
             raise ValueError(f"rescaled: kappa = {kappa!r} must be finite and > 0")
-        new = copy.copy(self)
+        new = object.__new__(type(self))  # copy.copy without its reduce protocol
+        new.__dict__.update(self.__dict__)
         new.lambda_h, new.c_u, new.c_w = kappa * self.lambda_h, kappa * self.c_u, kappa * self.c_w
         lists = dict(self.__dict__.get("_lists", {}))
         for name in ("_l0", "_pu_s", "_pw_s", "_ph_s"):
@@ -852,12 +911,14 @@ class ZerothOrderPath:
             new._l0 = kappa * self._l0
         if "_pu_s" in lists:
             for name in ("_pu_s", "_pw_s", "_ph_s"):
-                lists[name] = [tuple(v / kappa for v in row) for row in lists[name]]
+                lists[name] = [(a / kappa, b / kappa, c / kappa) for a, b, c in lists[name]]
         else:
             new._pu_s, new._pw_s, new._ph_s = self._pu_s / kappa, self._pw_s / kappa, self._ph_s / kappa
         new._lists = lists
-        st, pu, pw, ph = self._terminal
-        new._terminal = (st, pu / kappa, pw / kappa, ph / kappa)
+        u, w, h, x, pu, pw, ph = self._tf
+        new._tf = (u, w, h, x, (pu[0] / kappa, pu[1] / kappa, pu[2] / kappa),
+                   (pw[0] / kappa, pw[1] / kappa, pw[2] / kappa), (ph[0] / kappa, ph[1] / kappa, ph[2] / kappa))
+        new.__dict__.pop("_terminal", None)
         return new
 
     def _index(self, t: np.ndarray) -> np.ndarray:
@@ -981,3 +1042,61 @@ class ZerothOrderPath:
     def final_state(self) -> ArcState:
         """u, w, h, X at t_f."""
         return self.states(np.array(self.t_f_s))
+
+
+def batch_partials(paths: Sequence["ZerothOrderPath"], t_s: Sequence[np.ndarray]):
+    """:meth:`ZerothOrderPath.partials` of several paths, each at its own times, in one vectorised
+    evaluation of the arcs (the same operations element by element as the paths one at a time).
+
+    Parameters
+    ----------
+    paths : sequence of ZerothOrderPath
+        Paths with the same gravity ``g_s_ft_s2``.
+    t_s : sequence of ndarray
+        ``t_s[k]``: the times of ``paths[k]`` (1-D).
+
+    Returns
+    -------
+    state : ArcState
+        u, w, h, X at the concatenated times.
+    d_u, d_w, d_h : ndarray, shape (N, 3)
+        As :meth:`ZerothOrderPath.partials`, rows in the order of the concatenated times.
+    lambda_w, m_slug : ndarray, shape (N,)
+        lambda_w(t) and the mass of each path at its times.
+    owner : ndarray of int, shape (N,)
+        Index of the path of each row.
+    """
+    g = {float(p.g_s_ft_s2) for p in paths}
+    if len(g) != 1:
+        raise ValueError(f"batch_partials: the paths have different g_s_ft_s2 {sorted(g)!r}")
+    names = ("_m_start", "_flow", "_thrust", "_t_start", "_l0", "_u_s", "_w_s", "_h_s", "_x_s", "_ax", "_az")
+    cols = {k: [] for k in names + ("_pu_s", "_pw_s", "_ph_s")}
+    gi, owner, times = [], [], []
+    off = 0
+    for k, (p, t) in enumerate(zip(paths, t_s)):
+        t = np.asarray(t, dtype=float)
+        gi.append(p._index(t) + off)
+        owner.append(np.full(t.shape, k))
+        times.append(t)
+        for name in cols:
+            cols[name].append(getattr(p, name))
+        off += len(p.arcs)
+    i = np.concatenate(gi)
+    own = np.concatenate(owner)
+    t = np.concatenate(times)
+    a = {k: np.concatenate(v)[i] for k, v in cols.items()}
+    lh = np.array([p.lambda_h for p in paths])[own]
+    cu = np.array([p.c_u for p in paths])[own]
+    cw = np.array([p.c_w for p in paths])[own]
+    t0 = np.array([p.t0_s for p in paths])[own]
+    m = a["_m_start"] - a["_flow"] * (t - a["_t_start"])
+    p = burn_arc_partials(m, m0_slug=a["_m_start"], thrust_lbf=a["_thrust"], mass_flow_slug_s=a["_flow"],
+                          lambda_h=lh, c_u=cu, lambda_w0=a["_l0"], u0_ft_s=a["_u_s"], w0_ft_s=a["_w_s"],
+                          h0_ft=a["_h_s"], x0_ft=a["_x_s"], g_s_ft_s2=g.pop(), ax_lbf=a["_ax"], az_lbf=a["_az"])
+    dt = (a["_t_start"] - t0)[..., None]
+    conv = lambda d: np.stack([d[..., 0] + dt[..., 0] * d[..., 2], d[..., 1], d[..., 2]], axis=-1)  # noqa: E731
+    tau = (t - a["_t_start"])[..., None]
+    d_u = a["_pu_s"] + conv(p.d_u)
+    d_w = a["_pw_s"] + conv(p.d_w)
+    d_h = a["_ph_s"] - tau * a["_pw_s"] + conv(p.d_h)
+    return p.state, d_u, d_w, d_h, cw + lh * (t - t0), m, own
