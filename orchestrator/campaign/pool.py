@@ -22,24 +22,16 @@ This is orchestrator-side state of one worker process (one pool per process, hel
 """
 from __future__ import annotations
 
-import hashlib
 import shutil
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
+from orchestrator.master.recorder import sha256_file
+
 #: Scenarios kept per worker (least recently used dropped first): the campaign's controllers
 #: use one scenario each at most (the closed loop, the open loop, LABEL=SCENARIO ones).
 MAX_ENTRIES = 4
-
-
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file's bytes (hex)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _stat_sig(path: Path) -> tuple:
@@ -132,7 +124,7 @@ class WorkerPool:
     @staticmethod
     def key(scenario_path: Path, fmu_dirs: Optional[Sequence[Path]]) -> tuple:
         p = Path(scenario_path).resolve()
-        return (str(p), file_digest(p), tuple(str(Path(d).resolve()) for d in fmu_dirs or ()))
+        return (str(p), sha256_file(p), tuple(str(Path(d).resolve()) for d in fmu_dirs or ()))
 
     def get(self, scenario_path: Path, fmu_dirs: Optional[Sequence[Path]] = None) -> PoolEntry:
         """The entry of this scenario (loaded now if new or changed)."""
