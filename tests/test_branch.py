@@ -102,3 +102,44 @@ def test_engine_what_if_branch_equals_the_run_with_the_same_event_and_isp_scale_
     assert 0.3 < dt_s < 2.0
     assert straight.final_weight_lb - res[1].final_weight_lb == pytest.approx(
         dt_s * VehicleData().weight_flow_lb_s(2), rel=1e-8)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_do_step_says_no_earlier_state_until_a_state_is_taken(request, tmp_path, version):
+    """FMI 2.0 / 3.0 doStep's noSetFMUStatePriorToCurrentPoint: true on a straight run (the FMU may
+    forget the past), false once the master holds an FMU state it may set again (branches, prefixes),
+    true again after a reset. Observed on the FMI call itself (the argument fmpy's function receives)."""
+    from fmpy import read_model_description
+
+    from orchestrator.master.instance import FmuComponent
+
+    fmu = request.getfixturevalue("built_fmus" if version == "2.0" else "built_fmus3")["Vehicle"]
+    comp = FmuComponent("vehicle", fmu, read_model_description(str(fmu)), tmp_path, {})
+    seen = []
+    name = "_raw_do_step" if version == "2.0" else "_raw_do_step3"
+    raw = getattr(comp, name)
+    assert raw is not None  # fmpy's function table: the fast path is the one exercised
+
+    def spy(component, t, dt, no_set_prior, *rest):
+        seen.append(bool(no_set_prior if version == "2.0" else no_set_prior.value))
+        return raw(component, t, dt, no_set_prior, *rest)
+
+    setattr(comp, name, spy)
+    try:
+        comp.setup_experiment(35.0)
+        comp.enter_initialization()
+        comp.exit_initialization()
+        comp.do_step(35.0, 0.5)
+        state = comp.get_state()
+        comp.do_step(35.5, 0.5)
+        comp.set_state(state)
+        comp.do_step(35.5, 0.5)
+        comp.free_state(state)
+        comp.reset()
+        comp.setup_experiment(35.0)
+        comp.enter_initialization()
+        comp.exit_initialization()
+        comp.do_step(35.0, 0.5)
+    finally:
+        comp.free()
+    assert seen == [True, False, False, True]

@@ -72,6 +72,9 @@ class FmuComponent:
         self.step_time_s = 0.0
         self.steps = 0
         self._freed = False
+        #: A state of this instance was taken (:meth:`get_state`): from then on every doStep says
+        #: noSetFMUStatePriorToCurrentPoint = false, since the master may set that earlier state again.
+        self.may_roll_back = False
         self._by_type: dict[str, list[Any]] = {}
         for v in self.outputs:
             self._by_type.setdefault(v.type, []).append(v)
@@ -96,7 +99,8 @@ class FmuComponent:
 
                 flags = [fmi3Boolean() for _ in range(3)]  # eventHandlingNeeded, terminateSimulation, earlyReturn
                 last = fmi3Float64()
-                self._do_step3_out = (flags[1], fmi3Boolean(True),
+                self._no_prior3 = (fmi3Boolean(True), fmi3Boolean(False))  # noSetFMUStatePriorToCurrentPoint
+                self._do_step3_out = (flags[1], self._no_prior3[0],
                                       tuple(byref(f) for f in flags) + (byref(last),), flags + [last])
 
     def _instantiate2(self, unzip: Path, logging_on: bool) -> None:
@@ -343,9 +347,9 @@ class FmuComponent:
     def do_step(self, t: float, dt: float) -> None:
         t0 = time.perf_counter()
         raw = self._raw_do_step
-        if raw is not None:  # FMI 2.0: fmpy's function directly (noSetFMUStatePriorToCurrentPoint = true)
+        if raw is not None:  # FMI 2.0: fmpy's function directly
             try:
-                st = raw(self.slave.component, t, dt, 1)
+                st = raw(self.slave.component, t, dt, 0 if self.may_roll_back else 1)
                 if st > 1:
                     from fmpy.fmi1 import FMICallException
 
@@ -357,6 +361,8 @@ class FmuComponent:
         raw3 = self._raw_do_step3
         if raw3 is not None:  # FMI 3.0: the same, its four output arguments allocated once
             terminate, no_set_prior, refs, _ = self._do_step3_out
+            if self.may_roll_back:
+                no_set_prior = self._no_prior3[1]
             try:
                 st = raw3(self.slave.component, t, dt, no_set_prior, *refs)
                 if st > 1:
@@ -370,7 +376,8 @@ class FmuComponent:
                 self.steps += 1
             return
         try:
-            out = self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+            out = self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt,
+                                    noSetFMUStatePriorToCurrentPoint=not self.may_roll_back)
             if self.fmi_version == "3.0" and out is not None and out[1]:
                 raise RuntimeError(f"the FMU requested to terminate the simulation in doStep(t = {t!r} s)")
         finally:
@@ -388,6 +395,7 @@ class FmuComponent:
         bit-identical to a fresh one).
         """
         self.slave.reset()
+        self.may_roll_back = False
         self.values = {}
         del self.messages[:]  # in place: the logger callbacks hold this list
         self.step_time_s = 0.0
@@ -395,8 +403,9 @@ class FmuComponent:
 
     # -- FMU state (FMI 2.0 and 3.0 spellings) --------------------------
     def get_state(self) -> Any:
-        """``fmi2GetFMUstate`` / ``fmi3GetFMUState``: a new FMU state object."""
+        """``fmi2GetFMUstate`` / ``fmi3GetFMUState``: a new FMU state object (sets :attr:`may_roll_back`)."""
         sl = self.slave
+        self.may_roll_back = True
         return sl.getFMUstate() if self.fmi_version == "2.0" else sl.getFMUState()
 
     def set_state(self, state: Any) -> None:
