@@ -235,3 +235,25 @@ def test_a_prefix_time_after_the_cutoff_is_refused(saved, tmp_path):
     with pytest.raises(PrefixError, match=r"the nominal prefix flight failed: the flight reached the cut-off"):
         fly_and_save(sc.structure, sc.model_descriptions, settings, ORDER, 500.0, tmp_path / "late")
     assert not (tmp_path / "late").exists() and not (tmp_path / "late.part").exists()
+
+
+def test_a_master_state_that_names_foreign_code_is_refused_before_it_runs(tmp_path):
+    """The saved master state is a pickle: one that names anything but the orchestrator's classes,
+    numpy and plain builtins (here os.system) is refused naming the file, and nothing runs."""
+    import os
+    import pickle
+
+    from orchestrator.campaign.prefix import PrefixError, load_master_state
+
+    marker = tmp_path / "ran"
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    with pytest.raises(PrefixError, match=r"master_state\.pkl.*os.*system|master_state\.pkl.*posix.*system"):
+        load_master_state(pickle.dumps(Evil()), tmp_path / "master_state.pkl")
+    assert not marker.exists()
+    with pytest.raises(PrefixError, match="cannot be read"):
+        load_master_state(b"\x80\x05garbage", tmp_path / "master_state.pkl")
+    assert load_master_state(pickle.dumps({"t": 1.5, "x": [1, 2]}), tmp_path / "m.pkl") == {"t": 1.5, "x": [1, 2]}

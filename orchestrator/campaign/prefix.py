@@ -52,6 +52,44 @@ class PrefixError(ValueError):
     """A common prefix that cannot be used (one line, naming the folder or the dispersion)."""
 
 
+#: What a saved master state may name besides the orchestrator's own classes.
+_MASTER_STATE_GLOBALS = frozenset({
+    ("builtins", "complex"), ("builtins", "frozenset"), ("builtins", "set"), ("builtins", "slice"),
+    ("builtins", "float"), ("builtins", "int"), ("builtins", "bool"), ("builtins", "tuple"),
+    ("builtins", "list"), ("builtins", "dict"), ("builtins", "str"), ("builtins", "bytes"),
+    ("collections", "OrderedDict"), ("copyreg", "_reconstructor"), ("builtins", "object"),
+})
+
+
+class _MasterStateUnpickler(pickle.Unpickler):
+    """Resolves only the orchestrator's classes, numpy and plain builtins (a pickle runs what it names)."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        if module.startswith("orchestrator.") or module == "numpy" or module.startswith("numpy.") \
+                or (module, name) in _MASTER_STATE_GLOBALS:
+            return super().find_class(module, name)
+        raise PrefixError(f"{self.path}: the saved master state names {module}.{name}, which is not a class "
+                          "of the orchestrator (a foreign or corrupt file)")
+
+
+def load_master_state(blob: bytes, path: Path) -> Any:
+    """The master state saved by a prefix flight (:class:`orchestrator.master.branch.SavedPoint`).
+
+    Read with a restricted unpickler: a file that names anything but the orchestrator's classes,
+    numpy and plain builtins is refused (PrefixError naming ``path``) before it can run code.
+    """
+    import io
+
+    unpickler = _MasterStateUnpickler(io.BytesIO(blob))
+    unpickler.path = path
+    try:
+        return unpickler.load()
+    except PrefixError:
+        raise
+    except Exception as exc:  # noqa: BLE001 (truncated or damaged bytes)
+        raise PrefixError(f"{path}: the saved master state cannot be read ({type(exc).__name__}: {exc})") from None
+
+
 def prefix_folder(out_dir: Path, controller: str) -> Path:
     """Where the prefix of ``controller`` is saved in a campaign folder."""
     return Path(out_dir) / "prefix" / controller
@@ -293,7 +331,7 @@ def run_from_prefix(folder: Path, structure, model_descriptions, out_dir: Path, 
     except MasterError as exc:
         raise PrefixError(str(exc).replace("--branch", "--common-prefix-to", 1)) from None
     blobs = {c.name: _read_checked(folder, manifest, f"{c.name}.fmustate") for c in structure.components}
-    saved = pickle.loads(_read_checked(folder, manifest, MASTER_STATE))  # noqa: S301 -- our file, hash checked
+    saved = load_master_state(_read_checked(folder, manifest, MASTER_STATE), folder / MASTER_STATE)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     r.files = {"csv": str(out_dir / CSV), "summary": str(out_dir / "summary.json")}
