@@ -341,7 +341,7 @@ def test_two_vehicle_fmus_built_from_different_code_each_run_their_own(foreign_p
 
 
 # ----------------------------------------------------------------------
-# A regular install, from an empty folder, and 30 runs exiting 0
+# A regular install, from an empty folder, and repeated runs exiting 0
 
 def test_regular_install_builds_and_runs_the_default_scenario_from_an_empty_folder(installed_python,
                                                                                      installed_build):
@@ -366,9 +366,15 @@ def test_regular_install_builds_and_runs_the_default_scenario_from_an_empty_fold
     assert Path(ssp_dir).parts[-2:] == ("orchestrator", "scenarios") and dispersions == closed == "True"
 
 
-def _thirty_runs(python: Path, cwd: Path, archive: Path) -> list[str]:
+#: Runs per folder. The crash this guards against (issue 16: pythonfmu 0.7.0's exit-time use-after-free)
+#: ended 6 of 8 runs in the worst folder; at even a 30 % rate, 15 clean runs in each of two folders
+#: miss it with probability 0.7^30 < 1e-4.
+REPEATED_RUNS = 15
+
+
+def _repeated_runs(python: Path, cwd: Path, archive: Path) -> list[str]:
     failures = []
-    for i in range(30):
+    for i in range(REPEATED_RUNS):
         proc = subprocess.run([str(python), "-m", "orchestrator", "run", str(archive), "--steps-per-stage", STEPS,
                                "--no-plot", "--out", str(cwd / "r")], cwd=cwd, capture_output=True, text=True,
                               timeout=300)
@@ -378,8 +384,8 @@ def _thirty_runs(python: Path, cwd: Path, archive: Path) -> list[str]:
 
 
 @pytest.mark.slow
-def test_thirty_closed_loop_runs_exit_0_installed_and_through_a_symlinked_venv(installed_python, installed_build,
-                                                                              tmp_path):
+def test_repeated_closed_loop_runs_exit_0_installed_and_through_a_symlinked_venv(installed_python, installed_build,
+                                                                                tmp_path):
     folder, _ = installed_build
     archive = folder / "build" / "closed_loop.ssp"
     other = tmp_path / "another_folder"
@@ -389,7 +395,7 @@ def test_thirty_closed_loop_runs_exit_0_installed_and_through_a_symlinked_venv(i
     (project / ".venv").symlink_to(installed_python.parent.parent, target_is_directory=True)
     linked = project / ".venv" / "bin" / "python"
     with cf.ThreadPoolExecutor(2) as pool:
-        direct = pool.submit(_thirty_runs, installed_python, other, archive)
-        via_link = pool.submit(_thirty_runs, linked, project, archive)
+        direct = pool.submit(_repeated_runs, installed_python, other, archive)
+        via_link = pool.submit(_repeated_runs, linked, project, archive)
         failures = {"regular install": direct.result(), "venv through a symbolic link": via_link.result()}
     assert failures == {"regular install": [], "venv through a symbolic link": []}, failures
