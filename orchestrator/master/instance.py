@@ -56,6 +56,9 @@ class FmuComponent:
     #: fmpy's ctypes fmi2DoStep / fmi3DoStep, called directly (None: fmpy's doStep method; set by __init__).
     _raw_do_step: Any = None
     _raw_do_step3: Any = None
+    #: A state of this instance was taken (:meth:`get_state`): from then on every doStep says
+    #: noSetFMUStatePriorToCurrentPoint = false, since the master may set that earlier state again.
+    may_roll_back: bool = False
 
     def __init__(self, name: str, fmu: Path, model_description: Any, workdir: Path,
                  log_sink: Optional[dict[str, list[tuple[int, str, str]]]] = None, *,
@@ -72,8 +75,6 @@ class FmuComponent:
         self.step_time_s = 0.0
         self.steps = 0
         self._freed = False
-        #: A state of this instance was taken (:meth:`get_state`): from then on every doStep says
-        #: noSetFMUStatePriorToCurrentPoint = false, since the master may set that earlier state again.
         self.may_roll_back = False
         self._by_type: dict[str, list[Any]] = {}
         for v in self.outputs:
