@@ -50,8 +50,8 @@ from scipy.integrate import solve_ivp
 
 from fmus.openloop import hamiltonian as ham
 from fmus.openloop.hamiltonian import Dynamics, RhsCounter
-from fmus.openloop.shooting import (STATUS_FAILED, STATUS_OK, ShootingOptions, ShootingProblem,
-                                    ShootingResult, solve_shooting)
+from fmus.openloop.shooting import (MAX_T_F_STEP_S, STATUS_FAILED, STATUS_OK, ShootingOptions, ShootingProblem,
+                                    ShootingResult, bounded_step_scale, newton_direction, solve_shooting)
 from fmus.vehicle import model
 
 __all__ = ["QLimitOptions", "TouchExtremal", "QLimitResult", "dynamic_pressure_constraint",
@@ -335,20 +335,10 @@ def _newton(problem, z0, q_max, dyn, options: QLimitOptions, lam_scale, pi_scale
                 return _Outcome(z, ext, res, False, it, nfev, f"Jacobian column {i}: {e.message}")
             J[:, i] = (_residual(problem, e) / sc - F) / (steps[i] / vs[i])
         J[:, 5] = np.array([*ext.f_f, ext.dHdt_f, 0.0, 0.0]) / sc  # exact t_f column
-        try:
-            step = -np.linalg.solve(J, F)
-        except np.linalg.LinAlgError:
-            return _Outcome(z, ext, res, False, it, nfev, "singular Jacobian")
-        if not np.all(np.isfinite(step)):
-            return _Outcome(z, ext, res, False, it, nfev, "non-finite Newton step")
-        scale = 1.0
-        mr = np.max(np.abs(step[:3]))
-        if mr > so.max_rel_step:
-            scale = so.max_rel_step / mr
-        if abs(step[3]) * scale > options.max_t1_step_s:
-            scale = options.max_t1_step_s / abs(step[3])
-        if abs(step[5]) * scale > 20.0:
-            scale = 20.0 / abs(step[5])
+        step, why = newton_direction(J, F)
+        if step is None:
+            return _Outcome(z, ext, res, False, it, nfev, why)
+        scale = bounded_step_scale(step, 3, so.max_rel_step, ((3, options.max_t1_step_s), (5, MAX_T_F_STEP_S)))
         normF = np.linalg.norm(F)
         accepted = False
         for _ in range(12):

@@ -543,6 +543,39 @@ def _fd_jacobian(problem, lam, tf, ext, F, dyn, options, lam_scale):
     return J, nfev, ""
 
 
+
+#: Largest change of t_f in one damped Newton step of the shooting methods, s.
+MAX_T_F_STEP_S = 20.0
+
+
+def newton_direction(J: np.ndarray, F: np.ndarray):
+    """The Newton step -J^-1 F of a shooting function, or (None, why) if J is singular or the step not finite."""
+    try:
+        step = -np.linalg.solve(J, F)
+    except np.linalg.LinAlgError:
+        return None, "singular shooting Jacobian"
+    if not np.all(np.isfinite(step)):
+        return None, "non-finite Newton step"
+    return step, ""
+
+
+def bounded_step_scale(step: np.ndarray, n_rel: int, max_rel_step: float, caps=()) -> float:
+    """The damping factor of a Newton step of the shooting methods (before backtracking).
+
+    The first ``n_rel`` components (costates relative to their scales) move by at most
+    ``max_rel_step``; each ``(index, cap)`` of ``caps`` bounds ``|step[index]|`` (e.g. t_f, s),
+    in that order.
+    """
+    scale = 1.0
+    max_rel = np.max(np.abs(step[:n_rel]))
+    if max_rel > max_rel_step:
+        scale = max_rel_step / max_rel
+    for i, cap in caps:
+        if abs(step[i]) * scale > cap:
+            scale = cap / abs(step[i])
+    return scale
+
+
 def _newton(problem: ShootingProblem, lam0, t_f_s: float, dyn: Dynamics, options: ShootingOptions,
             lam_scale, J0: Optional[np.ndarray] = None) -> _NewtonOutcome:
     """Damped Newton on the 4 shooting conditions; never raises.
@@ -582,25 +615,14 @@ def _newton(problem: ShootingProblem, lam0, t_f_s: float, dyn: Dynamics, options
                 if J is None:
                     return _NewtonOutcome(lam, tf, res, False, it, nfev, msg)
                 fresh = True
-            try:
-                step = -np.linalg.solve(J, F)
-            except np.linalg.LinAlgError:
+            step, why = newton_direction(J, F)
+            if step is None:
                 if not fresh:
                     J = None
                     continue
-                return _NewtonOutcome(lam, tf, res, False, it, nfev, "singular shooting Jacobian")
-            if not np.all(np.isfinite(step)):
-                if not fresh:
-                    J = None
-                    continue
-                return _NewtonOutcome(lam, tf, res, False, it, nfev, "non-finite Newton step")
+                return _NewtonOutcome(lam, tf, res, False, it, nfev, why)
             # Keep t_f steps and relative costate steps bounded, then backtrack.
-            scale = 1.0
-            max_rel = np.max(np.abs(step[:3]))
-            if max_rel > options.max_rel_step:
-                scale = options.max_rel_step / max_rel
-            if abs(step[3]) * scale > 20.0:
-                scale = 20.0 / abs(step[3])
+            scale = bounded_step_scale(step, 3, options.max_rel_step, ((3, MAX_T_F_STEP_S),))
             normF = np.linalg.norm(F)
             accepted = False
             for k in range(12 if fresh else 2):

@@ -62,7 +62,8 @@ from scipy.integrate import solve_ivp
 from fmus.openloop import hamiltonian as ham
 from fmus.openloop.arc_splines import ArcSplines
 from fmus.openloop.hamiltonian import Dynamics, RhsCounter, Segment
-from fmus.openloop.shooting import STATUS_FAILED, STATUS_OK, ShootingProblem, ShootingResult, solve_shooting
+from fmus.openloop.shooting import (MAX_T_F_STEP_S, STATUS_FAILED, STATUS_OK, ShootingProblem, ShootingResult,
+                                    bounded_step_scale, newton_direction, solve_shooting)
 from fmus.vehicle import model, model3d
 from fmus.vehicle.model import VehicleData
 
@@ -377,18 +378,10 @@ def _newton(problem: Problem3D, lam0, t_f_s, options: Options3D, lam_scale) -> _
             if not e.ok:
                 return _Outcome(lam, tf, res, False, it, nfev, f"Jacobian column {i}: {e.message}")
             J[:, i] = (shooting_residual(problem, e, options) / sc - F) / unit
-        try:
-            step = -np.linalg.solve(J, F)
-        except np.linalg.LinAlgError:
-            return _Outcome(lam, tf, res, False, it, nfev, "singular shooting Jacobian")
-        if not np.all(np.isfinite(step)):
-            return _Outcome(lam, tf, res, False, it, nfev, "non-finite Newton step")
-        scale = 1.0
-        mx = np.max(np.abs(step[:5]))
-        if mx > options.max_rel_step:
-            scale = options.max_rel_step / mx
-        if abs(step[5]) * scale > 20.0:
-            scale = 20.0 / abs(step[5])
+        step, why = newton_direction(J, F)
+        if step is None:
+            return _Outcome(lam, tf, res, False, it, nfev, why)
+        scale = bounded_step_scale(step, 5, options.max_rel_step, ((5, MAX_T_F_STEP_S),))
         normF = np.linalg.norm(F)
         accepted = False
         for _ in range(12):
