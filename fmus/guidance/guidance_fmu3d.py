@@ -96,17 +96,9 @@ def update(slave, t_s: float, h: float, V: float, gamma: float, m: float):
     """One 3-D update: sets alpha_deg, theta_p_deg, the 3-D outputs and the predictions; returns the output."""
     lat, lon, chi = inputs(slave)
     out = slave._law.update(t_s, h, lat, lon, V, gamma, chi, m)
-    slave.alpha_deg = math.degrees(out.alpha_rad)
-    slave.theta_p_deg = math.degrees(out.theta_p_rad) if math.isfinite(out.theta_p_rad) else 0.0
+    slave._publish(out)
     for name, _, _, fn in OUTPUTS_3D:
         setattr(slave, name, float(fn(out)))
-    slave.lambda_h = out.lambda_h
-    slave.lambda_V = out.lambda_V
-    slave.lambda_gamma = out.lambda_gamma
-    slave.t_f_pred_s = out.t_f_pred_s
-    slave.weight_f_pred_lb = out.weight_f_pred_lb
-    slave.status = int(out.status)
-    slave.iterations = int(out.iterations)
     return out
 
 

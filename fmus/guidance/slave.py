@@ -249,8 +249,16 @@ class GuidanceSlave(SlaveCore):
                 self._log_warning(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}")
             return
         out = self._law.update(t_s, h, V, gamma, m)
+        self._publish(out)
+        self.q_limit_status = int(getattr(self._law.strategy, "q_status_code", 0))
+        self.update_time_s = time.perf_counter() - wall0
+        if out.status in (1, 2):
+            self._log_warning(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}")
+
+    def _publish(self, out) -> None:
+        """The outputs every law output (2-D :class:`~fmus.guidance.law.GuidanceOutput` or 3-D) sets."""
         self.alpha_deg = math.degrees(out.alpha_rad)
-        self.theta_p_deg = math.degrees(out.theta_p_rad)
+        self.theta_p_deg = math.degrees(out.theta_p_rad) if math.isfinite(out.theta_p_rad) else 0.0
         self.lambda_V = out.lambda_V
         self.lambda_gamma = out.lambda_gamma
         self.lambda_h = out.lambda_h
@@ -258,10 +266,6 @@ class GuidanceSlave(SlaveCore):
         self.weight_f_pred_lb = out.weight_f_pred_lb
         self.status = int(out.status)
         self.iterations = int(out.iterations)
-        self.q_limit_status = int(getattr(self._law.strategy, "q_status_code", 0))
-        self.update_time_s = time.perf_counter() - wall0
-        if out.status in (1, 2):
-            self._log_warning(f"t = {t_s!r} s: guidance {out.status_name}: {out.message}")
 
     # ------------------------------------------------------------------
     # Initialization
