@@ -18,7 +18,7 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -29,40 +29,30 @@ DEG = 180.0 / np.pi
 # Elementary functions for floats, complex numbers (complex step) and numpy arrays alike: plain
 # Python numbers go through math/cmath (a numpy ufunc on a scalar costs about a microsecond and
 # turns every later operation into slower numpy-scalar arithmetic), everything else through numpy.
-def _exp(x):
-    t = type(x)
-    if t is float or t is int:
-        return math.exp(x)
-    if t is complex:
-        return cmath.exp(x)
-    return np.exp(x)
+def _elementary(real: Callable, cplx: Callable, array: Callable) -> Callable:
+    """``f(x)``: ``real`` for a float or int, ``cplx`` for a complex, ``array`` (numpy) for anything else."""
+    def f(x):
+        t = type(x)
+        if t is float or t is int:
+            return real(x)
+        if t is complex:
+            return cplx(x)
+        return array(x)
+    return f
+
+
+_exp = _elementary(math.exp, cmath.exp, np.exp)
+_sin = _elementary(math.sin, cmath.sin, np.sin)
+_cos = _elementary(math.cos, cmath.cos, np.cos)
 
 
 def _sqrt(x):
     t = type(x)
-    if (t is float or t is int) and x >= 0.0:
+    if (t is float or t is int) and x >= 0.0:  # a negative float: numpy's nan, not math's ValueError
         return math.sqrt(x)
     if t is complex:
         return cmath.sqrt(x)
     return np.sqrt(x)
-
-
-def _sin(x):
-    t = type(x)
-    if t is float or t is int:
-        return math.sin(x)
-    if t is complex:
-        return cmath.sin(x)
-    return np.sin(x)
-
-
-def _cos(x):
-    t = type(x)
-    if t is float or t is int:
-        return math.cos(x)
-    if t is complex:
-        return cmath.cos(x)
-    return np.cos(x)
 
 
 def _f(default: Any, unit: str, description: str):
