@@ -377,6 +377,29 @@ def _integrate(prob: _Problem, s0: np.ndarray, breaks: list[float], rtol: float,
     return s if t_eval is None else (s, out)
 
 
+
+def solve_terminal_conditions(Phi, zp, f0, g0, lam_f0y, Hdot, lamf):
+    """(lambda1_w, lambda1_u, lambda1_h, tau_1f) from the terminal conditions, Eqs. (8.27)-(8.28).
+
+    ``Phi`` (6 x 3) and ``zp`` (6,) give the first-order state and multipliers at t_f as
+    ``Phi lambda1(t) + zp``; ``f0``, ``g0``, ``lam_f0y``, ``Hdot`` are the zeroth-order terminal pieces
+    and ``lamf`` the zeroth-order multipliers at t_f. Returns the solution and its relative residual
+    (the 4 x 4 system solved with row scaling).
+    """
+    M = np.zeros((4, 4))
+    rhs = np.zeros(4)
+    M[:3, :3] = Phi[:3, :]           # y1(t_f) = Phi_yl lambda1(t) + zp_y
+    M[:3, 3] = f0                    # + y0'(t_f) tau_1f = 0          Eq. (8.27)
+    rhs[:3] = -zp[:3]
+    # H1(t_f) = lambda1^T f0 + lambda0^T f0_y y1 + lambda0^T g + dH0/dtau tau_1f = 0   Eq. (8.28)
+    M[3, :3] = f0 @ Phi[3:, :] + lam_f0y @ Phi[:3, :]
+    M[3, 3] = Hdot
+    rhs[3] = -(f0 @ zp[3:] + lam_f0y @ zp[:3] + lamf @ g0)
+    rs = np.max(np.abs(M), axis=1)  # row scaling for the solve
+    q = np.linalg.solve(M / rs[:, None], rhs / rs)
+    return q, float(np.linalg.norm(M @ q - rhs) / max(np.linalg.norm(rhs), 1e-300))
+
+
 def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
                                 pulses: Optional[PulseSchedule] = None,
                                 targets: Optional[tuple[float, float, float]] = None,
@@ -441,20 +464,7 @@ def first_order_multipliers_ch8(c: ZerothConstants, data: VehicleData,
     zp = sf[24:30]
     f0, g0, lam_f0y, Hdot, H0f = prob.terminal_pieces(zf)
     lamf = zf[3:]
-    # Unknowns q = (lambda1_w, lambda1_u, lambda1_h, tau_1f).
-    M = np.zeros((4, 4))
-    rhs = np.zeros(4)
-    M[:3, :3] = Phi[:3, :]           # y1(t_f) = Phi_yl lambda1(t) + zp_y
-    M[:3, 3] = f0                    # + y0'(t_f) tau_1f = 0          Eq. (8.27)
-    rhs[:3] = -zp[:3]
-    # H1(t_f) = lambda1^T f0 + lambda0^T f0_y y1 + lambda0^T g + dH0/dtau tau_1f = 0   Eq. (8.28)
-    M[3, :3] = f0 @ Phi[3:, :] + lam_f0y @ Phi[:3, :]
-    M[3, 3] = Hdot
-    rhs[3] = -(f0 @ zp[3:] + lam_f0y @ zp[:3] + lamf @ g0)
-    # Row scaling for the solve.
-    rs = np.max(np.abs(M), axis=1)
-    q = np.linalg.solve(M / rs[:, None], rhs / rs)
-    resid = float(np.linalg.norm(M @ q - rhs) / max(np.linalg.norm(rhs), 1e-300))
+    q, resid = solve_terminal_conditions(Phi, zp, f0, g0, lam_f0y, Hdot, lamf)
     lam1 = q[:3]
     lamV1, lamg1 = multipliers_to_wind(lam1[0], lam1[1], c.V0_ft_s, c.gamma0_rad)
     lamV0, lamg0 = multipliers_to_wind(c.C_w, c.C_u, c.V0_ft_s, c.gamma0_rad)

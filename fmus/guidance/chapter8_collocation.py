@@ -30,7 +30,7 @@ from typing import Optional
 import numpy as np
 
 from fmus.guidance.chapter8 import (Chapter8Result, ZerothConstants, _FD_THETA, _CS, _Problem, _breaks,
-                                    multipliers_to_wind, optimal_pitch)
+                                    multipliers_to_wind, optimal_pitch, solve_terminal_conditions)
 from fmus.guidance.perturbation import engines_at
 from fmus.guidance.pulse_schedule import PulseSchedule
 from fmus.guidance.zeroth_order import ZerothOrderPath
@@ -240,17 +240,7 @@ def first_order_multipliers_ch8_collocation(c: ZerothConstants, data: VehicleDat
                    c.C_u, c.lambda_h])
     f0, g0, lam_f0y, Hdot, H0f = _terminal_pieces(prob, zf)
     lamf = zf[3:]
-    M4 = np.zeros((4, 4))
-    r4 = np.zeros(4)
-    M4[:3, :3] = Phi[:3, :]           # y1(t_f) = Phi_yl lambda1(t) + zp_y
-    M4[:3, 3] = f0                    # + y0'(t_f) tau_1f = 0          Eq. (8.27)
-    r4[:3] = -zp[:3]
-    M4[3, :3] = f0 @ Phi[3:, :] + lam_f0y @ Phi[:3, :]   # Eq. (8.28)
-    M4[3, 3] = Hdot
-    r4[3] = -(f0 @ zp[3:] + lam_f0y @ zp[:3] + lamf @ g0)
-    rs = np.max(np.abs(M4), axis=1)
-    qv = np.linalg.solve(M4 / rs[:, None], r4 / rs)
-    resid = float(np.linalg.norm(M4 @ qv - r4) / max(np.linalg.norm(r4), 1e-300))
+    qv, resid = solve_terminal_conditions(Phi, zp, f0, g0, lam_f0y, Hdot, lamf)  # Eqs. (8.27)-(8.28)
     lam1 = qv[:3]
     lamV1, lamg1 = multipliers_to_wind(lam1[0], lam1[1], c.V0_ft_s, c.gamma0_rad)
     lamV0, lamg0 = multipliers_to_wind(c.C_w, c.C_u, c.V0_ft_s, c.gamma0_rad)
