@@ -6,8 +6,9 @@ logs it and refuses the step (fmi2Discard) with its outputs unchanged.
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping
+
+from fmus.vehicle.integrate import check_finite
 
 #: The state inputs: name -> unit.
 STATE_INPUT_UNITS = {"h_ft": "ft", "V_ft_s": "ft/s", "gamma_deg": "deg", "weight_lb": "lb"}
@@ -17,16 +18,7 @@ MAX_GAMMA_DEG = 180.0
 
 def check_state_inputs(values: Mapping[str, Any]) -> dict[str, float]:
     """``{h_ft, V_ft_s, gamma_deg, weight_lb}`` as floats: finite, V > 0, weight > 0, |gamma| <= 180 deg."""
-    out = {}
-    for name, unit in STATE_INPUT_UNITS.items():
-        raw = values[name]
-        try:
-            v = float(raw)
-        except (TypeError, ValueError, OverflowError):
-            raise ValueError(f"input {name} = {raw!r} [{unit}]: expected a number") from None
-        if not math.isfinite(v):
-            raise ValueError(f"input {name} = {v!r} [{unit}]: expected a finite number")
-        out[name] = v
+    out = {name: check_finite(f"input {name}", values[name], unit) for name, unit in STATE_INPUT_UNITS.items()}
     if not out["V_ft_s"] > 0.0:
         raise ValueError(f"input V_ft_s = {out['V_ft_s']!r} [ft/s]: expected > 0")
     if not out["weight_lb"] > 0.0:

@@ -152,7 +152,7 @@ def check_finite(name: str, value: float, unit: str) -> float:
     """Return ``float(value)``; raise ``ValueError`` naming ``name`` if not finite."""
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(f"{name} = {value!r} [{unit}]: expected a number") from None
     if not math.isfinite(v):
         raise ValueError(f"{name} = {v!r} [{unit}]: expected a finite number")

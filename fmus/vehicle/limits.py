@@ -6,8 +6,9 @@ the variable, its value and what was expected; the FMU adapter logs it and refus
 """
 from __future__ import annotations
 
-import math
 from typing import Any
+
+from fmus.vehicle.integrate import check_finite
 
 #: Largest accepted ``substeps`` (RK4 sub-steps per communication step). 1000 sub-steps
 #: of the 800 report steps are 800,000 RK4 steps (about a minute); more is a typo or an
@@ -30,12 +31,7 @@ def check_substeps(value: Any) -> int:
 
 def check_alpha_input_deg(value: Any) -> float:
     """Input ``alpha_deg`` as a finite float with |alpha_deg| <= MAX_ALPHA_DEG, deg."""
-    try:
-        a = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"input alpha_deg = {value!r} [deg]: expected a number") from None
-    if not math.isfinite(a):
-        raise ValueError(f"input alpha_deg = {a!r} [deg]: expected a finite number")
+    a = check_finite("input alpha_deg", value, "deg")
     if abs(a) > MAX_ALPHA_DEG:
         raise ValueError(f"input alpha_deg = {a!r} [deg]: expected |alpha_deg| <= {MAX_ALPHA_DEG:g}")
     return a
