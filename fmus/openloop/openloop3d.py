@@ -56,12 +56,9 @@ def problem_3d(slave, problem_2d):
     """
     from fmus.openloop.shooting3d import Problem3D  # (imported when used: the FMU loads fast)
 
-    vals = {}
-    for name, _, unit, _ in PARAMETERS_3D:
-        v = float(getattr(slave, name))
-        if not math.isfinite(v):
-            raise ValueError(f"parameter {name} = {v!r} [{unit}]: expected a finite number")
-        vals[name] = v
+    from fmus.vehicle.integrate import check_finite
+
+    vals = {name: check_finite(f"parameter {name}", getattr(slave, name), unit) for name, _, unit, _ in PARAMETERS_3D}
     p = Problem3D(t0_s=problem_2d.t0_s, h0_ft=problem_2d.h0_ft, lat0_rad=math.radians(vals["launch_latitude_deg"]),
                   lon0_rad=math.radians(vals["launch_longitude_deg"]), V0_ft_s=problem_2d.V0_ft_s,
                   gamma0_rad=problem_2d.gamma0_rad, chi0_rad=math.radians(vals["heading0_deg"]),

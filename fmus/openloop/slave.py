@@ -115,14 +115,11 @@ class OpenLoopSlave(SlaveCore):
 
     def _problem(self):
         from fmus.openloop.shooting import ShootingProblem
+        from fmus.vehicle.integrate import check_finite
 
         data = vehicle_data_from(self)
-        values = {}
-        for name, unit, _, _ in CASE_PARAMETERS:
-            v = float(getattr(self, name))
-            if not math.isfinite(v):
-                raise ValueError(f"parameter {name} = {v!r} [{unit}]: expected a finite number")
-            values[name] = v
+        values = {name: check_finite(f"parameter {name}", getattr(self, name), unit)
+                  for name, unit, _, _ in CASE_PARAMETERS}
         p = ShootingProblem(t0_s=values["t0_s"], h0_ft=values["h0_ft"], V0_ft_s=values["V0_ft_s"],
                             gamma0_rad=math.radians(values["gamma0_deg"]), weight0_lb=values["weight0_lb"],
                             h_f_ft=values["h_f_ft"], V_f_ft_s=values["V_f_ft_s"],
