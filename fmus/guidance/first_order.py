@@ -57,7 +57,7 @@ from typing import Optional
 
 import numpy as np
 
-from fmus.guidance import bvp
+from fmus.guidance import bvp, kernels
 from fmus.guidance.bvp import BVPResult
 from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
 from fmus.guidance.perturbation import engines_at, first_order_integrand
@@ -268,6 +268,10 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
     t0 = path.t0_s
     t, wq = arc_nodes(path.arcs, n_nodes)
+    if kernels.available():  # the compiled loop (optional, numba): the same quantities, to round-off
+        res = _first_order_compiled(path, data, t, wq, dx0, dp_dx, pulses, n_nodes, t_wall)
+        if res is not None:
+            return res
     nq = len(t)
     # The quadrature nodes, t_f and t0 in one evaluation of the path (the closed form per element).
     t_all = np.concatenate((t, [path.t_f_s, t0]))
@@ -308,6 +312,25 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
                             status="ok" if ok else "failed",
                             message=f"{len(path.arcs)} arcs x {n_nodes} nodes",
+                            nfev=7, wall_time_s=time.perf_counter() - t_wall)
+
+
+def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, dp_dx,
+                          pulses: Optional[PulseSchedule], n_nodes: int, t_wall: float) -> Optional[FirstOrderResult]:
+    """:func:`first_order_correction` by :func:`fmus.guidance.kernels.first_order_sums`; None if a
+    sum is not finite (the numpy path then decides what is wrong)."""
+    P1, I0, I1, Ff, u_min = kernels.first_order_sums(path, data, t, wq, dx0, dp_dx, pulses)
+    if not all(math.isfinite(v) for v in (P1, I0, I1, Ff, u_min)):
+        return None
+    _check_path(u_min, path.c_u, "quadrature nodes")
+    terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
+    P1x = np.array([I0, I1]) + terminal  # Eqs. (2.39), (6.13)
+    V0, g0 = cartesian_to_wind_state(np.array([path.u0_ft_s]), np.array([path.w0_ft_s]))  # the path at t0
+    lV0, lg0 = cartesian_to_wind_multipliers(np.array([path.c_u]), np.array([path.c_w]), V0, g0)
+    lam0 = np.array([float(lV0[0]), float(lg0[0])])
+    return FirstOrderResult(P1_s=float(P1), P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
+                            terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
+                            status="ok", message=f"{len(path.arcs)} arcs x {n_nodes} nodes (compiled)",
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 

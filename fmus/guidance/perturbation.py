@@ -75,6 +75,12 @@ def pulse_wind_accelerations(V_ft_s: ArrayLike, gamma_rad: ArrayLike, m_slug: Ar
     tuple of ndarray
         (dV/dt ft/s^2, dgamma/dt rad/s) contributed by the pulses.
     """
+    return _pulse_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf)
+
+
+def _pulse_accelerations(V_ft_s, gamma_rad, m_slug, alpha_rad, A_x_lbf, A_z_lbf, A_A_lbf, A_N_lbf):
+    """:func:`pulse_wind_accelerations` with positional arguments (also compiled by
+    :mod:`fmus.guidance.kernels`, which cannot call keyword-only arguments)."""
     sg, cg = np.sin(gamma_rad), np.cos(gamma_rad)
     sa, ca = np.sin(alpha_rad), np.cos(alpha_rad)
     drag_like = A_x_lbf * cg - A_z_lbf * sg + A_A_lbf * ca - A_N_lbf * sa  # Eqs. (6.2), (6.21)

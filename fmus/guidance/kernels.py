@@ -1,0 +1,326 @@
+"""Optional compiled kernel (numba) for the first-order correction, chapter 5 and section 6.1.2.
+
+:func:`first_order_sums` computes, in one compiled loop over the Gauss-Legendre nodes, what
+:func:`fmus.guidance.first_order.first_order_correction` computes with numpy: the zeroth-order path
+and its partials d(u, w, h)/d(lambda_h, C_u, C_w) at the nodes (the closed-form arcs, Eqs.
+(4.41)-(4.43), (6.10)), the integrand F = lambda0^T eps g (5.2, 6.12, 6.20) real and complex-step
+in the five directions (h, u, w, lambda_u, lambda_w), and the sums eps P1 (2.26) and eps P1x
+(2.39), (6.13).
+
+One source of truth: nothing here re-types the vehicle or the arcs. The compiled code is the
+*same Python source*, compiled by numba: :func:`fmus.vehicle.model.equations_of_motion` (the full
+model and its vacuum, flat-Earth limit :meth:`~fmus.vehicle.model.VehicleData.vacuum_flat_earth`,
+so eps g = f_full - f_zeroth - pulses is the model's difference as in
+:mod:`fmus.guidance.perturbation`), :func:`fmus.guidance.perturbation._pulse_accelerations` (6.2,
+6.21) and :func:`fmus.guidance.zeroth_order._arc_increment_scalar` (the closed-form arc with its
+partials from a zero start state). Only the frame map (4.12)-(4.17) and the pitch laws (4.25),
+(6.16) of :func:`fmus.guidance.first_order._integrand` are written again here (eight lines, in
+the same order); tests/test_kernels.py checks the kernel against the numpy path to 1e-12 across
+the switches (vacuum, flat Earth, local and body pulses, stage 1, near staging, stage 2).
+
+Optional: numba is the ``[fast]`` extra. Without numba, or with the environment variable
+``ALS_GUIDANCE_JIT=0``, :func:`available` is False and the numpy path runs unchanged. numba is
+imported on the first use of the kernel only (about 0.4 s), never at import of this module.
+
+Compilation is cached on disk, keyed by content: the cache directory is
+``$ALS_GUIDANCE_JIT_CACHE`` (default ``<user cache dir>/als-guidance/numba``), in a subdirectory
+named by the SHA-256 of the source files compiled into the kernel and of numba's version; so a
+second process, and a Guidance FMU extracted to a new temporary directory (as fmpy does at every
+load), finds the compiled kernel of identical sources instead of recompiling (numba's own cache
+sits beside the source file, i.e. inside the temporary directory, and is lost with it). An
+unwritable cache directory means compiling in every process, never an error.
+
+The compiled functions live in one memo (:func:`_compiled`): a cache of code, not state; the
+kernel keeps nothing between calls.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+import functools
+import hashlib
+import importlib.util
+import os
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from fmus.guidance import perturbation, zeroth_order
+from fmus.vehicle import model
+
+#: Environment switch: ``0`` (or ``false``, ``no``, ``off``) runs the numpy path.
+ENV_SWITCH = "ALS_GUIDANCE_JIT"
+#: Environment variable naming the compiled-kernel cache directory.
+ENV_CACHE = "ALS_GUIDANCE_JIT_CACHE"
+
+_OFF = ("0", "false", "no", "off")
+_CS = 1e-30  # complex step, as fmus.guidance.first_order._CS
+
+#: Frames of the pulse forces carried by the zeroth-order problem (kernel argument ``frame``).
+FRAME_NONE, FRAME_LOCAL, FRAME_BODY = 0, 1, 2
+
+
+def available() -> bool:
+    """True if the kernel is to be used: the switch is not off and numba is installed (not imported)."""
+    if os.environ.get(ENV_SWITCH, "1").strip().lower() in _OFF:
+        return False
+    return _numba_installed()
+
+
+@functools.lru_cache(maxsize=None)
+def _numba_installed() -> bool:
+    return importlib.util.find_spec("numba") is not None
+
+
+# ----------------------------------------------------------------------
+# The kernel source (plain Python; compiled by numba in _compiled())
+
+def _integrand_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata):
+    """F = lambda0^T eps g at one node: :func:`fmus.guidance.first_order._integrand` for one point.
+
+    Floats or complex (complex step). ``frame``: FRAME_NONE/LOCAL/BODY; ``a1``, ``a2``: the pulse
+    forces (A_x, A_z) or (A_A, A_N), lbf; ``data``/``zdata``: the full data and its vacuum,
+    flat-Earth limit as :func:`data_tuple`.
+    """
+    V = np.sqrt(u * u + w * w)  # Eq. (4.16)
+    gamma = np.arctan(-w / u)  # Eq. (4.17), u > 0
+    sg, cg = np.sin(gamma), np.cos(gamma)
+    lam_V = lu * cg - lw * sg  # Eq. (4.12)
+    lam_g = -V * (lu * sg + lw * cg)  # Eq. (4.13)
+    theta = np.arctan(-lw / lu)  # Eq. (4.25)
+    ax = az = aa = an = 0.0
+    if frame == 1:
+        ax, az = a1, a2
+    elif frame == 2:
+        aa, an = a1, a2
+        T = n * data.thrust_vac_per_engine_lbf
+        theta = theta - np.arctan(an / (T + aa))  # Eq. (6.16)
+    alpha = theta - gamma
+    full = model.equations_of_motion(h, V, gamma, m, alpha, n, data)  # f_full
+    zero = model.equations_of_motion(h, V, gamma, m, alpha, n, zdata)  # f_zeroth: the vacuum, flat-Earth limit
+    pV, pg = perturbation._pulse_accelerations(V, gamma, m, alpha, ax, az, aa, an)  # Eqs. (6.2), (6.21)
+    return lam_V * (full[1] - zero[1] - pV) + lam_g * (full[2] - zero[2] - pg)  # Eqs. (5.2), (6.12), (6.20)
+
+
+def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
+                      pu_s, pw_s, ph_s, t0, lh, cu, cw, g, dx0, dp, frame, a1, a2, data, zdata):
+    """The loop of :func:`first_order_sums` (see there)."""
+    n_arcs = t_start.shape[0]
+    P1 = 0.0
+    I0 = 0.0
+    I1 = 0.0
+    F_f = 0.0
+    u_min = np.inf
+    for j in range(nq + 1):
+        tj = t[j]
+        i = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
+        i = min(max(i, 0), n_arcs - 1)
+        m = m_start[i] - flow[i] * (tj - t_start[i])
+        du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[i], thrust[i], flow[i], lh, cu, l0[i], g, ax[i], az[i])
+        tau = tj - t_start[i]
+        u = u_s[i] + du  # Eqs. (4.41)-(4.43) from the arc-start state
+        w = w_s[i] + dw
+        h = h_s[i] - w_s[i] * tau + dh
+        lw = cw + lh * (tj - t0)  # Eq. (4.28)
+        n = data.engines_stage1 if tj < data.t_stage_s else data.engines_stage2
+        F = _integrand_point(h, u, w, cu, lw, m, n, frame, a1[j], a2[j], data, zdata)
+        if j == nq:
+            F_f = F
+            break
+        u_min = min(u_min, u)
+        dt = t_start[i] - t0  # global partials: d/dlambda_h = d/dlambda_h|arc + (t_a - t0) d/dlambda_w0
+        gu = (d_u[0] + dt * d_u[2], d_u[1], d_u[2])
+        gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
+        gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
+        s = tj - t0
+        # dF/d(h, u, w, lambda_u, lambda_w) by complex step, then through d(h, u, w, l_u, l_w)/d(V0, gamma0)
+        c = 1j * _CS
+        gr0 = _integrand_point(h + c, u + 0j, w + 0j, cu + 0j, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
+        gr1 = _integrand_point(h + 0j, u + c, w + 0j, cu + 0j, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
+        gr2 = _integrand_point(h + 0j, u + 0j, w + c, cu + 0j, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
+        gr3 = _integrand_point(h + 0j, u + 0j, w + 0j, cu + c, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
+        gr4 = _integrand_point(h + 0j, u + 0j, w + 0j, cu + 0j, lw + c, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
+        for k in range(2):
+            pu = pu_s[i, 0] * dp[0, k] + pu_s[i, 1] * dp[1, k] + pu_s[i, 2] * dp[2, k]
+            pw = pw_s[i, 0] * dp[0, k] + pw_s[i, 1] * dp[1, k] + pw_s[i, 2] * dp[2, k]
+            ph = ph_s[i, 0] * dp[0, k] + ph_s[i, 1] * dp[1, k] + ph_s[i, 2] * dp[2, k]
+            qu = gu[0] * dp[0, k] + gu[1] * dp[1, k] + gu[2] * dp[2, k]
+            qw = gw[0] * dp[0, k] + gw[1] * dp[1, k] + gw[2] * dp[2, k]
+            qh = gh[0] * dp[0, k] + gh[1] * dp[1, k] + gh[2] * dp[2, k]
+            dux = dx0[0, k] + (pu + qu)
+            dwx = dx0[1, k] + (pw + qw)
+            dhx = -s * dx0[1, k] + (ph - tau * pw + qh)
+            dlu = dp[1, k]
+            dlw = dp[2, k] + s * dp[0, k]
+            dF = gr0 * dhx + gr1 * dux + gr2 * dwx + gr3 * dlu + gr4 * dlw
+            if k == 0:
+                I0 += wq[j] * dF  # Eq. (2.39)
+            else:
+                I1 += wq[j] * dF
+        P1 += wq[j] * F  # Eq. (2.26), ERRATA 17
+    return P1, I0, I1, F_f, u_min
+
+
+# ----------------------------------------------------------------------
+# Compilation (lazy, memoised, cached on disk by content)
+
+def _sources() -> list[Path]:
+    """The source files whose functions are compiled into the kernel."""
+    return [Path(__file__), Path(model.__file__), Path(perturbation.__file__), Path(zeroth_order.__file__)]
+
+
+def cache_dir() -> Optional[Path]:
+    """The content-keyed cache directory of the compiled kernel (None: caching off, ``ALS_GUIDANCE_JIT_CACHE=``).
+
+    ``$ALS_GUIDANCE_JIT_CACHE`` or ``$XDG_CACHE_HOME/als-guidance/numba`` (``~/.cache`` by
+    default), then a subdirectory named by the SHA-256 of the compiled sources and numba's version.
+    """
+    import numba
+
+    base = os.environ.get(ENV_CACHE)
+    if base is not None and not base.strip():
+        return None
+    if base is None:
+        xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        base = os.path.join(xdg, "als-guidance", "numba")
+    hsh = hashlib.sha256(numba.__version__.encode())
+    for p in _sources():
+        hsh.update(p.read_bytes())
+    return Path(base) / hsh.hexdigest()[:24]
+
+
+def _content_cache(py_func, directory: Path):
+    """A numba function cache in ``directory`` whose freshness stamp is the directory's content key
+    (so the location of the source file, e.g. a new temporary FMU directory, does not matter)."""
+    from numba.core import caching
+
+    stamp = directory.name
+
+    class _Locator(caching._CacheLocator):
+        def __init__(self, func):
+            self._lineno = func.__code__.co_firstlineno
+
+        def get_cache_path(self):
+            return str(directory)
+
+        def get_source_stamp(self):
+            return stamp
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, func, py_file):
+            self = cls(func)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    class _Impl(caching.CompileResultCacheImpl):
+        _locator_classes = [_Locator]
+
+    class _Cache(caching.FunctionCache):
+        _impl_class = _Impl
+
+    try:
+        return _Cache(py_func)
+    except RuntimeError:  # no writable directory: no cache
+        return None
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled():
+    """Import numba, register the model's and the arcs' functions, return the jitted loop (memoised)."""
+    import numba
+    from numba.extending import overload, register_jitable
+
+    opts = dict(error_model="numpy")  # a division by zero gives inf/nan (then the numpy path), not an exception
+    # The model's elementary dispatchers (math/cmath/numpy by type) are numpy's functions in numba.
+    for f, impl in ((model._exp, np.exp), (model._sin, np.sin), (model._cos, np.cos), (model._sqrt, np.sqrt)):
+        overload(f)(_elementary_overload(impl))
+    for fn in (model.density_slug_ft3, model.pressure_lbf_ft2, model.speed_of_sound_ft_s, model.gravity_ft_s2,
+               model.thrust_lbf, model.aero_coefficients, model.dynamic_pressure_lbf_ft2, model.aero_forces_lbf,
+               model.equations_of_motion, perturbation._pulse_accelerations, zeroth_order._log_n_scalar,
+               zeroth_order._arc_increment_scalar, _integrand_point):
+        register_jitable(**opts)(fn)
+    loop = numba.njit(**opts)(_first_order_sums)
+    directory = None
+    try:
+        directory = cache_dir()
+    except OSError:
+        pass
+    if directory is not None:
+        cache = _content_cache(loop.py_func, directory)
+        if cache is not None:
+            loop._cache = cache
+    return loop
+
+
+def _elementary_overload(impl):
+    """The numba overload of one of the model's elementary dispatchers: ``impl`` (a numpy ufunc)."""
+    def typer(x):
+        return lambda x: impl(x)
+    return typer
+
+
+def data_tuple(data):
+    """The fields of a :class:`~fmus.vehicle.model.VehicleData` (and ``sigma_s_per_ft``) as a namedtuple
+    (what compiled code can read by attribute, as the model does)."""
+    return VehicleDataTuple(*[getattr(data, k) for k in VehicleDataTuple._fields])
+
+
+@functools.lru_cache(maxsize=16)
+def _data_tuples(data):
+    """:func:`data_tuple` of ``data`` and of its vacuum, flat-Earth limit (memoised: VehicleData is frozen)."""
+    return data_tuple(data), data_tuple(data.vacuum_flat_earth())
+
+
+#: The fields of VehicleData and its sigma_s_per_ft, as a namedtuple class defined here (a class numba's
+#: on-disk cache pickles by reference: its cache keys hold the argument types).
+VehicleDataTuple = collections.namedtuple(
+    "VehicleDataTuple", [f.name for f in dataclasses.fields(model.VehicleData)] + ["sigma_s_per_ft"])
+
+
+def first_order_sums(path, data, t_nodes, w_nodes, dx0, dp_dx, pulses=None):
+    """eps P1, the integral of dF/d(V0, gamma0), F(t_f) and min u over the nodes, compiled.
+
+    Parameters
+    ----------
+    path : ZerothOrderPath
+        The zeroth-order path (its per-arc data: start times s, masses slug, thrust lbf, flow
+        slug/s, lambda_w at arc starts s^2/ft, start states ft/s and ft, pulse forces lbf, start
+        partials).
+    data : VehicleData
+        The full problem.
+    t_nodes, w_nodes : ndarray (N,)
+        Gauss-Legendre nodes (s) and weights (s) of every arc (:func:`fmus.guidance.pulses.arc_nodes`).
+    dx0 : ndarray (2, 2)
+        d(u0, w0)/d(V0, gamma0), Eq. (5.28).
+    dp_dx : ndarray (4, 2)
+        d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0), the linear system (5.31).
+    pulses : PulseSchedule, optional
+        The pulses carried by the zeroth-order problem (held fixed).
+
+    Returns
+    -------
+    tuple
+        (P1 s, integral of dF/dV0 s/(ft/s), integral of dF/dgamma0 s/rad, F(t_f) 1, min u ft/s).
+    """
+    loop = _compiled()
+    nq = len(t_nodes)
+    t = np.empty(nq + 1)
+    t[:nq] = t_nodes
+    t[nq] = path.t_f_s
+    if pulses is None:
+        frame, a1, a2 = FRAME_NONE, np.zeros(nq + 1), np.zeros(nq + 1)
+    else:
+        frame = FRAME_BODY if pulses.frame == "body" else FRAME_LOCAL
+        a1, a2 = (np.asarray(a, dtype=float) for a in pulses.values(t))
+    full, zeroth = _data_tuples(data)
+    return loop(t, np.asarray(w_nodes, dtype=float), nq, path._t_start, path._m_start, path._thrust, path._flow,
+                path._l0, path._u_s, path._w_s, path._h_s, path._ax, path._az, path._pu_s, path._pw_s, path._ph_s,
+                path.t0_s, path.lambda_h, path.c_u, path.c_w, path.g_s_ft_s2, np.asarray(dx0, dtype=float),
+                np.asarray(dp_dx, dtype=float), frame, a1, a2, full, zeroth)
