@@ -1,0 +1,173 @@
+"""The optional compiled first-order kernel (fmus/guidance/kernels.py) against the numpy path.
+
+Reference: :func:`fmus.guidance.first_order.first_order_correction` with ``ALS_GUIDANCE_JIT=0``
+(the numpy path, itself checked against finite differences and chapter 8 in test_first_order.py):
+P1, P1x and lambda0 to 1e-12 relative at states in stage 1, just before staging and in stage 2, for
+the orders first (vacuum), first_pulse (local pulses) and first_pulse_body (body pulses), and with
+the perturbation switches off (no atmosphere; flat Earth). The closed loop with the kernel gives
+Table 7.1's first_pulse row to the printed digits, as the numpy path does. Skipped without numba
+(the ``[fast]`` extra); the fallback tests run either way.
+"""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.guidance import bvp, kernels
+from fmus.guidance import first_order as fo
+from fmus.guidance import pulses as pu
+from fmus.vehicle.model import VehicleData
+
+REPO = Path(__file__).resolve().parent.parent
+D = VehicleData()
+TARGETS = bvp.Targets()
+X0 = dict(t0_s=35.0, h0_ft=9406.0, V0_ft_s=660.0, gamma0_rad=math.radians(58.0), m0_slug=3021107.44 / 32.174)
+
+needs_numba = pytest.mark.skipif(not kernels._numba_installed(), reason="numba (the [fast] extra) not installed")
+
+
+@pytest.fixture(scope="module")
+def states():
+    """BVP states at 35 s (stage 1), 150 s (3.5 s before staging) and 250 s (stage 2) on the vacuum
+    path from 35 s."""
+    first = bvp.solve(bvp.BVPState(**X0), TARGETS, D)
+    assert first.converged, first.message
+    out = {"stage1": first}
+    for name, t in (("near_staging", 150.0), ("stage2", 250.0)):
+        s = first.evaluate(np.array([t]))
+        r = bvp.solve(bvp.BVPState(t0_s=t, h0_ft=float(s.h_ft[0]), V0_ft_s=float(s.V_ft_s[0]),
+                                   gamma0_rad=float(s.gamma_rad[0]), m0_slug=float(s.m_slug[0])),
+                      TARGETS, D, guess=first)
+        assert r.converged, r.message
+        out[name] = r
+    return out
+
+
+def _problem(sol, frame, data=D):
+    st = sol.state
+    if frame == "vacuum":
+        return sol, None
+    if frame == "local":
+        s, sched = pu.solve_with_pulses(st, TARGETS, data, sol)
+    else:
+        s, sched = pu.solve_with_body_pulses(st, TARGETS, data, sol)
+    assert s.converged, s.message
+    return s, sched
+
+
+def _both(monkeypatch, sol, sched, data=D):
+    st = sol.state
+    dp = fo.constant_sensitivities(sol)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref = fo.first_order_correction(sol.path, data, st.V0_ft_s, st.gamma0_rad, dp, pulses=sched)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    got = fo.first_order_correction(sol.path, data, st.V0_ft_s, st.gamma0_rad, dp, pulses=sched)
+    return got, ref
+
+
+def _assert_equal(got, ref):
+    assert got.message.endswith("(compiled)") and not ref.message.endswith("(compiled)")
+    assert got.P1_s == pytest.approx(ref.P1_s, rel=1e-12, abs=0.0)
+    np.testing.assert_allclose(got.P1x, ref.P1x, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(got.lambda0, ref.lambda0, rtol=1e-14, atol=0.0)
+    np.testing.assert_allclose(got.terminal_term, ref.terminal_term, rtol=1e-12, atol=0.0)
+    np.testing.assert_array_equal(got.dp_dx, ref.dp_dx)
+
+
+@needs_numba
+@pytest.mark.parametrize("frame", ["vacuum", "local", "body"])  # orders first, first_pulse, first_pulse_body
+@pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
+def test_kernel_equals_the_numpy_first_order_correction(monkeypatch, states, where, frame):
+    sol, sched = _problem(states[where], frame)
+    got, ref = _both(monkeypatch, sol, sched)
+    _assert_equal(got, ref)
+
+
+@needs_numba
+@pytest.mark.parametrize("switch", ["atmosphere", "spherical_earth", "back_pressure"])
+def test_kernel_equals_the_numpy_path_with_a_perturbation_switched_off(monkeypatch, states, switch):
+    """The switches are read by the compiled model at run time: each one off changes P1x and the kernel
+    follows the numpy path (vacuum: no lift and drag; flat Earth: g = g_s, no V/r)."""
+    data = D.replace(**{switch: False})
+    sol = states["stage1"]
+    got, ref = _both(monkeypatch, sol, None, data)
+    _assert_equal(got, ref)
+    full, _ = _both(monkeypatch, sol, None, D)
+    assert abs(got.P1x[0] - full.P1x[0]) > 1e-6 * abs(full.P1x[0])  # the switch mattered
+
+
+def test_switch_off_runs_the_numpy_path(monkeypatch, states):
+    """ALS_GUIDANCE_JIT=0 (or numba absent) leaves the numpy path: kernels.available() is False."""
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    assert not kernels.available()
+    sol = states["stage1"]
+    st = sol.state
+    r = fo.first_order_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, fo.constant_sensitivities(sol))
+    assert r.status == "ok" and not r.message.endswith("(compiled)")
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    monkeypatch.setattr(kernels, "_numba_installed", lambda: False)
+    assert not kernels.available()
+
+
+def test_import_does_not_import_numba():
+    """Importing the guidance (and the kernel module) does not import numba: processes that never fly a
+    first-order law do not pay for it."""
+    code = ("import sys, fmus.guidance.first_order, fmus.guidance.law, fmus.guidance.kernels; "
+            "assert 'numba' not in sys.modules, 'numba imported'")
+    p = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+
+
+@needs_numba
+def test_compiled_kernel_is_found_again_from_a_copy_of_the_sources_elsewhere(tmp_path, states, monkeypatch):
+    """The disk cache is keyed by content, not by the source's path: a copy of the package in a new
+    directory (as a Guidance FMU extracted by fmpy to a new temporary directory) loads the kernel
+    compiled by this process instead of compiling it again."""
+    import shutil
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(kernels.ENV_CACHE, str(cache))
+    kernels._compiled.cache_clear()  # a loop bound to this test's cache directory
+    try:
+        sol, sched = _problem(states["stage1"], "local")
+        got, ref = _both(monkeypatch, sol, sched)
+        _assert_equal(got, ref)
+    finally:
+        kernels._compiled.cache_clear()
+    assert any(cache.rglob("*.nbc")), "nothing cached"
+    copy = tmp_path / "elsewhere"
+    shutil.copytree(REPO / "fmus", copy / "fmus", ignore=shutil.ignore_patterns("__pycache__", "*.fmu"))
+    code = ("import math, fmus.guidance.kernels as k, fmus.guidance.bvp as b, fmus.guidance.first_order as fo;"
+            "from fmus.vehicle.model import VehicleData as V;"
+            "r = b.solve(b.BVPState(35.0, 9406.0, 660.0, math.radians(58.0), 3021107.44 / 32.174), b.Targets(), V());"
+            "s = r.state; assert k.__file__.startswith(%r), k.__file__;"
+            "f = fo.first_order_correction(r.path, V(), s.V0_ft_s, s.gamma0_rad, fo.constant_sensitivities(r));"
+            "assert f.message.endswith('(compiled)'); print(repr(f.P1x[0]))" % str(copy))
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1", PYTHONPATH=str(copy), PYTHONDONTWRITEBYTECODE="1")
+    env[kernels.ENV_CACHE] = str(cache)
+    env.pop(kernels.ENV_SWITCH, None)
+    p = subprocess.run([sys.executable, "-c", code], cwd=copy, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "data loaded from" in p.stdout and "data saved to" not in p.stdout, p.stdout
+
+
+@needs_numba
+def test_table_7_1_first_pulse_row_with_the_kernel(monkeypatch):
+    """The in-process first_pulse closed loop (benchmarks/bench_first_order.fly, 400 steps per stage)
+    with the kernel: Table 7.1's printed t_f (369.60 s) and the weight of the numpy path to the lb."""
+    sys.path.insert(0, str(REPO))
+    from benchmarks.bench_first_order import fly
+
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    jit = fly("first_pulse")
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref = fly("first_pulse")
+    assert f"{jit.t_f_s:.2f}" == "369.60" == f"{ref.t_f_s:.2f}"
+    assert f"{jit.weight_f_lb:,.0f}" == f"{ref.weight_f_lb:,.0f}"
+    assert jit.weight_f_lb == pytest.approx(ref.weight_f_lb, abs=1e-6)
