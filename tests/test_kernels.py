@@ -171,3 +171,19 @@ def test_table_7_1_first_pulse_row_with_the_kernel(monkeypatch):
     assert f"{jit.t_f_s:.2f}" == "369.60"
     assert abs(jit.weight_f_lb - 330552.0) < 1.0
     assert f"{jit.dgamma_deg:.4f}" == "0.0001"
+
+
+@needs_numba
+def test_kernel_equals_the_numpy_batch_of_nested_corrections(monkeypatch, states):
+    """first_order_P1x_batch (the nested corrections of fmus/guidance/experimental.py) with the kernel,
+    one path at a time, against its vectorised numpy pass over the three paths: 1e-12 relative."""
+    sols = [states[k] for k in ("stage1", "near_staging", "stage2")]
+    args = ([s.path for s in sols], D, [s.state.V0_ft_s for s in sols], [s.state.gamma0_rad for s in sols],
+            [fo.constant_sensitivities(s) for s in sols])
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref = fo.first_order_P1x_batch(*args)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    got = fo.first_order_P1x_batch(*args)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)
+    single = fo.first_order_correction(sols[1].path, D, sols[1].state.V0_ft_s, sols[1].state.gamma0_rad, args[4][1])
+    np.testing.assert_allclose(got[1], single.P1x, rtol=1e-14, atol=0.0)

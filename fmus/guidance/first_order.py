@@ -334,6 +334,27 @@ def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, 
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 
+def _P1x_batch_compiled(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx, pulses: Optional[PulseSchedule],
+                        n_nodes: int) -> Optional[np.ndarray]:
+    """:func:`first_order_P1x_batch` by :func:`fmus.guidance.kernels.first_order_sums` per path; None if a
+    sum is not finite (the numpy path then decides)."""
+    K = len(paths)
+    dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
+    V0 = np.asarray(V0_ft_s, dtype=float).reshape(K)
+    g0 = np.asarray(gamma0_rad, dtype=float).reshape(K)
+    out = np.empty((K, 2))
+    for k, p in enumerate(paths):
+        t, wq = arc_nodes(p.arcs, n_nodes)
+        _, I0, I1, Ff, u_min = kernels.first_order_sums(p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])),
+                                                        dp[k], pulses)
+        if not all(math.isfinite(v) for v in (I0, I1, Ff, u_min)):
+            return None
+        _check_path(u_min, p.c_u, "quadrature nodes")
+        out[k, 0] = I0 + Ff * dp[k, 3, 0]  # Eqs. (2.39), (6.13)
+        out[k, 1] = I1 + Ff * dp[k, 3, 1]
+    return out
+
+
 def first_order_P1x_batch(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
                           pulses: Optional[PulseSchedule] = None, n_nodes: int = DEFAULT_NODES) -> np.ndarray:
     """eps P1x of :func:`first_order_correction` for several paths in one vectorised pass.
@@ -352,6 +373,10 @@ def first_order_P1x_batch(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
     """
     from fmus.guidance.zeroth_order import batch_partials
 
+    if kernels.available():  # the compiled loop (optional, numba), one path at a time
+        out = _P1x_batch_compiled(paths, data, V0_ft_s, gamma0_rad, dp_dx, pulses, n_nodes)
+        if out is not None:
+            return out
     K = len(paths)
     dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
     nodes = [arc_nodes(p.arcs, n_nodes) for p in paths]
