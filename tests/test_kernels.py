@@ -187,3 +187,22 @@ def test_kernel_equals_the_numpy_batch_of_nested_corrections(monkeypatch, states
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)
     single = fo.first_order_correction(sols[1].path, D, sols[1].state.V0_ft_s, sols[1].state.gamma0_rad, args[4][1])
     np.testing.assert_allclose(got[1], single.P1x, rtol=1e-14, atol=0.0)
+
+
+@needs_numba
+@pytest.mark.parametrize("frame", ["local", "body"])
+@pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
+def test_kernel_pulse_averages_equal_average_pulses(monkeypatch, states, where, frame):
+    """The compiled time averages (6.6) along the vacuum path against pulses.average_pulses with
+    vacuum_path_sampler (the numpy path): 1e-12 relative, one and two pulses per stage."""
+    sol = states[where]
+    for per_stage in (1, 2):
+        edges = pu.default_edges(sol.state.t0_s, sol.t_f_s, D, per_stage)
+        ref = pu.average_pulses(pu.vacuum_path_sampler(sol), edges, D, frame, 48)
+        a1, a2 = kernels.average_pulses_along(sol.path, edges, D, frame, 48)
+        np.testing.assert_allclose(a1, ref.A1_lbf, rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(a2, ref.A2_lbf, rtol=1e-12, atol=0.0)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    got = pu._average_along(sol, edges, D, frame, 48)
+    assert got.frame == ref.frame and got.t_edges_s == ref.t_edges_s
+    np.testing.assert_allclose(got.A1_lbf, ref.A1_lbf, rtol=1e-12, atol=0.0)

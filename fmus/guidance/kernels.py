@@ -162,6 +162,46 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
     return P1, I0, I1, F_f, u_min
 
 
+def _average_sums(t, wq, n_per, edges, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
+                  t0, lh, cu, cw, g, frame, data):
+    """The loop of :func:`average_pulses_along` (see there): the time averages (6.6) per interval."""
+    n_arcs = t_start.shape[0]
+    n_int = edges.shape[0] - 1
+    a1 = np.zeros(n_int)
+    a2 = np.zeros(n_int)
+    for j in range(t.shape[0]):
+        tj = t[j]
+        i = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
+        i = min(max(i, 0), n_arcs - 1)
+        m = m_start[i] - flow[i] * (tj - t_start[i])
+        du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[i], thrust[i], flow[i], lh, cu,
+                                                                            l0[i], g, ax[i], az[i])
+        tau = tj - t_start[i]
+        u = u_s[i] + du  # Eqs. (4.41)-(4.43) from the arc-start state
+        w = w_s[i] + dw
+        h = h_s[i] - w_s[i] * tau + dh
+        V = np.hypot(u, w)  # Eq. (4.16)
+        gamma = np.arctan2(-w, u)  # Eq. (4.17)
+        lw = cw + lh * (tj - t0)  # Eq. (4.28)
+        theta = np.arctan2(lw, -cu)  # Eq. (4.25), ERRATA 15 (zeroth_order.pitch_angle_rad)
+        alpha = (theta - gamma + np.pi) % (2.0 * np.pi) - np.pi  # zeroth_order.angle_of_attack_rad
+        L, D = model.aero_forces_lbf(h, V, alpha, data)
+        if frame == 1:
+            sg, cg = np.sin(gamma), np.cos(gamma)
+            f1, f2 = -D * cg - L * sg, D * sg - L * cg  # Eq. (6.6): A_x, A_z
+        else:
+            sa, ca = np.sin(alpha), np.cos(alpha)
+            f1, f2 = -D * ca + L * sa, D * sa + L * ca  # Eq. (6.14)'s convention: A_A, A_N
+        k = j // n_per
+        a1[k] += wq[j] * f1
+        a2[k] += wq[j] * f2
+    for k in range(n_int):
+        span = edges[k + 1] - edges[k]
+        a1[k] = a1[k] / span  # Eq. (6.6), ERRATA 9
+        a2[k] = a2[k] / span
+    return a1, a2
+
+
 # ----------------------------------------------------------------------
 # Compilation (lazy, memoised, cached on disk by content)
 
@@ -233,7 +273,8 @@ def _content_cache(py_func, directory: Path):
 
 @functools.lru_cache(maxsize=None)
 def _compiled():
-    """Import numba, register the model's and the arcs' functions, return the jitted loop (memoised)."""
+    """Import numba, register the model's and the arcs' functions, return the jitted loops by name (memoised;
+    each compiled on its first call)."""
     import numba
     from numba.extending import overload, register_jitable
 
@@ -246,17 +287,20 @@ def _compiled():
                model.equations_of_motion, perturbation._pulse_accelerations, zeroth_order._log_n_scalar,
                zeroth_order._arc_increment_scalar, _integrand_point):
         register_jitable(**opts)(fn)
-    loop = numba.njit(**opts)(_first_order_sums)
     directory = None
     try:
         directory = cache_dir()
     except OSError:
         pass
-    if directory is not None:
-        cache = _content_cache(loop.py_func, directory)
-        if cache is not None:
-            loop._cache = cache
-    return loop
+    loops = {}
+    for name, fn in (("first_order", _first_order_sums), ("average", _average_sums)):
+        loop = numba.njit(**opts)(fn)
+        if directory is not None:
+            cache = _content_cache(loop.py_func, directory)
+            if cache is not None:
+                loop._cache = cache
+        loops[name] = loop
+    return loops
 
 
 def _elementary_overload(impl):
@@ -309,7 +353,7 @@ def first_order_sums(path, data, t_nodes, w_nodes, dx0, dp_dx, pulses=None):
     tuple
         (P1 s, integral of dF/dV0 s/(ft/s), integral of dF/dgamma0 s/rad, F(t_f) 1, min u ft/s).
     """
-    loop = _compiled()
+    loop = _compiled()["first_order"]
     nq = len(t_nodes)
     t = np.empty(nq + 1)
     t[:nq] = t_nodes
@@ -324,3 +368,39 @@ def first_order_sums(path, data, t_nodes, w_nodes, dx0, dp_dx, pulses=None):
                 path._l0, path._u_s, path._w_s, path._h_s, path._ax, path._az, path._pu_s, path._pw_s, path._ph_s,
                 path.t0_s, path.lambda_h, path.c_u, path.c_w, path.g_s_ft_s2, np.asarray(dx0, dtype=float),
                 np.asarray(dp_dx, dtype=float), frame, a1, a2, full, zeroth)
+
+
+def average_pulses_along(path, t_edges_s, data, frame: str, n_nodes: int):
+    """:func:`fmus.guidance.pulses.average_pulses` with the report's time weighting (6.6) along the
+    zeroth-order path ``path`` and its control (:func:`fmus.guidance.pulses.vacuum_path_sampler`), compiled.
+
+    Parameters
+    ----------
+    path : ZerothOrderPath
+        The path along which the aerodynamic force of the full model is averaged.
+    t_edges_s : sequence of float
+        Interval edges, s.
+    data : VehicleData
+        The full vehicle.
+    frame : str
+        ``"local"`` (A_x, A_z) or ``"body"`` (A_A, A_N).
+    n_nodes : int
+        Gauss-Legendre nodes per interval.
+
+    Returns
+    -------
+    tuple of ndarray
+        (A1, A2) per interval, lbf.
+    """
+    from fmus.guidance.pulses import gauss_legendre
+
+    edges = np.asarray(t_edges_s, dtype=float)
+    rules = [gauss_legendre(a, b, n_nodes) for a, b in zip(t_edges_s[:-1], t_edges_s[1:])]
+    n_per = len(rules[0][0])
+    t = np.concatenate([r[0] for r in rules])
+    wq = np.concatenate([r[1] for r in rules])
+    full, _ = _data_tuples(data)
+    return _compiled()["average"](t, wq, n_per, edges, path._t_start, path._m_start, path._thrust, path._flow,
+                                  path._l0, path._u_s, path._w_s, path._h_s, path._ax, path._az, path.t0_s,
+                                  path.lambda_h, path.c_u, path.c_w, path.g_s_ft_s2,
+                                  FRAME_LOCAL if frame == "local" else FRAME_BODY, full)

@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from fmus.guidance import bvp
+from fmus.guidance import bvp, kernels
 from fmus.guidance.perturbation import aerodynamic_force_components
 from fmus.guidance.pulse_schedule import FRAMES, PulseSchedule
 from fmus.guidance.frames import cartesian_to_wind_state
@@ -196,6 +196,18 @@ def vacuum_path_sampler(vacuum) -> Callable[[np.ndarray], dict[str, np.ndarray]]
     return path
 
 
+def _average_along(sol, edges, data: VehicleData, frame: str, n_nodes: int, weighting: str = "time") -> PulseSchedule:
+    """:func:`average_pulses` along the zeroth-order path of ``sol`` (:func:`vacuum_path_sampler`); with the
+    time weighting (6.6) by the compiled kernel when available (:mod:`fmus.guidance.kernels`, the same
+    averages to round-off), else (or if it gives a non-finite force) numpy."""
+    if weighting == "time" and kernels.available():
+        a1, a2 = kernels.average_pulses_along(sol.path, edges, data, frame, n_nodes)
+        if np.all(np.isfinite(a1)) and np.all(np.isfinite(a2)):
+            return PulseSchedule(frame, tuple(float(t) for t in edges), tuple(float(v) for v in a1),
+                                 tuple(float(v) for v in a2))
+    return average_pulses(vacuum_path_sampler(sol), edges, data, frame, n_nodes, weighting)
+
+
 def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_stage: int = 1,
                       n_nodes: int = 48, guess=None, tol=None, max_iter: int = 30, reaverage: int = 0,
                       relaxation: float = 1.0, weighting: str = "time"):
@@ -233,14 +245,14 @@ def solve_with_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_s
         from the perturbation, Eq. 6.12).
     """
     edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
-    schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "local", n_nodes, weighting)
+    schedule = _average_along(vacuum, edges, data, "local", n_nodes, weighting)
     kw = {} if tol is None else {"tol": tol}
     sol = bvp.solve(state, targets, data, guess=vacuum if guess is None else guess,
                     pulses=to_bvp_pulses(schedule), max_iter=max_iter, **kw)
     for _ in range(int(reaverage)):
         if not sol.converged:
             break
-        new = average_pulses(vacuum_path_sampler(sol), edges, data, "local", n_nodes, weighting)
+        new = _average_along(sol, edges, data, "local", n_nodes, weighting)
         r = float(relaxation)
         schedule = PulseSchedule("local", edges,
                                  tuple((1 - r) * a + r * b for a, b in zip(schedule.A1_lbf, new.A1_lbf)),
@@ -385,7 +397,7 @@ def solve_with_body_pulses(state, targets, data: VehicleData, vacuum, *, pulses_
     Returns (BVPResult, PulseSchedule) like :func:`solve_with_pulses`.
     """
     edges = default_edges(state.t0_s, vacuum.t_f_s, data, pulses_per_stage)
-    schedule = average_pulses(vacuum_path_sampler(vacuum), edges, data, "body", n_nodes)
+    schedule = _average_along(vacuum, edges, data, "body", n_nodes)
     sol = solve_body_bvp(state, targets, data, schedule, vacuum if guess is None else guess,
                          max_iter=max_iter, tol=tol)
     return sol, schedule
