@@ -19,6 +19,10 @@ subprocess so that the two code trees never share a process):
   guidance.order=X --no-plot`` (the master through the FMUs); its summary gives
   the loop's wall time and the final time and weight (the accuracy check: they
   must be the same in both trees to the printed digits);
+* ``cosim_pair`` (with ``cosim``): the co-simulation overhead of first_pulse measured in pairs in
+  ONE process (:func:`section_cosim_pair`: an untimed warm-up pair, then ``max(--repeats, 3)``
+  pairs of the in-process flight and the same flight through the FMUs, back to back; the median of
+  the pairs' ratios), which does not carry the noise of two separate processes;
 * ``--compare``: the wall time of ``python -m orchestrator compare`` (minutes);
 * ``--campaign``: a first_pulse campaign (``--campaign-runs`` runs, default 50) on 1 and 2 workers,
   the trees side by side at each worker count; runs per minute over the command's wall time
@@ -167,7 +171,50 @@ def section_shooting(warm_time_s: float = 100.0) -> dict:
             "weight_f_lb": float(cold.weight_f_lb)}
 
 
-SECTIONS = {"guidance": section_guidance, "plant": section_plant, "shooting": section_shooting}
+def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) -> dict:
+    """The in-process flight and the closed loop through the FMUs, alternated ``pairs`` times in ONE process.
+
+    The co-simulation overhead is a ratio of two wall times; measured in two fresh processes (the
+    ``guidance`` and ``cosim`` sections) it carries the noise of both, and of whatever else the
+    machine did in between. Here each pair is flown back to back in the same interpreter (the
+    in-process closed loop of :func:`section_guidance`, then the scenario ``build/closed_loop.ssp``
+    through ``orchestrator.master.run_gauss_seidel``, as ``python -m orchestrator run`` does, without
+    the plot), after one untimed pair that warms both up, and the figure is the median of the per-pair ratios of the stepping-loop time
+    (``loop_time_s``: doSteps, value transfer, CSV rows) to the in-process flight time; the CPU-time
+    ratios beside it.
+    """
+    import dataclasses
+    import statistics as st
+
+    from orchestrator import master, ssp
+
+    scen = Path(root) / "build" / "closed_loop.ssp"
+    walls, cpus, loops, loop_cpus = [], [], [], []
+    for k in range(int(pairs) + 1):  # pair 0 warms both up (first calls, the FMU's own copy of the code), untimed
+        g = section_guidance(order, steps_per_stage)
+        with tempfile.TemporaryDirectory(prefix="bench_pair_") as tmp:
+            structure, mds = ssp.read_scenario(scen, Path(tmp) / "work")
+            typed = ssp.check_overrides(structure, mds, {"guidance": {"order": order}})
+            kw = {}
+            if steps_per_stage != 400:
+                settings = master.settings_of(structure, mds)
+                kw["settings"] = dataclasses.replace(settings, steps_stage1=steps_per_stage,
+                                                     steps_stage2=steps_per_stage)
+            r = master.run_gauss_seidel(structure, mds, Path(tmp) / "out", overrides=typed, plot=False, **kw)
+        if k == 0:
+            continue
+        walls.append(g["flight_wall_s"])
+        cpus.append(g["flight_cpu_s"])
+        loops.append(r.loop_time_s)
+        loop_cpus.append(getattr(r, "loop_cpu_time_s", math.nan))
+    return {"pairs": int(pairs), "flight_wall_s": walls, "loop_s": loops,
+            "ratio_median": st.median(b / a for a, b in zip(walls, loops)),
+            "ratio_cpu_median": st.median(b / a for a, b in zip(cpus, loop_cpus)),
+            "loop_s_median": st.median(loops), "flight_wall_s_median": st.median(walls), "status": r.status}
+
+
+SECTIONS = {"guidance": section_guidance, "plant": section_plant, "shooting": section_shooting,
+            "cosim_pair": section_cosim_pair}
 
 
 # ----------------------------------------------------------------------
@@ -436,6 +483,9 @@ def main(argv=None) -> int:
                 measure("plant", lambda root: _section(root, "plant", str(root / "build")))
             if "shooting" in sections:
                 measure("shooting", _section, "shooting")
+        if "cosim" in sections and "first_pulse" in orders:  # the overhead ratio, paired in one process
+            measure("cosim_pair/first_pulse", lambda root: _section(root, "cosim_pair", str(root), "first_pulse",
+                                                                    steps, max(repeats, 3)))
         if args.compare:
             outs = {}
             cmp_tmp = Path(tempfile.mkdtemp(prefix="bench_compare_"))
@@ -519,6 +569,12 @@ def main(argv=None) -> int:
         lc, lcb = med("this", "cosim/first_pulse", "loop_cpu_s"), med(B, "cosim/first_pulse", "loop_cpu_s")
         fc, fcb = med("this", "guidance/first_pulse", "flight_cpu_s"), med(B, "guidance/first_pulse", "flight_cpu_s")
         ratio("  the same in CPU time", lc, fc, lcb, fcb, "<= 1.05")
+        pr, prb = med("this", "cosim_pair/first_pulse", "ratio_median"), med(B, "cosim_pair/first_pulse", "ratio_median")
+        row("  the same, paired in one process (median of the pairs' ratios)", pr, prb, "<= 1.05",
+            _goal(pr, "<= 1.05"))
+        pc, pcb = (med("this", "cosim_pair/first_pulse", "ratio_cpu_median"),
+                   med(B, "cosim_pair/first_pulse", "ratio_cpu_median"))
+        row("  the same paired, in CPU time", pc, pcb, "<= 1.05", _goal(pc, "<= 1.05"))
         row("first_pulse closed loop through the FMUs [s]", loop, loopb, "speed-up >= 5" if has_base else "",
             _goal(loopb / loop, ">= 5", True) if has_base else "")
     if args.compare:
