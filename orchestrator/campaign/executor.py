@@ -104,7 +104,8 @@ def make_client(scheduler: Optional[str] = None, workers: int = 2):
     if workers < 1:
         raise ValueError(f"workers = {workers!r}: expected >= 1")
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=40)
+                           dashboard_address=":0", scheduler_kwargs={"dashboard": False},
+                           silence_logs=40)  # HTTP on a free port, no dashboard (bokeh would serve one)
     return Client(cluster), cluster
 
 
