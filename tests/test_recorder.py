@@ -35,6 +35,32 @@ def test_rows_are_on_disk_before_close(tmp_path):
     assert data[1, 1] == 1 / 3  # round-trip precision
 
 
+
+def test_rows_are_what_csv_writer_writes(tmp_path):
+    """Every row as Python's csv.writer writes the cells (floats by repr, Booleans 1/0, ints, strings
+    quoted where needed), whichever path formats it: numbers only (-0.0, nan, inf, huge and tiny
+    floats, ints, bools) and rows with a string or numpy scalars among them (numpy 2's repr of a
+    float64 is 'np.float64(x)': it must not reach the file)."""
+    import csv
+    import io
+
+    rows = [[-0.0, 0.0, math.nan, math.inf, -math.inf, 1e300, 5e-324, 1 / 3, 7, -2, True, False],
+            [0.1, "a,b", 3, False, 2.5, 1.0, 1.0, 1.0, 1.0, 1.0, True, 1],
+            [np.float64(0.25), 1.5, np.int64(3), np.bool_(False), 2.5, 1.0, 1.0, 1.0, 1.0, 1.0, True, 1]]
+    cols = [f"c.v{k} [1]" for k in range(len(rows[0]))]
+    with rec.CsvRecorder(tmp_path / "a.csv", cols) as r:
+        for k, row in enumerate(rows):
+            r.record(float(k), row)
+    expected = io.StringIO()
+    w = csv.writer(expected)
+    w.writerow(["time [s]"] + cols)
+    for k, row in enumerate(rows):
+        w.writerow([repr(float(k))] + [("1" if v else "0") if isinstance(v, (bool, np.bool_)) else
+                                       repr(float(v)) if isinstance(v, float) else str(v) for v in row])
+    assert (tmp_path / "a.csv").read_bytes() == expected.getvalue().encode()
+    header, data = rec.read_csv(tmp_path / "a.csv")
+    assert math.copysign(1.0, data[0, 1]) == -1.0 and data[0, 7] == 5e-324  # round trip, sign of zero kept
+
 def test_killed_writer_leaves_its_rows(tmp_path):
     """A process killed at row 700 (os._exit: no clean-up) leaves rows 1-699 in the file."""
     code = (f"import os, sys; sys.path.insert(0, {str(REPO)!r})\n"

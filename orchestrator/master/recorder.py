@@ -21,8 +21,10 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
+import itertools
 import json
 import math
+import operator
 import os
 import platform
 import sys
@@ -34,6 +36,9 @@ import numpy as np
 #: Unit shown for Integer and Boolean columns.
 DIMENSIONLESS = "1"
 
+#: Cell types of the recorder's fast path (:meth:`CsvRecorder.record`).
+_NUMBER_TYPES = frozenset((float, int, bool))
+
 
 def column_name(component: str, variable: str, unit: Optional[str]) -> str:
     """``component.variable [unit]`` (``[1]`` when the variable has no unit)."""
@@ -41,10 +46,10 @@ def column_name(component: str, variable: str, unit: Optional[str]) -> str:
 
 
 def _cell(v: Any) -> str:
-    if isinstance(v, bool):
+    if isinstance(v, (bool, np.bool_)):
         return "1" if v else "0"
-    if isinstance(v, float):
-        return repr(v)
+    if isinstance(v, float):  # numpy's float64 too: repr(np.float64(x)) is 'np.float64(x)' (numpy >= 2)
+        return repr(float(v))
     return str(v)
 
 
@@ -134,6 +139,13 @@ class CsvRecorder:
             raise ValueError(f"{len(values)} values for {len(self.columns) - 1} columns")
         if self._fd is None:
             raise OutputError(None, f"{self.path} is closed")
+        if values and set(map(type, values)) <= _NUMBER_TYPES:
+            # The common row (every cell a float, int or bool) in C-level passes: v * 1 is v for
+            # floats (-0.0, nan and inf included) and ints, and 1/0 for True/False; then repr.
+            self._append((repr(float(time_s)), ",".join(map(repr, map(operator.mul, values, itertools.repeat(1))))),
+                         True)
+            self.rows += 1
+            return
         cells = [repr(float(time_s))]
         plain = True
         for v in values:
