@@ -103,6 +103,19 @@ class UnitSlave(Fmi2Slave):
     def _log_error(self, message: str) -> None:
         self.log(message, Fmi2Status.error)
 
+    # -- reading values: the table's in one pass (SlaveCore._table_values), else pythonfmu's loop
+    def get_real(self, vrs):
+        values = self._table_values(vrs, Real, float)
+        return super().get_real(vrs) if values is None else values
+
+    def get_integer(self, vrs):
+        values = self._table_values(vrs, Integer, int)
+        return super().get_integer(vrs) if values is None else values
+
+    def get_boolean(self, vrs):
+        values = self._table_values(vrs, Boolean, bool)
+        return super().get_boolean(vrs) if values is None else values
+
     def _log_warning(self, message: str) -> None:
         self.log(message, Fmi2Status.warning)
 

@@ -52,6 +52,19 @@ class UnitSlave3(Fmi3Slave):
     def _log_info(self, message: str) -> None:
         self.log(message, Fmi3Status.ok)
 
+    # -- reading values: the table's in one pass (SlaveCore._table_values), else pythonfmu3's loop
+    def get_float64(self, vrs):
+        values = self._table_values(vrs, Float64, float)
+        return super().get_float64(vrs) if values is None else values
+
+    def get_int32(self, vrs):
+        values = self._table_values(vrs, Int32, int)
+        return super().get_int32(vrs) if values is None else values
+
+    def get_boolean(self, vrs):
+        values = self._table_values(vrs, Boolean, bool)
+        return super().get_boolean(vrs) if values is None else values
+
     # -- variables ----------------------------------------------------------
     def _register_var(self, var, getter: Optional[Callable[[], Any]] = None) -> None:
         """Register a :class:`fmus.common.slave.Var` (calculated outputs read through ``getter``)."""

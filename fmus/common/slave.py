@@ -38,6 +38,7 @@ No module-level mutable state.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Optional
 
@@ -158,6 +159,46 @@ class SlaveCore:
     def _independent_time_s(self) -> float:
         """The slave's current time, s (FMI 3.0's independent variable)."""
         raise NotImplementedError
+
+    def _table_values(self, vrs, var_class: type, convert: Callable[[Any], Any]) -> Optional[list]:
+        """The values of the table variables ``vrs`` (all of ``var_class``) as ``convert`` makes them,
+        in one C-level attribute read; None where the FMI base class must read them itself.
+
+        What ``get_real``/``get_integer``/``get_boolean`` (FMI 2.0) and ``get_float64``/``get_int32``/
+        ``get_boolean`` (FMI 3.0) of the base classes return, minus their per-variable Python loop
+        (the master reads every output of a plant at every step): only after initialization (before
+        it, a calculated output is computed when read) and only for variables of the table (read
+        as plain attributes), each checked once per list of value references against the base
+        class's variable of that reference. Anything else (an unknown reference, another type, a
+        variable outside the table such as FMI 3.0's ``time``) is left to the base class, which
+        raises as it always did.
+        """
+        if not self._initialized:
+            return None
+        cache = self.__dict__.get("_table_readers")
+        if cache is None:
+            cache = self.__dict__["_table_readers"] = {}
+        key = (var_class, tuple(vrs))
+        read = cache.get(key)
+        if read is None:
+            table = {v.name for v in self.VARIABLES}
+            names = []
+            for vr in key[1]:
+                var = self.vars.get(vr)
+                if var is None or type(var) is not var_class or var.name not in table:
+                    cache[key] = False
+                    return None
+                names.append(var.name)
+            if not names:
+                read = cache[key] = lambda obj: ()
+            elif len(names) == 1:
+                one = operator.attrgetter(names[0])
+                read = cache[key] = lambda obj: (one(obj),)
+            else:
+                read = cache[key] = operator.attrgetter(*names)
+        elif read is False:
+            return None
+        return list(map(convert, read(self)))
 
     def _output_getter(self, name: str) -> Callable[[], Any]:
         def get() -> Any:
