@@ -197,7 +197,8 @@ def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) 
             typed = ssp.check_overrides(structure, mds, {"guidance": {"order": order}})
             kw = {}
             if steps_per_stage != 400:
-                settings = master.settings_of(structure, mds)
+                settings_of = getattr(master, "settings_of", None)  # an older tree: the structure's own
+                settings = settings_of(structure, mds) if settings_of is not None else structure.master
                 kw["settings"] = dataclasses.replace(settings, steps_stage1=steps_per_stage,
                                                      steps_stage2=steps_per_stage)
             r = master.run_gauss_seidel(structure, mds, Path(tmp) / "out", overrides=typed, plot=False, **kw)
