@@ -199,10 +199,31 @@ def test_kernel_pulse_averages_equal_average_pulses(monkeypatch, states, where, 
     for per_stage in (1, 2):
         edges = pu.default_edges(sol.state.t0_s, sol.t_f_s, D, per_stage)
         ref = pu.average_pulses(pu.vacuum_path_sampler(sol), edges, D, frame, 48)
-        a1, a2 = kernels.average_pulses_along(sol.path, edges, D, frame, 48)
+        rules = [pu.gauss_legendre(a, b, 48) for a, b in zip(edges[:-1], edges[1:])]
+        a1, a2 = kernels.average_pulses_along(sol.path, edges, np.concatenate([r[0] for r in rules]),
+                                              np.concatenate([r[1] for r in rules]), 48, D, frame)
         np.testing.assert_allclose(a1, ref.A1_lbf, rtol=1e-12, atol=0.0)
         np.testing.assert_allclose(a2, ref.A2_lbf, rtol=1e-12, atol=0.0)
     monkeypatch.setenv(kernels.ENV_SWITCH, "1")
     got = pu._average_along(sol, edges, D, frame, 48)
     assert got.frame == ref.frame and got.t_edges_s == ref.t_edges_s
     np.testing.assert_allclose(got.A1_lbf, ref.A1_lbf, rtol=1e-12, atol=0.0)
+
+
+def test_a_failing_kernel_falls_back_to_numpy_with_a_warning(monkeypatch, states):
+    """Any failure of the optional kernel (e.g. an incompatible numba) is a RuntimeWarning naming it, and
+    the numpy path's answer."""
+    def broken(*args):
+        raise TypeError("no such signature")
+
+    monkeypatch.setattr(kernels, "available", lambda: True)
+    monkeypatch.setattr(kernels, "first_order_sums", broken)
+    sol = states["stage1"]
+    st = sol.state
+    dp = fo.constant_sensitivities(sol)
+    with pytest.warns(RuntimeWarning, match="no such signature.*numpy path"):
+        got = fo.first_order_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, dp)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    monkeypatch.setattr(kernels, "available", lambda: False)
+    ref = fo.first_order_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, dp)
+    assert got.P1_s == ref.P1_s and np.array_equal(got.P1x, ref.P1x) and got.message == ref.message

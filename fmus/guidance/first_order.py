@@ -319,7 +319,10 @@ def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, 
                           pulses: Optional[PulseSchedule], n_nodes: int, t_wall: float) -> Optional[FirstOrderResult]:
     """:func:`first_order_correction` by :func:`fmus.guidance.kernels.first_order_sums`; None if a
     sum is not finite (the numpy path then decides what is wrong)."""
-    P1, I0, I1, Ff, u_min = kernels.first_order_sums(path, data, t, wq, dx0, dp_dx, pulses)
+    r = kernels.call(kernels.first_order_sums, path, data, t, wq, dx0, dp_dx, pulses)
+    if r is None:
+        return None
+    P1, I0, I1, Ff, u_min = r
     if not all(math.isfinite(v) for v in (P1, I0, I1, Ff, u_min)):
         return None
     _check_path(u_min, path.c_u, "quadrature nodes")
@@ -345,8 +348,11 @@ def _P1x_batch_compiled(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx, pu
     out = np.empty((K, 2))
     for k, p in enumerate(paths):
         t, wq = arc_nodes(p.arcs, n_nodes)
-        _, I0, I1, Ff, u_min = kernels.first_order_sums(p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])),
-                                                        dp[k], pulses)
+        r = kernels.call(kernels.first_order_sums, p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])),
+                         dp[k], pulses)
+        if r is None:
+            return None
+        _, I0, I1, Ff, u_min = r
         if not all(math.isfinite(v) for v in (I0, I1, Ff, u_min)):
             return None
         _check_path(u_min, p.c_u, "quadrature nodes")

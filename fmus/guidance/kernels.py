@@ -41,6 +41,7 @@ import functools
 import hashlib
 import importlib.util
 import os
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -71,6 +72,18 @@ def available() -> bool:
 @functools.lru_cache(maxsize=None)
 def _numba_installed() -> bool:
     return importlib.util.find_spec("numba") is not None
+
+
+def call(fn, *args):
+    """``fn(*args)`` (a kernel entry point); None, with a RuntimeWarning naming the error, if compiling or
+    running the kernel fails (e.g. an incompatible numba): the caller then runs the numpy path."""
+    try:
+        return fn(*args)
+    except Exception as exc:  # noqa: BLE001 - any failure of the optional kernel falls back to numpy, said so
+        warnings.warn(f"fmus.guidance.kernels.{fn.__name__}: the compiled kernel failed ({type(exc).__name__}: "
+                      f"{exc}); the numpy path is used ({ENV_SWITCH}=0 selects it without trying the kernel)",
+                      RuntimeWarning, stacklevel=3)
+        return None
 
 
 # ----------------------------------------------------------------------
@@ -313,7 +326,9 @@ def _elementary_overload(impl):
 def data_tuple(data):
     """The fields of a :class:`~fmus.vehicle.model.VehicleData` (and ``sigma_s_per_ft``) as a namedtuple
     (what compiled code can read by attribute, as the model does)."""
-    return VehicleDataTuple(*[getattr(data, k) for k in VehicleDataTuple._fields])
+    # Each field as its declared type (float, int, bool), so that the compiled code sees one signature
+    # whatever a caller stored (e.g. an int 0 for a float, a numpy bool): no second compilation.
+    return VehicleDataTuple(*[t(getattr(data, k)) for k, t in zip(VehicleDataTuple._fields, _FIELD_TYPES)])
 
 
 @functools.lru_cache(maxsize=16)
@@ -321,6 +336,9 @@ def _data_tuples(data):
     """:func:`data_tuple` of ``data`` and of its vacuum, flat-Earth limit (memoised: VehicleData is frozen)."""
     return data_tuple(data), data_tuple(data.vacuum_flat_earth())
 
+
+#: The declared type of each field of VehicleDataTuple.
+_FIELD_TYPES = tuple(type(f.default) for f in dataclasses.fields(model.VehicleData)) + (float,)
 
 #: The fields of VehicleData and its sigma_s_per_ft, as a namedtuple class defined here (a class numba's
 #: on-disk cache pickles by reference: its cache keys hold the argument types).
@@ -370,7 +388,7 @@ def first_order_sums(path, data, t_nodes, w_nodes, dx0, dp_dx, pulses=None):
                 np.asarray(dp_dx, dtype=float), frame, a1, a2, full, zeroth)
 
 
-def average_pulses_along(path, t_edges_s, data, frame: str, n_nodes: int):
+def average_pulses_along(path, t_edges_s, t_nodes, w_nodes, n_per: int, data, frame: str):
     """:func:`fmus.guidance.pulses.average_pulses` with the report's time weighting (6.6) along the
     zeroth-order path ``path`` and its control (:func:`fmus.guidance.pulses.vacuum_path_sampler`), compiled.
 
@@ -380,27 +398,23 @@ def average_pulses_along(path, t_edges_s, data, frame: str, n_nodes: int):
         The path along which the aerodynamic force of the full model is averaged.
     t_edges_s : sequence of float
         Interval edges, s.
+    t_nodes, w_nodes : ndarray
+        Gauss-Legendre nodes (s) and weights (s) of every interval, ``n_per`` per interval, concatenated.
+    n_per : int
+        Nodes per interval.
     data : VehicleData
         The full vehicle.
     frame : str
         ``"local"`` (A_x, A_z) or ``"body"`` (A_A, A_N).
-    n_nodes : int
-        Gauss-Legendre nodes per interval.
 
     Returns
     -------
     tuple of ndarray
         (A1, A2) per interval, lbf.
     """
-    from fmus.guidance.pulses import gauss_legendre
-
-    edges = np.asarray(t_edges_s, dtype=float)
-    rules = [gauss_legendre(a, b, n_nodes) for a, b in zip(t_edges_s[:-1], t_edges_s[1:])]
-    n_per = len(rules[0][0])
-    t = np.concatenate([r[0] for r in rules])
-    wq = np.concatenate([r[1] for r in rules])
     full, _ = _data_tuples(data)
-    return _compiled()["average"](t, wq, n_per, edges, path._t_start, path._m_start, path._thrust, path._flow,
-                                  path._l0, path._u_s, path._w_s, path._h_s, path._ax, path._az, path.t0_s,
-                                  path.lambda_h, path.c_u, path.c_w, path.g_s_ft_s2,
+    return _compiled()["average"](np.asarray(t_nodes, dtype=float), np.asarray(w_nodes, dtype=float), int(n_per),
+                                  np.asarray(t_edges_s, dtype=float), path._t_start, path._m_start, path._thrust,
+                                  path._flow, path._l0, path._u_s, path._w_s, path._h_s, path._ax, path._az,
+                                  path.t0_s, path.lambda_h, path.c_u, path.c_w, path.g_s_ft_s2,
                                   FRAME_LOCAL if frame == "local" else FRAME_BODY, full)

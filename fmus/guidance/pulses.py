@@ -201,8 +201,11 @@ def _average_along(sol, edges, data: VehicleData, frame: str, n_nodes: int, weig
     time weighting (6.6) by the compiled kernel when available (:mod:`fmus.guidance.kernels`, the same
     averages to round-off), else (or if it gives a non-finite force) numpy."""
     if weighting == "time" and kernels.available():
-        a1, a2 = kernels.average_pulses_along(sol.path, edges, data, frame, n_nodes)
-        if np.all(np.isfinite(a1)) and np.all(np.isfinite(a2)):
+        rules = [gauss_legendre(a, b, n_nodes) for a, b in zip(edges[:-1], edges[1:])]
+        r = kernels.call(kernels.average_pulses_along, sol.path, edges, np.concatenate([t for t, _ in rules]),
+                         np.concatenate([w for _, w in rules]), len(rules[0][0]), data, frame)
+        a1, a2 = (None, None) if r is None else r
+        if r is not None and np.all(np.isfinite(a1)) and np.all(np.isfinite(a2)):
             return PulseSchedule(frame, tuple(float(t) for t in edges), tuple(float(v) for v in a1),
                                  tuple(float(v) for v in a2))
     return average_pulses(vacuum_path_sampler(sol), edges, data, frame, n_nodes, weighting)
