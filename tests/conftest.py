@@ -51,6 +51,13 @@ from orchestrator import build
 from orchestrator.master.instance import FmuComponent
 
 
+# The optional compiled guidance kernel (fmus/guidance/kernels.py, the [fast] extra) is off in the test
+# processes and the runs they start (the numpy path is the reference; each process that used the kernel
+# would pay numba's import and start-up, about 1 s), except where tests/test_kernels.py switches it on.
+# ALS_GUIDANCE_JIT=1 python -m pytest runs every test with the kernel.
+os.environ.setdefault("ALS_GUIDANCE_JIT", "0")
+
+
 # Property-based tests: random exploration on developers' machines, the same
 # examples on every CI run (CI=true), so that a landing never depends on luck.
 from hypothesis import settings as _hypothesis_settings  # noqa: E402

@@ -148,12 +148,14 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
         gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
         s = tj - t0
         # dF/d(h, u, w, lambda_u, lambda_w) by complex step, then through d(h, u, w, l_u, l_w)/d(V0, gamma0)
-        c = 1j * _CS
-        gr0 = _integrand_point(h + c, u + 0j, w + 0j, cu + 0j, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
-        gr1 = _integrand_point(h + 0j, u + c, w + 0j, cu + 0j, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
-        gr2 = _integrand_point(h + 0j, u + 0j, w + c, cu + 0j, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
-        gr3 = _integrand_point(h + 0j, u + 0j, w + 0j, cu + c, lw + 0j, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
-        gr4 = _integrand_point(h + 0j, u + 0j, w + 0j, cu + 0j, lw + c, m, n, frame, a1[j], a2[j], data, zdata).imag / _CS
+        # (one call site in a loop over the five directions: a fifth of the code to compile)
+        gr = np.empty(5)
+        for d in range(5):
+            e = np.zeros(5, dtype=np.complex128)
+            e[d] = 1j * _CS
+            gr[d] = _integrand_point(h + e[0], u + e[1], w + e[2], cu + e[3], lw + e[4], m, n, frame, a1[j], a2[j],
+                                     data, zdata).imag / _CS
+        gr0, gr1, gr2, gr3, gr4 = gr[0], gr[1], gr[2], gr[3], gr[4]
         for k in range(2):
             pu = pu_s[i, 0] * dp[0, k] + pu_s[i, 1] * dp[1, k] + pu_s[i, 2] * dp[2, k]
             pw = pw_s[i, 0] * dp[0, k] + pw_s[i, 1] * dp[1, k] + pw_s[i, 2] * dp[2, k]
