@@ -24,6 +24,11 @@ from fmus.guidance import first_order as fo
 from fmus.guidance import pulses as pu
 from fmus.vehicle.model import VehicleData
 
+import fmus.guidance.law  # noqa: E402,F401  (with first_order, pulses and kernels above: the guidance)
+
+#: Whether numba was imported once this module's imports (the guidance, the kernel module) were done.
+_NUMBA_AT_IMPORT = "numba" in sys.modules
+
 REPO = Path(__file__).resolve().parent.parent
 D = VehicleData()
 TARGETS = bvp.Targets()
@@ -117,11 +122,9 @@ def test_switch_off_runs_the_numpy_path(monkeypatch, states):
 
 def test_import_does_not_import_numba():
     """Importing the guidance (and the kernel module) does not import numba: processes that never fly a
-    first-order law do not pay for it."""
-    code = ("import sys, fmus.guidance.first_order, fmus.guidance.law, fmus.guidance.kernels; "
-            "assert 'numba' not in sys.modules, 'numba imported'")
-    p = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
+    first-order law do not pay for it. (Checked on what this module's imports left at collection time,
+    before any test ran a kernel.)"""
+    assert not _NUMBA_AT_IMPORT
 
 
 @needs_numba
