@@ -88,3 +88,20 @@ def test_lists_the_table_path_does_not_take_behave_as_the_base_class(k):
     if base is Fmi3Slave:  # FMI 3.0's independent variable is not in the table: the base class reads it
         t = [vr for vr, v in s.vars.items() if v.name == "time"]
         assert t and s.get_float64(t) == Fmi3Slave.get_float64(s, t) and math.isfinite(s.get_float64(t)[0])
+
+
+def test_a_unit_slave_without_a_table_reads_through_pythonfmu():
+    """tests/fmus/command_fmu.py's Command is a UnitSlave without SlaveCore (as a user's slave may be)."""
+    import importlib.util
+
+    from tests.conftest_master import REPO
+
+    spec = importlib.util.spec_from_file_location("command_fmu_glue", REPO / "tests" / "fmus" / "command_fmu.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    s = mod.Command(instance_name="cmd")
+    s.setup_experiment(35.0, None, None)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    reals = [vr for vr, v in s.vars.items() if type(v) is Real]
+    assert reals and _same(s.get_real(reals), Fmi2Slave.get_real(s, reals))

@@ -104,6 +104,11 @@ class UnitSlave(Fmi2Slave):
         self.log(message, Fmi2Status.error)
 
     # -- reading values: the table's in one pass (SlaveCore._table_values), else pythonfmu's loop
+    def _table_values(self, vrs, var_class: type, convert) -> None:
+        """None: a slave without a :class:`fmus.common.slave.SlaveCore` table reads through pythonfmu
+        (SlaveCore, mixed in before this class, overrides this)."""
+        return None
+
     def get_real(self, vrs):
         values = self._table_values(vrs, Real, float)
         return super().get_real(vrs) if values is None else values

@@ -53,6 +53,11 @@ class UnitSlave3(Fmi3Slave):
         self.log(message, Fmi3Status.ok)
 
     # -- reading values: the table's in one pass (SlaveCore._table_values), else pythonfmu3's loop
+    def _table_values(self, vrs, var_class: type, convert) -> None:
+        """None: a slave without a :class:`fmus.common.slave.SlaveCore` table reads through pythonfmu3
+        (SlaveCore, mixed in before this class, overrides this)."""
+        return None
+
     def get_float64(self, vrs):
         values = self._table_values(vrs, Float64, float)
         return super().get_float64(vrs) if values is None else values
