@@ -286,7 +286,7 @@ class BVPResult:
 # ----------------------------------------------------------------------
 # Residual and Jacobian
 
-def _path(z: np.ndarray, state: BVPState, data: VehicleData, pulses: Optional[PulseSchedule]) -> ZerothOrderPath:
+def _path(z, state: BVPState, data: VehicleData, pulses: Optional[PulseSchedule]) -> ZerothOrderPath:
     arcs = make_arcs(state.t0_s, state.m0_slug, float(z[3]), data, pulses, state.stage)
     return ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
                            float(z[2]), data.g_s_ft_s2)
@@ -320,11 +320,18 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
         If the path cannot be built (t_f <= t0, mass not positive).
     """
     zz = z.at(state.t0_s).vector() if isinstance(z, Unknowns) else np.asarray(z, dtype=float)
+    r, J, path = _residual_and_jacobian_floats(zz, state, targets, data, pulses, jacobian)
+    return np.array(r), (None if J is None else np.array(J)), path
+
+
+def _residual_and_jacobian_floats(zz, state: BVPState, targets: Targets, data: VehicleData,
+                                  pulses: Optional[PulseSchedule], jacobian: bool = True):
+    """:func:`residual_and_jacobian` in plain floats: (r 4-tuple, J 4 rows of 4 floats or None, path)."""
     path = _path(zz, state, data, pulses)
     lh, cu = path.lambda_h, path.c_u
     u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()
     H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29)
-    r = np.array([h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0])
+    r = (h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0)
     if not jacobian:
         return r, None, path
     last = path.arcs[-1]
@@ -335,50 +342,129 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
     dH_dlw = -last.thrust_lbf * lw_f / (rho_f * m_f) + last.az_lbf / m_f + data.g_s_ft_s2
     dH_dcu = -last.thrust_lbf * cu / (rho_f * m_f) + last.ax_lbf / m_f
     du_dt, dw_dt, dh_dt, _ = path.terminal_rates()
-    J = np.array([[dh[0], dh[1], dh[2], dh_dt],
-                  [du[0], du[1], du[2], du_dt],
-                  [dw[0], dw[1], dw[2], dw_dt],
-                  [-w_f - lh * dw[0] + ttg * dH_dlw,  # (5.32) plus -lambda_h dw_f/dlambda_h
-                   -lh * dw[1] + dH_dcu,  # (5.33)
-                   -lh * dw[2] + dH_dlw,  # (5.34)
-                   path.terminal_hamiltonian_rate()]])  # dH/dt = -q dH/dm along the extremal
+    J = ((dh[0], dh[1], dh[2], dh_dt),
+         (du[0], du[1], du[2], du_dt),
+         (dw[0], dw[1], dw[2], dw_dt),
+         (-w_f - lh * dw[0] + ttg * dH_dlw,  # (5.32) plus -lambda_h dw_f/dlambda_h
+          -lh * dw[1] + dH_dcu,  # (5.33)
+          -lh * dw[2] + dH_dlw,  # (5.34)
+          path.terminal_hamiltonian_rate()))  # dH/dt = -q dH/dm along the extremal
     return r, J, path
 
 
 # ----------------------------------------------------------------------
-# Newton
+# Newton (plain floats: the unknowns, residuals and 4 x 4 matrices are tuples)
 
-def _to_angles(z: np.ndarray, t0: float) -> np.ndarray:
-    """(lambda_h, C_u, C_w, t_f) -> zeta = (ln rho_0, theta_0, theta_f, t_f).
+def _to_angles(z, t0: float) -> tuple:
+    """(lambda_h, C_u, C_w, t_f) -> zeta = (ln rho_0, theta_0, theta_f, t_f), floats.
 
     rho_0 = |(C_u, C_w)|; theta_0 = atan2(C_w, -C_u) is the pitch (4.25) at t0;
     theta_f = atan(lambda_w(t_f) / -C_u) the pitch at t_f (the linear-tangent law).
     """
     lh, cu, cw, tf = z
-    return np.array([math.log(math.hypot(cu, cw)), math.atan2(cw, -cu),
-                     math.atan((cw + lh * (tf - t0)) / -cu), tf])
+    return (math.log(math.hypot(cu, cw)), math.atan2(cw, -cu), math.atan((cw + lh * (tf - t0)) / -cu), tf)
 
 
-def _from_angles(zeta: np.ndarray, t0: float) -> tuple[np.ndarray, np.ndarray]:
-    """zeta -> z = (lambda_h, C_u, C_w, t_f) and dz/dzeta (4 x 4)."""
+def _z_of_angles(zeta, t0: float) -> tuple:
+    """The z part of :func:`_from_angles` (the same operations, no Jacobian matrix)."""
+    s, a, b, tf = zeta
+    rho = math.exp(s)
+    ttg = tf - t0
+    ca, sa, tb = math.cos(a), math.sin(a), math.tan(b)
+    return (rho * (ca * tb - sa) / ttg, -rho * ca, rho * sa, tf)
+
+
+def _from_angles(zeta, t0: float) -> tuple[tuple, tuple]:
+    """zeta -> z = (lambda_h, C_u, C_w, t_f) and dz/dzeta (4 rows of 4 floats)."""
     s, a, b, tf = zeta
     rho = math.exp(s)
     ttg = tf - t0
     ca, sa, tb = math.cos(a), math.sin(a), math.tan(b)
     cu, cw = -rho * ca, rho * sa
     lh = rho * (ca * tb - sa) / ttg  # lambda_w(t_f) = -C_u tan(theta_f)
-    M = np.array([[lh, rho * (-sa * tb - ca) / ttg, rho * ca * (1.0 + tb * tb) / ttg, -lh / ttg],
-                  [cu, rho * sa, 0.0, 0.0],
-                  [cw, rho * ca, 0.0, 0.0],
-                  [0.0, 0.0, 0.0, 1.0]])
-    return np.array([lh, cu, cw, tf]), M
+    M = ((lh, rho * (-sa * tb - ca) / ttg, rho * ca * (1.0 + tb * tb) / ttg, -lh / ttg),
+         (cu, rho * sa, 0.0, 0.0),
+         (cw, rho * ca, 0.0, 0.0),
+         (0.0, 0.0, 0.0, 1.0))
+    return (lh, cu, cw, tf), M
 
 
-def _weights(state: BVPState, targets: Targets, ttg: float) -> np.ndarray:
-    """Residual weights: 1/distance, 1/speed, 1/speed, 1."""
-    v_s = math.hypot(targets.u_f_ft_s - state.u0_ft_s, targets.w_f_ft_s - state.w0_ft_s) + 1.0
+def _speed_scale(state: BVPState, targets: Targets) -> float:
+    """The speed scale of :func:`_weights`, ft/s."""
+    return math.hypot(targets.u_f_ft_s - state.u0_ft_s, targets.w_f_ft_s - state.w0_ft_s) + 1.0
+
+
+def _weights(state: BVPState, targets: Targets, ttg: float, v_s: Optional[float] = None) -> tuple:
+    """Residual weights: 1/distance, 1/speed, 1/speed, 1 (``v_s``: :func:`_speed_scale` if known)."""
+    if v_s is None:
+        v_s = _speed_scale(state, targets)
     h_s = 0.5 * v_s * max(ttg, 1e-6) + 1.0
-    return np.array([1.0 / h_s, 1.0 / v_s, 1.0 / v_s, 1.0])
+    return (1.0 / h_s, 1.0 / v_s, 1.0 / v_s, 1.0)
+
+
+def _singular():
+    return np.linalg.LinAlgError("Singular matrix")
+
+
+def _solve4(A, b) -> tuple:
+    """x with A x = b for a 4 x 4 ``A`` (4 rows of 4 floats) and 4 floats ``b``, in plain floats.
+
+    Gaussian elimination with partial pivoting (the row of the largest |pivot|, the first
+    one on ties), the same algorithm as LAPACK's dgesv behind :func:`numpy.linalg.solve`,
+    unrolled: a few times cheaper than numpy on a 4 x 4 system. Raises
+    :class:`numpy.linalg.LinAlgError` ("Singular matrix") on an exactly zero pivot, as
+    :func:`numpy.linalg.solve` does; non-finite entries give non-finite results, no exception.
+    """
+    r0 = [*A[0], b[0]]
+    r1 = [*A[1], b[1]]
+    r2 = [*A[2], b[2]]
+    r3 = [*A[3], b[3]]
+    # column 0
+    a0, a1, a2, a3 = abs(r0[0]), abs(r1[0]), abs(r2[0]), abs(r3[0])
+    if a1 > a0:
+        r0, r1, a0 = r1, r0, a1
+    if a2 > a0:
+        r0, r2, a0 = r2, r0, a2
+    if a3 > a0:
+        r0, r3, a0 = r3, r0, a3
+    if a0 == 0.0:
+        raise _singular()
+    p, p1, p2, p3, p4 = r0
+    f = r1[0] / p
+    r1 = (r1[1] - f * p1, r1[2] - f * p2, r1[3] - f * p3, r1[4] - f * p4)
+    f = r2[0] / p
+    r2 = (r2[1] - f * p1, r2[2] - f * p2, r2[3] - f * p3, r2[4] - f * p4)
+    f = r3[0] / p
+    r3 = (r3[1] - f * p1, r3[2] - f * p2, r3[3] - f * p3, r3[4] - f * p4)
+    # column 1 (rows now start at column 1)
+    a1, a2, a3 = abs(r1[0]), abs(r2[0]), abs(r3[0])
+    if a2 > a1:
+        r1, r2, a1 = r2, r1, a2
+    if a3 > a1:
+        r1, r3, a1 = r3, r1, a3
+    if a1 == 0.0:
+        raise _singular()
+    p, p2, p3, p4 = r1
+    f = r2[0] / p
+    r2 = (r2[1] - f * p2, r2[2] - f * p3, r2[3] - f * p4)
+    f = r3[0] / p
+    r3 = (r3[1] - f * p2, r3[2] - f * p3, r3[3] - f * p4)
+    # column 2
+    if abs(r3[0]) > abs(r2[0]):
+        r2, r3 = r3, r2
+    if r2[0] == 0.0:
+        raise _singular()
+    f = r3[0] / r2[0]
+    u33 = r3[1] - f * r2[1]
+    y3 = r3[2] - f * r2[2]
+    if u33 == 0.0:
+        raise _singular()
+    # back substitution
+    x3 = y3 / u33
+    x2 = (r2[2] - r2[1] * x3) / r2[0]
+    x1 = (r1[3] - r1[1] * x2 - r1[2] * x3) / r1[0]
+    x0 = (r0[4] - r0[1] * x1 - r0[2] * x2 - r0[3] * x3) / r0[0]
+    return (x0, x1, x2, x3)
 
 
 def _t_max(state: BVPState, data: VehicleData) -> float:
@@ -394,37 +480,38 @@ def _t_max(state: BVPState, data: VehicleData) -> float:
     return t2 + (1.0 - _MIN_MASS_FRACTION) * m2 / q2
 
 
-def _project_scale(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrderPath, w_f_ft_s: float):
+def _project_scale(z, r, J, path: ZerothOrderPath, w_f_ft_s: float):
     """Rescale the multipliers so that H_f = -1; r, J and the path follow analytically.
 
     The states do not depend on the scale of (lambda_h, C_u, C_w) (the pitch law
     (4.25) is homogeneous of degree 0) and H is homogeneous of degree 1, so with
     kappa = -1/H_f: z_mult -> kappa z_mult, r[3] -> kappa H_f + 1 (0 up to
     rounding), d(h, u, w)/d z_mult -> /kappa, dH/dt_f -> * kappa, dH/dz_mult
-    unchanged. Returns (z, r, J, path); unchanged if H_f >= 0 (wrong branch).
+    unchanged. Returns (z, r, J, path) as float tuples; unchanged if H_f >= 0 (wrong branch).
     """
     z, r, J, lazy = _project_scale_lazy(z, r, J, path, w_f_ft_s)
     return z, r, J, _materialise(lazy)
 
 
-def _project_scale_lazy(z: np.ndarray, r: np.ndarray, J: np.ndarray, path: ZerothOrderPath, w_f_ft_s: float):
+def _project_scale_lazy(z, r, J, path: ZerothOrderPath, w_f_ft_s: float):
     """:func:`_project_scale` with the rescaled path left for later: returns (z, r, J, (path, kappa))
     (kappa None: not rescaled); :func:`_materialise` builds the rescaled path (the same one
     :func:`_project_scale` returns). A Newton iteration needs only z, r and J, so the path is
-    rescaled once per solve instead of once per evaluation."""
+    rescaled once per solve instead of once per evaluation. z, r (4 floats) and J (4 rows of
+    4 floats) come back as tuples."""
     H = r[3] - 1.0
     if not (math.isfinite(H) and H < 0.0):
-        return z, r, J, (path, None)
+        return tuple(z), tuple(r), tuple(tuple(row) for row in J), (path, None)
     kappa = -1.0 / H
-    z = z.copy()
-    z[:3] *= kappa
-    r = r.copy()
+    z = (kappa * z[0], kappa * z[1], kappa * z[2], z[3])
     # Eq. (5.29) with the rescaled multipliers (the same products as path.rescaled(kappa) forms).
-    r[3] = path.terminal_hamiltonian(float(w_f_ft_s), (kappa * path.lambda_h, kappa * path.c_u,
-                                                        kappa * path.c_w)) + 1.0
-    J = J.copy()
-    J[:3, :3] /= kappa
-    J[3, 3] *= kappa
+    r = (r[0], r[1], r[2], path.terminal_hamiltonian(float(w_f_ft_s), (kappa * path.lambda_h, kappa * path.c_u,
+                                                                      kappa * path.c_w)) + 1.0)
+    j0, j1, j2, j3 = J
+    J = ((j0[0] / kappa, j0[1] / kappa, j0[2] / kappa, j0[3]),
+         (j1[0] / kappa, j1[1] / kappa, j1[2] / kappa, j1[3]),
+         (j2[0] / kappa, j2[1] / kappa, j2[2] / kappa, j2[3]),
+         (j3[0], j3[1], j3[2], j3[3] * kappa))
     return z, r, J, (path, kappa)
 
 
@@ -446,7 +533,8 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
 def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
                  pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
     """Damped Newton from z0; returns (z, r, J, (path, kappa), ok, message, iterations)
-    (the path as :func:`_project_scale_lazy` leaves it; ``None`` if the guess is unusable).
+    (z, r ndarray (4,), J ndarray (4, 4) or None; the path as :func:`_project_scale_lazy`
+    leaves it, ``None`` if the guess is unusable).
 
     The iteration runs in zeta = (ln rho_0, theta_0, theta_f, t_f) (:func:`_to_angles`),
     a change of variables in which the final states depend almost linearly on
@@ -456,79 +544,91 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
     onto H_f = -1 exactly (:func:`_project_scale`), so Newton effectively works
     on (theta_0, theta_f, t_f). Step cap: |d theta| <= 0.5 rad, the time-to-go
     shrinks at most by half, t_f stays before the propellant limit; then Armijo
-    backtracking on the weighted residual.
+    backtracking on the weighted residual. Inside, everything is plain floats
+    (tuples; the 4 x 4 Newton system by :func:`_solve4`): numpy's per-call cost
+    dominates arrays this small.
     """
-    tolv = tol.vector()
-    tl = tolv.tolist()
+    tl0, tl1, tl3 = tol.h_ft, tol.v_ft_s, tol.hamiltonian
     t0 = state.t0_s
+    w_target = targets.w_f_ft_s
+    v_s = _speed_scale(state, targets)
+    isfinite = math.isfinite
 
-    def converged(r) -> bool:  # np.all(np.abs(r) < tolv) on four floats (False for NaN)
-        return all(abs(x) < t for x, t in zip(r.tolist(), tl))
+    def converged(r) -> bool:  # np.all(np.abs(r) < tol.vector()) on four floats (False for NaN)
+        return abs(r[0]) < tl0 and abs(r[1]) < tl1 and abs(r[2]) < tl1 and abs(r[3]) < tl3
+
+    def finite(r, J) -> bool:  # np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+        return (all(map(isfinite, r)) and all(map(isfinite, J[0])) and all(map(isfinite, J[1]))
+                and all(map(isfinite, J[2])) and all(map(isfinite, J[3])))
 
     def evaluate(z):
-        r, J, path = residual_and_jacobian(z, state, targets, data, pulses)
+        r, J, path = _residual_and_jacobian_floats(z, state, targets, data, pulses)
         counters["nfev"] += 1
-        return _project_scale_lazy(z, r, J, path, r[2] + targets.w_f_ft_s)
+        return _project_scale_lazy(z, r, J, path, r[2] + w_target)
+
+    def out(z, r, J, path, ok, msg, it):
+        return np.array(z), np.array(r), np.array(J), path, ok, msg, it
 
     t_max = _t_max(state, data)
     try:
-        z, r, J, path = evaluate(np.asarray(z0, dtype=float))
+        z, r, J, path = evaluate(tuple(float(v) for v in np.ravel(np.asarray(z0, dtype=float))))
         zeta = _to_angles(z, t0)
         _, M = _from_angles(zeta, t0)
     except (ValueError, ZeroDivisionError, OverflowError) as exc:
         return np.asarray(z0, dtype=float), np.full(4, np.nan), None, None, False, f"initial guess unusable: {exc}", 0
     it = 0
     while True:
-        if not (_all_finite(r) and _all_finite(J)):
-            return z, r, J, path, False, "non-finite residual or Jacobian", it
+        if not finite(r, J):
+            return out(z, r, J, path, False, "non-finite residual or Jacobian", it)
         if converged(r):
-            return z, r, J, path, True, f"converged in {it} iterations", it
+            return out(z, r, J, path, True, f"converged in {it} iterations", it)
         if it >= max_iter:
-            return z, r, J, path, False, f"no convergence in {max_iter} iterations", it
+            return out(z, r, J, path, False, f"no convergence in {max_iter} iterations", it)
         ttg = zeta[3] - t0
-        w = _weights(state, targets, ttg)
-        d = np.array([1.0, 1.0, 1.0, ttg])
-        Js = (w[:, None] * (J @ M)) * d[None, :]
-        rs = w * r
+        w = _weights(state, targets, ttg, v_s)
+        # Js = diag(w) (J M) diag(1, 1, 1, ttg); M = dz/dzeta has the zeros of _from_angles
+        # (rows 1-2 end in 0, 0; row 3 is (0, 0, 0, 1)), so the products are written out.
+        m0, m1, m2, _ = M
+        Js = []
+        for wi, (a, b, c, e) in zip(w, J):
+            Js.append((wi * (a * m0[0] + b * m1[0] + c * m2[0]), wi * (a * m0[1] + b * m1[1] + c * m2[1]),
+                       wi * (a * m0[2]), wi * (a * m0[3] + e) * ttg))
+        rs = (w[0] * r[0], w[1] * r[1], w[2] * r[2], w[3] * r[3])
         try:
-            step = d * np.linalg.solve(Js, -rs)
+            x = _solve4(Js, (-rs[0], -rs[1], -rs[2], -rs[3]))
         except np.linalg.LinAlgError:
-            return z, r, J, path, False, "singular Jacobian", it
-        if not _all_finite(step):
-            return z, r, J, path, False, "singular Jacobian (non-finite Newton step)", it
+            return out(z, r, J, path, False, "singular Jacobian", it)
+        step = (x[0], x[1], x[2], ttg * x[3])
+        if not all(map(isfinite, step)):
+            return out(z, r, J, path, False, "singular Jacobian (non-finite Newton step)", it)
         it += 1
-        s1, s2 = abs(float(step[1])), abs(float(step[2]))
+        s1, s2 = abs(step[1]), abs(step[2])
         lam = min(1.0, 0.5 / max(s1 if s1 >= s2 else s2, 1e-300))
         if step[3] < 0.0:
             lam = min(lam, 0.5 * ttg / -step[3])
         if step[3] > 0.0 and zeta[3] + lam * step[3] > t_max:
             lam = min(lam, 0.5 * (t_max - zeta[3]) / step[3])
-        phi0 = 0.5 * float(rs @ rs)
+        phi0 = 0.5 * (rs[0] * rs[0] + rs[1] * rs[1] + rs[2] * rs[2] + rs[3] * rs[3])
         accepted = False
         for _ in range(40):
             try:
-                zt, _ = _from_angles(zeta + lam * step, t0)
+                zt = _z_of_angles((zeta[0] + lam * step[0], zeta[1] + lam * step[1], zeta[2] + lam * step[2],
+                                   zeta[3] + lam * step[3]), t0)
                 zt, rt, Jt, pt = evaluate(zt)
                 zetat = _to_angles(zt, t0)
                 _, Mt = _from_angles(zetat, t0)
             except (ValueError, ZeroDivisionError, OverflowError):
                 lam *= 0.5
                 continue
-            rst = w * rt
-            phit = 0.5 * float(rst @ rst)
-            if _all_finite(rt) and _all_finite(Jt) and (
-                    phit <= (1.0 - 1e-4 * lam) * phi0 or converged(rt)):
+            rst = (w[0] * rt[0], w[1] * rt[1], w[2] * rt[2], w[3] * rt[3])
+            phit = 0.5 * (rst[0] * rst[0] + rst[1] * rst[1] + rst[2] * rst[2] + rst[3] * rst[3])
+            if finite(rt, Jt) and (phit <= (1.0 - 1e-4 * lam) * phi0 or converged(rt)):
                 accepted = True
                 break
             lam *= 0.5
         if not accepted:
-            return z, r, J, path, False, f"line search failed at iteration {it}", it
+            return out(z, r, J, path, False, f"line search failed at iteration {it}", it)
         zeta, z, M, r, J, path = zetat, zt, Mt, rt, Jt, pt
-
-
-def _all_finite(a: np.ndarray) -> bool:
-    """np.all(np.isfinite(a)) for the small arrays of the Newton loop, without numpy's overhead."""
-    return all(map(math.isfinite, a.ravel().tolist()))
 
 
 def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
