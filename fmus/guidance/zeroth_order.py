@@ -723,25 +723,31 @@ class ZerothOrderPath:
                  lambda_h: float, c_u: float, c_w: float, g_s_ft_s2: float, x0_ft: float = 0.0) -> None:
         if not arcs:
             raise ValueError("ZerothOrderPath: no arcs")
-        self.arcs = tuple(arcs)
-        self.t0_s = float(arcs[0].t_start_s)
-        self.t_f_s = float(arcs[-1].t_end_s)
+        self.arcs = a = tuple(arcs)
+        self.t0_s = t0 = float(a[0].t_start_s)
+        self.t_f_s = float(a[-1].t_end_s)
         self.u0_ft_s, self.w0_ft_s, self.h0_ft, self.x0_ft = float(u0_ft_s), float(w0_ft_s), float(h0_ft), float(x0_ft)
-        self.lambda_h, self.c_u, self.c_w = float(lambda_h), float(c_u), float(c_w)
+        self.lambda_h, self.c_u, self.c_w = lh, _, cw = float(lambda_h), float(c_u), float(c_w)
         self.g_s_ft_s2 = float(g_s_ft_s2)
-        a = self.arcs
-        t_start = [x.t_start_s for x in a]
-        m_start = [x.m_start_slug for x in a]
-        flow = [x.mass_flow_slug_s for x in a]
-        tau = [x.t_end_s - x.t_start_s for x in a]
-        m_end = [ms - q * ta for ms, q, ta in zip(m_start, flow, tau)]
-        t0, lh, cw = self.t0_s, self.lambda_h, self.c_w
-        l0 = [cw + lh * (ts - t0) for ts in t_start]  # Eqs. (4.45), (4.49)-(4.50)
-        # Per-arc data as plain lists; the numpy arrays of the vectorised evaluations are built on
-        # first use (:meth:`__getattr__`): a Newton iteration of the BVP needs none of them.
-        self._lists = {"_t_start": t_start, "_t_end": [x.t_end_s for x in a], "_m_start": m_start,
-                       "_thrust": [x.thrust_lbf for x in a], "_flow": flow, "_ax": [x.ax_lbf for x in a],
-                       "_az": [x.az_lbf for x in a], "_tau": tau, "_m_end": m_end, "_l0": l0}
+        # Per-arc data as plain lists (one pass over the arcs); the numpy arrays of the vectorised
+        # evaluations are built on first use (:meth:`__getattr__`): a Newton iteration of the BVP
+        # needs none of them.
+        t_start, t_end, m_start, thrust, flow, ax, az, tau, m_end, l0 = [], [], [], [], [], [], [], [], [], []
+        for x in a:
+            ts, te, ms, q = x.t_start_s, x.t_end_s, x.m_start_slug, x.mass_flow_slug_s
+            ta = te - ts
+            t_start.append(ts)
+            t_end.append(te)
+            m_start.append(ms)
+            thrust.append(x.thrust_lbf)
+            flow.append(q)
+            ax.append(x.ax_lbf)
+            az.append(x.az_lbf)
+            tau.append(ta)
+            m_end.append(ms - q * ta)
+            l0.append(cw + lh * (ts - t0))  # Eqs. (4.45), (4.49)-(4.50)
+        self._lists = {"_t_start": t_start, "_t_end": t_end, "_m_start": m_start, "_thrust": thrust,
+                       "_flow": flow, "_ax": ax, "_az": az, "_tau": tau, "_m_end": m_end, "_l0": l0}
         self._m_f = m_end[-1]
         try:
             self._chain_scalar(m_end, m_start, flow, tau, l0)
@@ -751,48 +757,49 @@ class ZerothOrderPath:
     # ------------------------------------------------------------------
     def _chain_scalar(self, m_end, m_start, flow, tau, l0) -> None:
         """:meth:`_chain` in plain floats (:func:`_arc_increment_scalar`), the same sums in the same order."""
+        lists = self._lists
+        t_start, thrust, ax, az = lists["_t_start"], lists["_thrust"], lists["_ax"], lists["_az"]
         u_s, w_s, h_s, x_s = [], [], [], []
         pu_s, pw_s, ph_s = [], [], []
         su = sw = sh = sx = 0.0
-        pu = [0.0, 0.0, 0.0]
-        pw = [0.0, 0.0, 0.0]
-        ph = [0.0, 0.0, 0.0]
+        pu = pw = ph = (0.0, 0.0, 0.0)
         t0, lh, cu, g = self.t0_s, self.lambda_h, self.c_u, self.g_s_ft_s2
         u0, w0, h0, x0 = self.u0_ft_s, self.w0_ft_s, self.h0_ft, self.x0_ft
-        n = len(self.arcs)
-        for i, arc in enumerate(self.arcs):
+        last = len(m_end) - 1
+        isfinite = math.isfinite
+        ok = True
+        for i in range(last + 1):
             du, dw, dh, dx, d_u, d_w, d_h = _arc_increment_scalar(
-                m_end[i], m_start[i], arc.thrust_lbf, flow[i], lh, cu, l0[i], g, arc.ax_lbf, arc.az_lbf)
-            ui, wi = u0 + su, w0 + sw
+                m_end[i], m_start[i], thrust[i], flow[i], lh, cu, l0[i], g, ax[i], az[i])
+            ui, wi, hi, xi = u0 + su, w0 + sw, h0 + sh, x0 + sx
+            ok = ok and isfinite(ui) and isfinite(wi) and isfinite(hi) and isfinite(xi)
             ta = tau[i]
             u_s.append(ui)
             w_s.append(wi)
-            h_s.append(h0 + sh)
-            x_s.append(x0 + sx)
-            dt = arc.t_start_s - t0
-            gu = (d_u[0] + dt * d_u[2], d_u[1], d_u[2])
-            gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
-            gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
-            pu_s.append(tuple(pu))
-            pw_s.append(tuple(pw))
-            ph_s.append(tuple(ph))
-            if i == n - 1:  # floats; terminal() builds the arrays on demand
-                self._tf = (ui + du, wi + dw, h_s[-1] + dh - wi * ta, x_s[-1] + dx + ui * ta,
-                            tuple(pu[j] + gu[j] for j in range(3)), tuple(pw[j] + gw[j] for j in range(3)),
-                            tuple(ph[j] + gh[j] - ta * pw[j] for j in range(3)))
+            h_s.append(hi)
+            x_s.append(xi)
+            dt = t_start[i] - t0
+            gu0, gw0, gh0 = d_u[0] + dt * d_u[2], d_w[0] + dt * d_w[2], d_h[0] + dt * d_h[2]
+            pu_s.append(pu)
+            pw_s.append(pw)
+            ph_s.append(ph)
+            if i == last:  # floats; terminal() builds the arrays on demand
+                tu = (pu[0] + gu0, pu[1] + d_u[1], pu[2] + d_u[2])
+                tw = (pw[0] + gw0, pw[1] + d_w[1], pw[2] + d_w[2])
+                self._tf = (ui + du, wi + dw, hi + dh - wi * ta, xi + dx + ui * ta, tu, tw,
+                            (ph[0] + gh0 - ta * pw[0], ph[1] + d_h[1] - ta * pw[1], ph[2] + d_h[2] - ta * pw[2]))
                 break
             su, sw = su + du, sw + dw
             sh, sx = sh + (dh - wi * ta), sx + (dx + ui * ta)
-            ph = [ph[j] + (gh[j] - pw[j] * ta) for j in range(3)]
-            pu = [pu[j] + gu[j] for j in range(3)]
-            pw = [pw[j] + gw[j] for j in range(3)]
-        vals = (*u_s, *w_s, *h_s, *x_s)
-        if not all(math.isfinite(v) for v in vals) or not all(
-                math.isfinite(v) for v in self._tf[4]) or not all(math.isfinite(v) for v in self._tf[5]):
+            ph = (ph[0] + (gh0 - pw[0] * ta), ph[1] + (d_h[1] - pw[1] * ta), ph[2] + (d_h[2] - pw[2] * ta))
+            pu = (pu[0] + gu0, pu[1] + d_u[1], pu[2] + d_u[2])
+            pw = (pw[0] + gw0, pw[1] + d_w[1], pw[2] + d_w[2])
+        if not (ok and isfinite(tu[0]) and isfinite(tu[1]) and isfinite(tu[2]) and isfinite(tw[0])
+                and isfinite(tw[1]) and isfinite(tw[2])):
             raise ValueError("non-finite arc value")
-        self._lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
-                            "_ph_s": ph_s})
-        self.n_arcs = n
+        lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
+                      "_ph_s": ph_s})
+        self.n_arcs = last + 1
 
     def __getattr__(self, name: str):
         """The per-arc numpy arrays (``_t_start``, ``_u_s``, ``_pu_s``, ...), built from the lists on first use."""
