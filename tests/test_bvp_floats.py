@@ -130,3 +130,50 @@ def test_written_out_newton_matrix_equals_the_numpy_product():
     mine = np.array([(wi * (a * m0[0] + b * m1[0] + c * m2[0]), wi * (a * m0[1] + b * m1[1] + c * m2[1]),
                       wi * (a * m0[2]), wi * (a * m0[3] + e) * ttg) for wi, (a, b, c, e) in zip(w, Jf)])
     assert np.allclose(mine, ref, rtol=1e-14, atol=1e-14 * np.max(np.abs(ref)))  # column 0 cancels (scale)
+
+
+def test_lagrange_weights_and_combine_equal_lagrange_floats_bit_for_bit():
+    rng = np.random.default_rng(RNG_SEED + 7)
+    for n in (2, 3, 4):
+        for _ in range(200):
+            xs = sorted(rng.uniform(0.0, 6.0, size=n).tolist())
+            ys = rng.normal(size=n).tolist()
+            x0 = float(rng.uniform(-1.0, 7.0))
+            assert bvp._lagrange_combine(bvp._lagrange_weights(xs, x0), ys) == bvp._lagrange_floats(xs, ys, x0)
+            # and both are the interpolating polynomial (numpy.polyfit through the n points)
+            ref = np.polyval(np.polyfit(xs, ys, n - 1), x0)
+            assert abs(bvp._lagrange_floats(xs, ys, x0) - ref) <= 1e-6 * (1.0 + abs(ref))
+
+
+def test_result_object_is_the_dataclass_with_every_field():
+    import dataclasses
+
+    data = model.VehicleData()
+    state = bvp.BVPState(100.0, 1.5e5, 6000.0, math.radians(20.0), 2.0e6 / data.g_s_ft_s2)
+    sol = bvp.solve(state)
+    assert sol.converged, sol.message
+    names = [f.name for f in dataclasses.fields(bvp.BVPResult)]
+    assert list(sol.__dict__) == names
+    ref = bvp.BVPResult(**{k: getattr(sol, k) for k in names})
+    assert repr(ref) == repr(sol)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sol.t_f_s = 1.0
+    # residual_norm is max |r_i| / tol_i, as numpy computes it
+    assert sol.residual_norm == float(np.max(np.abs(sol.residual) / bvp.Tolerances().vector()))
+    assert sol.residual.dtype == float and sol.residual.shape == (4,)
+    assert sol.jacobian.shape == (4, 4)
+
+
+def test_zeroth_order_control_equals_the_array_functions_bit_for_bit():
+    from fmus.guidance.frames import cartesian_to_wind_multipliers
+    from fmus.guidance.strategy import zeroth_order_control
+    from fmus.guidance.zeroth_order import angle_of_attack_rad, pitch_angle_rad
+
+    rng = np.random.default_rng(RNG_SEED + 11)
+    for _ in range(3000):
+        lu, lw = rng.normal(size=2) * 10.0 ** rng.uniform(-5, -1)
+        V, g = float(rng.uniform(100.0, 26000.0)), float(rng.uniform(-3.2, 3.2))
+        th = float(pitch_angle_rad(lu, lw))
+        lV, lg = cartesian_to_wind_multipliers(lu, lw, V, g)
+        expected = (th, float(angle_of_attack_rad(th, g)), float(lV), float(lg))
+        assert zeroth_order_control(lu, lw, V, g) == expected

@@ -731,6 +731,29 @@ def _lagrange_floats(xs: Sequence[float], ys: Sequence[float], x0: float) -> flo
     return out
 
 
+def _lagrange_weights(xs: Sequence[float], x0: float) -> list[float]:
+    """The Lagrange basis values l_i(x0) of :func:`_lagrange_floats` (the same products in the same order)."""
+    n = len(xs)
+    out = []
+    for i in range(n):
+        li = 1.0
+        xi = xs[i]
+        for j in range(n):
+            if j != i:
+                li *= (x0 - xs[j]) / (xi - xs[j])
+        out.append(li)
+    return out
+
+
+def _lagrange_combine(weights: Sequence[float], ys: Sequence[float]) -> float:
+    """sum_i l_i y_i summed as :func:`_lagrange_floats` does: ``_lagrange_floats(xs, ys, x0) ==
+    _lagrange_combine(_lagrange_weights(xs, x0), ys)`` bit for bit."""
+    out = 0.0
+    for li, y in zip(weights, ys):
+        out = out + li * y
+    return out
+
+
 def _zeta_of(sol: BVPResult) -> tuple:
     """:func:`_to_angles` of a solution at its own t0, as floats, computed once per solution."""
     z = sol.__dict__.get("_zeta")
@@ -776,7 +799,8 @@ def extrapolate(history: Sequence[BVPResult], t0_s: float, degree: int = 2) -> O
     s_new = math.log(t_f - t0_s)
     if any(b == a for a, b in zip(s_hist[:-1], s_hist[1:])):
         return hist[-1].unknowns().at(t0_s)
-    zeta = [_lagrange_floats(s_hist, [z[j] for z in zs], s_new) for j in range(3)] + [t_f]
+    lw = _lagrange_weights(s_hist, s_new)  # the same basis values for the three columns
+    zeta = [_lagrange_combine(lw, [z[j] for z in zs]) for j in range(3)] + [t_f]
     if not all(math.isfinite(v) for v in zeta) or abs(zeta[2]) >= 0.5 * math.pi:
         return None
     try:  # the z part of _from_angles (the same operations, no Jacobian matrix)
@@ -847,14 +871,20 @@ def _solve(state, targets, data, guess, pulses, tol, max_iter, cold_fallback, co
     messages = []
     attempts: list[tuple[np.ndarray, bool]] = []
     guesses = [] if guess is None else [guess] if isinstance(guess, (Unknowns, BVPResult)) else list(guess)
+    t0 = state.t0_s
     for g in guesses:
-        g = (g.unknowns() if isinstance(g, BVPResult) else g).at(state.t0_s)
-        if not all(math.isfinite(v) for v in g.vector()):
-            messages.append(f"warm start unusable: {g!r} is not finite")
-        elif g.t_f_s <= state.t0_s:
-            messages.append(f"warm start unusable: t_f = {g.t_f_s!r} s is not after t0 = {state.t0_s!r} s")
+        if isinstance(g, (BVPResult, Unknowns)):  # Unknowns.at in floats (the same operations)
+            lh, cu, cw, tf = g.lambda_h, g.c_u, g.c_w + g.lambda_h * (t0 - g.t0_s), g.t_f_s
         else:
-            attempts.append((g.vector(), False))
+            u = g.at(t0)
+            lh, cu, cw, tf = u.lambda_h, u.c_u, u.c_w, u.t_f_s
+        zg = (float(lh), float(cu), float(cw), float(tf))
+        if not all(map(math.isfinite, zg)):
+            messages.append(f"warm start unusable: {Unknowns(lh, cu, cw, tf, t0)!r} is not finite")
+        elif tf <= t0:
+            messages.append(f"warm start unusable: t_f = {tf!r} s is not after t0 = {t0!r} s")
+        else:
+            attempts.append((zg, False))
     best = None
     tried_cold = False
     i = 0
@@ -889,12 +919,26 @@ def _solve(state, targets, data, guess, pulses, tol, max_iter, cold_fallback, co
 
 def _result(state, data, z, r, J, path, status, message, iterations, counters, wall0, tol, cold) -> BVPResult:
     m_f = path.m_f_slug
-    return BVPResult(lambda_h=float(z[0]), c_u=float(z[1]), c_w=float(z[2]), t_f_s=float(z[3]),
-                     m_f_slug=m_f, weight_f_lb=float(weight_lb(m_f, data)), status=status, message=message,
-                     iterations=iterations, residual=np.asarray(r, dtype=float),
-                     residual_norm=float(np.max(np.abs(r) / tol.vector())), nfev=counters["nfev"],
-                     wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, cold_start=cold, path=path,
-                     jacobian=J, state=state)
+    r = np.asarray(r, dtype=float)
+    r0, r1, r2, r3 = r.tolist()
+    if math.isfinite(r0) and math.isfinite(r1) and math.isfinite(r2) and math.isfinite(r3):
+        # np.max(np.abs(r) / tol.vector()) in floats (the same quotients)
+        norm = max(abs(r0) / tol.h_ft, abs(r1) / tol.v_ft_s, abs(r2) / tol.v_ft_s, abs(r3) / tol.hamiltonian)
+    else:
+        norm = float(np.max(np.abs(r) / tol.vector()))
+    z0, z1, z2, z3 = (float(v) for v in z)
+    return _new_result(lambda_h=z0, c_u=z1, c_w=z2, t_f_s=z3, m_f_slug=m_f, weight_f_lb=float(weight_lb(m_f, data)),
+                       status=status, message=message, iterations=iterations, residual=r, residual_norm=norm,
+                       nfev=counters["nfev"], wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s,
+                       cold_start=cold, path=path, jacobian=J, state=state)
+
+
+def _new_result(**fields) -> BVPResult:
+    """``BVPResult(**fields)`` with every field given, without the frozen dataclass's per-field
+    ``object.__setattr__`` (the same instance: a frozen dataclass keeps its fields in ``__dict__``)."""
+    res = object.__new__(BVPResult)
+    res.__dict__.update(fields)
+    return res
 
 
 def _failed(state, message, iterations, counters, wall0) -> BVPResult:

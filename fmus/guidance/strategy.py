@@ -11,16 +11,17 @@ an import cycle. No module-level mutable state.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional, Protocol
 
+import numpy as np
+
 from fmus.guidance import bvp
 from fmus.guidance.bvp import BVPResult, BVPState, Targets, Tolerances
-from fmus.guidance.frames import cartesian_to_wind_multipliers
-from fmus.guidance.zeroth_order import angle_of_attack_rad, pitch_angle_rad
 from fmus.vehicle.model import VehicleData
 
-__all__ = ["Control", "OrderStrategy", "ZerothOrderStrategy"]
+__all__ = ["Control", "OrderStrategy", "ZerothOrderStrategy", "zeroth_order_control"]
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,24 @@ class ZerothOrderStrategy:
                 m_slug: float, data: VehicleData) -> Control:
         lu = solution.c_u
         lw = solution.c_w + solution.lambda_h * (t_s - solution.t0_s)  # Eq. (4.28)
-        theta = float(pitch_angle_rad(lu, lw))  # Eq. (4.25)
-        lV, lg = cartesian_to_wind_multipliers(lu, lw, V_ft_s, gamma_rad)  # Eqs. (4.12)-(4.13)
-        return Control(float(angle_of_attack_rad(theta, gamma_rad)), theta, solution.lambda_h, float(lV), float(lg))
+        theta, alpha, lV, lg = zeroth_order_control(lu, lw, V_ft_s, gamma_rad)
+        return Control(alpha, theta, solution.lambda_h, lV, lg)
+
+
+def zeroth_order_control(lambda_u: float, lambda_w: float, V_ft_s: float, gamma_rad: float):
+    """(theta_p, alpha, lambda_V, lambda_gamma) of one state, as floats: rad, rad, s^2/ft, s/rad.
+
+    :func:`~fmus.guidance.zeroth_order.pitch_angle_rad` (4.25),
+    :func:`~fmus.guidance.zeroth_order.angle_of_attack_rad` and
+    :func:`~fmus.guidance.frames.cartesian_to_wind_multipliers` (4.12)-(4.13) on one float each,
+    without their arrays: the same numpy arctan2, sin and cos (numpy's SIMD arctan2 need not
+    round as math.atan2 does), the rest the same float operations.
+    """
+    lu, lw = float(lambda_u), float(lambda_w)
+    theta = float(np.arctan2(lw, -lu))  # Eq. (4.25) with atan2 (ERRATA 15)
+    sg, cg = float(np.sin(gamma_rad)), float(np.cos(gamma_rad))
+    lV = lu * cg - lw * sg  # Eq. (4.12)
+    lg = -float(V_ft_s) * (lu * sg + lw * cg)  # Eq. (4.13)
+    a = theta - float(gamma_rad)
+    alpha = (a + math.pi) % (2.0 * math.pi) - math.pi  # theta_p - gamma wrapped to [-pi, pi)
+    return theta, alpha, lV, lg
