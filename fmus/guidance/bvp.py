@@ -286,12 +286,6 @@ class BVPResult:
 # ----------------------------------------------------------------------
 # Residual and Jacobian
 
-def _path(z, state: BVPState, data: VehicleData, pulses: Optional[PulseSchedule]) -> ZerothOrderPath:
-    arcs = make_arcs(state.t0_s, state.m0_slug, float(z[3]), data, pulses, state.stage)
-    return ZerothOrderPath(arcs, state.u0_ft_s, state.w0_ft_s, state.h0_ft, float(z[0]), float(z[1]),
-                           float(z[2]), data.g_s_ft_s2)
-
-
 def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, targets: Targets,
                           data: VehicleData, pulses: Optional[PulseSchedule] = None,
                           jacobian: bool = True):
@@ -325,13 +319,18 @@ def residual_and_jacobian(z: Union[Unknowns, ArrayLike], state: BVPState, target
 
 
 def _residual_and_jacobian_floats(zz, state: BVPState, targets: Targets, data: VehicleData,
-                                  pulses: Optional[PulseSchedule], jacobian: bool = True):
-    """:func:`residual_and_jacobian` in plain floats: (r 4-tuple, J 4 rows of 4 floats or None, path)."""
-    path = _path(zz, state, data, pulses)
+                                  pulses: Optional[PulseSchedule], jacobian: bool = True,
+                                  speeds: Optional[tuple] = None):
+    """:func:`residual_and_jacobian` in plain floats: (r 4-tuple, J 4 rows of 4 floats or None, path).
+
+    ``speeds``: (u0, w0, u_target, w_target) in ft/s (:func:`_speeds`) if the caller has them."""
+    u0, w0, u_t, w_t = _speeds(state, targets) if speeds is None else speeds
+    arcs = make_arcs(state.t0_s, state.m0_slug, float(zz[3]), data, pulses, state.stage)
+    path = ZerothOrderPath(arcs, u0, w0, state.h0_ft, float(zz[0]), float(zz[1]), float(zz[2]), data.g_s_ft_s2)
     lh, cu = path.lambda_h, path.c_u
     u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()
     H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29)
-    r = (h_f - targets.h_f_ft, u_f - targets.u_f_ft_s, w_f - targets.w_f_ft_s, H_f + 1.0)
+    r = (h_f - targets.h_f_ft, u_f - u_t, w_f - w_t, H_f + 1.0)
     if not jacobian:
         return r, None, path
     last = path.arcs[-1]
@@ -389,9 +388,15 @@ def _from_angles(zeta, t0: float) -> tuple[tuple, tuple]:
     return (lh, cu, cw, tf), M
 
 
-def _speed_scale(state: BVPState, targets: Targets) -> float:
-    """The speed scale of :func:`_weights`, ft/s."""
-    return math.hypot(targets.u_f_ft_s - state.u0_ft_s, targets.w_f_ft_s - state.w0_ft_s) + 1.0
+def _speeds(state: BVPState, targets: Targets) -> tuple:
+    """(u0, w0, u_target, w_target), ft/s: the trigonometric properties of the problem, once. Eq. (4.11)."""
+    return state.u0_ft_s, state.w0_ft_s, targets.u_f_ft_s, targets.w_f_ft_s
+
+
+def _speed_scale(state: BVPState, targets: Targets, speeds: Optional[tuple] = None) -> float:
+    """The speed scale of :func:`_weights`, ft/s (``speeds``: :func:`_speeds` if known)."""
+    u0, w0, u_t, w_t = _speeds(state, targets) if speeds is None else speeds
+    return math.hypot(u_t - u0, w_t - w0) + 1.0
 
 
 def _weights(state: BVPState, targets: Targets, ttg: float, v_s: Optional[float] = None) -> tuple:
@@ -550,8 +555,9 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
     """
     tl0, tl1, tl3 = tol.h_ft, tol.v_ft_s, tol.hamiltonian
     t0 = state.t0_s
-    w_target = targets.w_f_ft_s
-    v_s = _speed_scale(state, targets)
+    speeds = _speeds(state, targets)
+    w_target = speeds[3]
+    v_s = _speed_scale(state, targets, speeds)
     isfinite = math.isfinite
 
     def converged(r) -> bool:  # np.all(np.abs(r) < tol.vector()) on four floats (False for NaN)
@@ -562,7 +568,7 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
                 and all(map(isfinite, J[2])) and all(map(isfinite, J[3])))
 
     def evaluate(z):
-        r, J, path = _residual_and_jacobian_floats(z, state, targets, data, pulses)
+        r, J, path = _residual_and_jacobian_floats(z, state, targets, data, pulses, True, speeds)
         counters["nfev"] += 1
         return _project_scale_lazy(z, r, J, path, r[2] + w_target)
 
@@ -571,7 +577,8 @@ def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: Vehicl
 
     t_max = _t_max(state, data)
     try:
-        z, r, J, path = evaluate(tuple(float(v) for v in np.ravel(np.asarray(z0, dtype=float))))
+        z, r, J, path = evaluate(z0 if type(z0) is tuple and len(z0) == 4 and all(type(v) is float for v in z0)
+                                 else tuple(np.asarray(z0, dtype=float).ravel().tolist()))
         zeta = _to_angles(z, t0)
         _, M = _from_angles(zeta, t0)
     except (ValueError, ZeroDivisionError, OverflowError) as exc:
