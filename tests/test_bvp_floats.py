@@ -177,3 +177,34 @@ def test_zeroth_order_control_equals_the_array_functions_bit_for_bit():
         lV, lg = cartesian_to_wind_multipliers(lu, lw, V, g)
         expected = (th, float(angle_of_attack_rad(th, g)), float(lV), float(lg))
         assert zeroth_order_control(lu, lw, V, g) == expected
+
+
+@pytest.mark.parametrize("t0_s", [100.0, 200.0])  # three arcs (staging) / one arc (stage 2)
+def test_path_methods_on_one_arc_equal_the_gathered_per_arc_data_bit_for_bit(t0_s, monkeypatch):
+    from fmus.guidance import zeroth_order as zo
+
+    data = model.VehicleData()
+    m0 = 2.0e6 / data.g_s_ft_s2 if t0_s < data.t_stage_s else 6.0e5 / data.g_s_ft_s2
+    state = bvp.BVPState(t0_s, 2.0e5, 8000.0, math.radians(10.0), m0)
+    sol = bvp.solve(state, pulses=zo.PulseSchedule((t0_s + 30.0,), (-2.0e5, -1.0e4), (6.0e4, 2.0e3))
+                    if t0_s < data.t_stage_s else None)
+    assert sol.converged, sol.message
+    path = sol.path
+    assert (len(path.arcs) == 1) == (t0_s > data.t_stage_s)
+    t = np.linspace(t0_s - 1.0, path.t_f_s + 1.0, 37)
+    calls = {
+        "mass_slug": lambda p: (p.mass_slug(t),),
+        "states": lambda p: tuple(vars(p.states(t)).values()),
+        "partials": lambda p: (*vars(p.partials(t)[0]).values(), *p.partials(t)[1:]),
+        "rates": lambda p: p.rates(t),
+        "hamiltonian": lambda p: (p.hamiltonian(t),),
+        "hamiltonian_rate": lambda p: (p.hamiltonian_rate(t),),
+        "scalar": lambda p: (p.mass_slug(t0_s + 0.5), p.hamiltonian(t0_s + 0.5), *p.partials(t0_s + 0.5)[1:]),
+    }
+    fast = {k: [np.array(v, copy=True) for v in f(path)] for k, f in calls.items()}
+    monkeypatch.setattr(zo.ZerothOrderPath, "_arc_index", lambda self, tt: self._index(tt))
+    for k, f in calls.items():
+        ref = f(path)
+        assert len(ref) == len(fast[k])
+        for a, b in zip(fast[k], ref):
+            assert a.shape == np.shape(b) and np.array_equal(a, b), k

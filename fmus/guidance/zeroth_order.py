@@ -929,8 +929,15 @@ class ZerothOrderPath:
         return new
 
     def _index(self, t: np.ndarray) -> np.ndarray:
+        """The arc holding each time (int array of t's shape; times outside [t0, t_f]: the first or last arc)."""
         i = np.searchsorted(self._t_start, t, side="right") - 1
-        return np.clip(i, 0, len(self.arcs) - 1)
+        return np.minimum(np.maximum(i, 0), len(self.arcs) - 1)  # np.clip(i, 0, n - 1), without its wrapper
+
+    def _arc_index(self, t: np.ndarray):
+        """:meth:`_index` for indexing per-arc data that is then combined with arrays of t's shape:
+        the int 0 on a one-arc path (most of stage 2), so that the per-arc values are scalars
+        that broadcast (the same values element by element, without the gathers)."""
+        return 0 if len(self.arcs) == 1 else self._index(t)
 
     # ------------------------------------------------------------------
     @property
@@ -941,7 +948,7 @@ class ZerothOrderPath:
     def mass_slug(self, t_s: ArrayLike) -> np.ndarray:
         """Mass at times ``t_s`` (linear per arc, drop at staging), slug."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         return self._m_start[i] - self._flow[i] * (t - self._t_start[i])
 
     def lambda_w(self, t_s: ArrayLike) -> np.ndarray:
@@ -951,7 +958,7 @@ class ZerothOrderPath:
     def states(self, t_s: ArrayLike) -> ArcState:
         """u, w, h, X at times ``t_s`` (vectorised)."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         m = self._m_start[i] - self._flow[i] * (t - self._t_start[i])
         return burn_arc(m, m0_slug=self._m_start[i], thrust_lbf=self._thrust[i], mass_flow_slug_s=self._flow[i],
                         lambda_h=self.lambda_h, c_u=self.c_u, lambda_w0=self._l0[i], u0_ft_s=self._u_s[i],
@@ -973,25 +980,27 @@ class ZerothOrderPath:
         dw/dw0 = 1, dh/dh0 = 1, dh/dw0 = -(t - t0), all others 0.
         """
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         m = self._m_start[i] - self._flow[i] * (t - self._t_start[i])
         p = burn_arc_partials(m, m0_slug=self._m_start[i], thrust_lbf=self._thrust[i],
                               mass_flow_slug_s=self._flow[i], lambda_h=self.lambda_h, c_u=self.c_u,
                               lambda_w0=self._l0[i], u0_ft_s=self._u_s[i], w0_ft_s=self._w_s[i],
                               h0_ft=self._h_s[i], x0_ft=self._x_s[i], g_s_ft_s2=self.g_s_ft_s2,
                               ax_lbf=self._ax[i], az_lbf=self._az[i])
-        dt = (self._t_start[i] - self.t0_s)[..., None]
-        conv = lambda d: np.stack([d[..., 0] + dt[..., 0] * d[..., 2], d[..., 1], d[..., 2]], axis=-1)  # noqa: E731
+        dt = self._t_start[i] - self.t0_s
+        # Global partials: d/dlambda_h = d/dlambda_h|arc + (t_a - t0) d/dlambda_w0 (in place: p's arrays are ours).
+        for d in (p.d_u, p.d_w, p.d_h):
+            d[..., 0] += dt * d[..., 2]
         tau = (t - self._t_start[i])[..., None]
-        d_u = self._pu_s[i] + conv(p.d_u)
-        d_w = self._pw_s[i] + conv(p.d_w)
-        d_h = self._ph_s[i] - tau * self._pw_s[i] + conv(p.d_h)
+        d_u = self._pu_s[i] + p.d_u
+        d_w = self._pw_s[i] + p.d_w
+        d_h = self._ph_s[i] - tau * self._pw_s[i] + p.d_h
         return p.state, d_u, d_w, d_h
 
     def rates(self, t_s: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(du/dt, dw/dt, dh/dt, dX/dt) at times ``t_s``: ft/s^2, ft/s^2, ft/s, ft/s."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         s = self.states(t)
         return burn_arc_rates(self.mass_slug(t), thrust_lbf=self._thrust[i], c_u=self.c_u,
                               lambda_w=self.lambda_w(t), w_ft_s=s.w_ft_s, u_ft_s=s.u_ft_s,
@@ -1004,7 +1013,7 @@ class ZerothOrderPath:
         overrides the path's w (e.g. the target w_f).
         """
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         w = self.states(t).w_ft_s if w_ft_s is None else np.asarray(w_ft_s, dtype=float)
         lw = self.lambda_w(t)
         m = self.mass_slug(t)
@@ -1015,7 +1024,7 @@ class ZerothOrderPath:
     def hamiltonian_rate(self, t_s: ArrayLike) -> np.ndarray:
         """dH/dt along the path (= -q dH/dm: explicit mass dependence), 1/s."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         m = self.mass_slug(t)
         lw = self.lambda_w(t)
         rho = np.hypot(self.c_u, lw)
