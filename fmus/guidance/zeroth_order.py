@@ -107,7 +107,7 @@ def _wn(l1: np.ndarray, l2: np.ndarray, cu2: np.ndarray, r1: np.ndarray, r2: np.
     """
     same = l1 * l2 > 0.0
     w = (l1 + l2) / np.where(same, l2 * r1 + l1 * r2, 1.0)
-    if np.all(same):
+    if same.all():  # ndarray/np.bool_ method: numpy's np.all wrapper costs more than the test
         return w
     both0 = (l1 == 0.0) & (l2 == 0.0)
     den = np.where(same | both0, 1.0, (l2 - l1) * cu2)
@@ -125,7 +125,7 @@ def _log_n(cu: np.ndarray, cbar: np.ndarray, rhob: np.ndarray, lam: np.ndarray, 
     cu2 = cu * cu
     dot = cu2 + cbar * lam
     std = dot >= 0.0
-    all_std = bool(np.all(std))
+    all_std = bool(std.all())
     n_std = rhob * rho + np.where(std, dot, 0.0) if not all_std else rhob * rho + dot
     ln = np.log(n_std)
     if not all_std:
@@ -155,7 +155,7 @@ def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
     lnr = -np.log1p(-e)
     small = np.abs(e) < 1e-2
     direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
-    if not np.any(small):
+    if not small.any():
         return lnr, m0 * direct
     # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1)), summed where |e| is small only
     # (elementwise: the same values as the sum over every element, then selected).
@@ -268,7 +268,7 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     std = (cu2 + cbar * l1 >= 0.0) & (cu2 + cbar * l2 >= 0.0)
     n1 = np.where(std, rhob * r1 + cu2 + cbar * l1, 1.0)
     dln = np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1)
-    if not np.all(std):
+    if not std.all():
         dln = np.where(std, dln, ln2 - ln1)
     lam = lnr + dln
     f1 = lam / (q * rhob)  # int ds/(m rho): the asinh S2 terms of (4.41)
