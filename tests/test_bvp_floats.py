@@ -208,3 +208,24 @@ def test_path_methods_on_one_arc_equal_the_gathered_per_arc_data_bit_for_bit(t0_
         assert len(ref) == len(fast[k])
         for a, b in zip(fast[k], ref):
             assert a.shape == np.shape(b) and np.array_equal(a, b), k
+
+
+@pytest.mark.parametrize("pulsed", [False, True])
+def test_terminal_terms_equal_the_separate_terminal_methods_bit_for_bit(pulsed):
+    from fmus.guidance import zeroth_order as zo
+
+    data = model.VehicleData()
+    state = bvp.BVPState(60.0, 3.0e4, 1500.0, math.radians(40.0), 2.8e6 / data.g_s_ft_s2)
+    pulses = zo.PulseSchedule((data.t_stage_s,), (-2.0e5, -1.0e4), (6.0e4, 2.0e3)) if pulsed else None
+    sol = bvp.solve(state, pulses=pulses)
+    assert sol.converged, sol.message
+    p = sol.path
+    H, rates, H_dot, lw, rho, m = p.terminal_terms()
+    w_f = p.terminal_floats()[1]
+    assert H == p.terminal_hamiltonian(w_f)
+    assert rates == p.terminal_rates()
+    assert H_dot == p.terminal_hamiltonian_rate()
+    assert m == p.m_f_slug and lw == float(p.lambda_w(p.t_f_s)) and rho == math.hypot(p.c_u, lw)
+    # and the array methods at t_f agree to rounding (independent code paths)
+    assert np.isclose(H, float(p.hamiltonian(p.t_f_s)), rtol=1e-12, atol=1e-12)
+    assert np.isclose(H_dot, float(p.hamiltonian_rate(p.t_f_s)), rtol=1e-12, atol=0.0)

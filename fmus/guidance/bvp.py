@@ -329,25 +329,23 @@ def _residual_and_jacobian_floats(zz, state: BVPState, targets: Targets, data: V
     path = ZerothOrderPath(arcs, u0, w0, state.h0_ft, float(zz[0]), float(zz[1]), float(zz[2]), data.g_s_ft_s2)
     lh, cu = path.lambda_h, path.c_u
     u_f, w_f, h_f, _, du, dw, dh = path.terminal_floats()
-    H_f = path.terminal_hamiltonian(w_f)  # Eq. (5.29)
+    # H_f (5.29), the rates at t_f and dH/dt = -q dH/dm along the extremal, each term once
+    # (the values of path.terminal_hamiltonian(w_f), terminal_rates(), terminal_hamiltonian_rate()).
+    H_f, (du_dt, dw_dt, dh_dt, _), H_dot, lw_f, rho_f, m_f = path.terminal_terms()
     r = (h_f - targets.h_f_ft, u_f - u_t, w_f - w_t, H_f + 1.0)
     if not jacobian:
         return r, None, path
     last = path.arcs[-1]
-    m_f = path.m_f_slug
-    lw_f = path.c_w + lh * (path.t_f_s - path.t0_s)
-    rho_f = math.hypot(cu, lw_f)
     ttg = path.t_f_s - path.t0_s
     dH_dlw = -last.thrust_lbf * lw_f / (rho_f * m_f) + last.az_lbf / m_f + data.g_s_ft_s2
     dH_dcu = -last.thrust_lbf * cu / (rho_f * m_f) + last.ax_lbf / m_f
-    du_dt, dw_dt, dh_dt, _ = path.terminal_rates()
     J = ((dh[0], dh[1], dh[2], dh_dt),
          (du[0], du[1], du[2], du_dt),
          (dw[0], dw[1], dw[2], dw_dt),
          (-w_f - lh * dw[0] + ttg * dH_dlw,  # (5.32) plus -lambda_h dw_f/dlambda_h
           -lh * dw[1] + dH_dcu,  # (5.33)
           -lh * dw[2] + dH_dlw,  # (5.34)
-          path.terminal_hamiltonian_rate()))  # dH/dt = -q dH/dm along the extremal
+          H_dot))  # dH/dt = -q dH/dm along the extremal
     return r, J, path
 
 

@@ -608,9 +608,10 @@ def make_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData,
     ValueError
         If t_f <= t0, a mass is not positive, or a value is not finite.
     """
-    for name, v in (("t0_s", t0_s), ("m0_slug", m0_slug), ("t_f_s", t_f_s)):
-        if not math.isfinite(v):
-            raise ValueError(f"make_arcs: {name} = {v!r} is not finite")
+    if not (math.isfinite(t0_s) and math.isfinite(m0_slug) and math.isfinite(t_f_s)):
+        for name, v in (("t0_s", t0_s), ("m0_slug", m0_slug), ("t_f_s", t_f_s)):
+            if not math.isfinite(v):
+                raise ValueError(f"make_arcs: {name} = {v!r} is not finite")
     if not t_f_s > t0_s:
         raise ValueError(f"make_arcs: t_f_s = {t_f_s!r} s must be after t0_s = {t0_s!r} s")
     if not m0_slug > 0.0:
@@ -865,6 +866,25 @@ class ZerothOrderPath:
     def terminal_floats(self) -> tuple:
         """:meth:`terminal` as floats: (u_f, w_f, h_f, X_f, du_f, dw_f, dh_f), the partials as 3-tuples."""
         return self._tf
+
+    def terminal_terms(self) -> tuple:
+        """What the BVP's residual and Jacobian take at t_f, each term computed once, in floats.
+
+        Returns (H_f, (du/dt, dw/dt, dh/dt, dX/dt), dH/dt, lambda_w(t_f), rho(t_f), m_f): the values of
+        :meth:`terminal_hamiltonian` (with the path's w_f), :meth:`terminal_rates` and
+        :meth:`terminal_hamiltonian_rate`, by the same operations. Eqs. (4.18)-(4.23), (5.29).
+        """
+        u_f, w_f = self._tf[0], self._tf[1]
+        last = self.arcs[-1]
+        lh, cu = self.lambda_h, self.c_u
+        T, q, ax, az, g = last.thrust_lbf, last.mass_flow_slug_s, last.ax_lbf, last.az_lbf, self.g_s_ft_s2
+        lw = self.c_w + lh * (self.t_f_s - self.t0_s)
+        m = last.m_start_slug - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
+        rho = math.hypot(cu, lw)
+        H = -lh * w_f - T * rho / m + (cu * ax + lw * az) / m + lw * g  # Eqs. (4.23), (6.7), (5.29)
+        rates = ((-T * cu / rho + ax) / m, (-T * lw / rho + az) / m + g, -w_f, u_f)  # (4.20), (4.21), (4.19), (4.18)
+        H_dot = q * (-T * rho + cu * ax + lw * az) / (m * m)  # dH/dt = -q dH/dm along the extremal
+        return H, rates, H_dot, lw, rho, m
 
     def terminal_rates(self) -> tuple[float, float, float, float]:
         """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s (:func:`burn_arc_rates`, in floats)."""
