@@ -412,9 +412,11 @@ def _singular():
 def _solve4(A, b) -> tuple:
     """x with A x = b for a 4 x 4 ``A`` (4 rows of 4 floats) and 4 floats ``b``, in plain floats.
 
-    Gaussian elimination with partial pivoting (the row of the largest |pivot|, the first
-    one on ties), the same algorithm as LAPACK's dgesv behind :func:`numpy.linalg.solve`,
-    unrolled: a few times cheaper than numpy on a 4 x 4 system. Raises
+    Gaussian elimination with partial pivoting (the row of the largest |pivot|), the algorithm
+    of LAPACK's dgesv behind :func:`numpy.linalg.solve` (the rows below a pivot may be kept in
+    another order, which changes nothing but the choice between exactly equal pivots), unrolled:
+    a few times cheaper than numpy on a 4 x 4 system; its rounding may differ from LAPACK's in
+    the last bits. Raises
     :class:`numpy.linalg.LinAlgError` ("Singular matrix") on an exactly zero pivot, as
     :func:`numpy.linalg.solve` does; non-finite entries give non-finite results, no exception.
     """
