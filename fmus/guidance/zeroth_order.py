@@ -107,7 +107,7 @@ def _wn(l1: np.ndarray, l2: np.ndarray, cu2: np.ndarray, r1: np.ndarray, r2: np.
     """
     same = l1 * l2 > 0.0
     w = (l1 + l2) / np.where(same, l2 * r1 + l1 * r2, 1.0)
-    if np.all(same):
+    if same.all():  # ndarray/np.bool_ method: numpy's np.all wrapper costs more than the test
         return w
     both0 = (l1 == 0.0) & (l2 == 0.0)
     den = np.where(same | both0, 1.0, (l2 - l1) * cu2)
@@ -125,7 +125,7 @@ def _log_n(cu: np.ndarray, cbar: np.ndarray, rhob: np.ndarray, lam: np.ndarray, 
     cu2 = cu * cu
     dot = cu2 + cbar * lam
     std = dot >= 0.0
-    all_std = bool(np.all(std))
+    all_std = bool(std.all())
     n_std = rhob * rho + np.where(std, dot, 0.0) if not all_std else rhob * rho + dot
     ln = np.log(n_std)
     if not all_std:
@@ -155,7 +155,7 @@ def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
     lnr = -np.log1p(-e)
     small = np.abs(e) < 1e-2
     direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
-    if not np.any(small):
+    if not small.any():
         return lnr, m0 * direct
     # L/m0 = (1 - e) ln(1 - e) + e = sum_{n>=2} e^n / (n (n - 1)), summed where |e| is small only
     # (elementwise: the same values as the sum over every element, then selected).
@@ -268,7 +268,7 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     std = (cu2 + cbar * l1 >= 0.0) & (cu2 + cbar * l2 >= 0.0)
     n1 = np.where(std, rhob * r1 + cu2 + cbar * l1, 1.0)
     dln = np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1)
-    if not np.all(std):
+    if not std.all():
         dln = np.where(std, dln, ln2 - ln1)
     lam = lnr + dln
     f1 = lam / (q * rhob)  # int ds/(m rho): the asinh S2 terms of (4.41)
@@ -608,9 +608,10 @@ def make_arcs(t0_s: float, m0_slug: float, t_f_s: float, data: VehicleData,
     ValueError
         If t_f <= t0, a mass is not positive, or a value is not finite.
     """
-    for name, v in (("t0_s", t0_s), ("m0_slug", m0_slug), ("t_f_s", t_f_s)):
-        if not math.isfinite(v):
-            raise ValueError(f"make_arcs: {name} = {v!r} is not finite")
+    if not (math.isfinite(t0_s) and math.isfinite(m0_slug) and math.isfinite(t_f_s)):
+        for name, v in (("t0_s", t0_s), ("m0_slug", m0_slug), ("t_f_s", t_f_s)):
+            if not math.isfinite(v):
+                raise ValueError(f"make_arcs: {name} = {v!r} is not finite")
     if not t_f_s > t0_s:
         raise ValueError(f"make_arcs: t_f_s = {t_f_s!r} s must be after t0_s = {t0_s!r} s")
     if not m0_slug > 0.0:
@@ -723,25 +724,31 @@ class ZerothOrderPath:
                  lambda_h: float, c_u: float, c_w: float, g_s_ft_s2: float, x0_ft: float = 0.0) -> None:
         if not arcs:
             raise ValueError("ZerothOrderPath: no arcs")
-        self.arcs = tuple(arcs)
-        self.t0_s = float(arcs[0].t_start_s)
-        self.t_f_s = float(arcs[-1].t_end_s)
+        self.arcs = a = tuple(arcs)
+        self.t0_s = t0 = float(a[0].t_start_s)
+        self.t_f_s = float(a[-1].t_end_s)
         self.u0_ft_s, self.w0_ft_s, self.h0_ft, self.x0_ft = float(u0_ft_s), float(w0_ft_s), float(h0_ft), float(x0_ft)
-        self.lambda_h, self.c_u, self.c_w = float(lambda_h), float(c_u), float(c_w)
+        self.lambda_h, self.c_u, self.c_w = lh, _, cw = float(lambda_h), float(c_u), float(c_w)
         self.g_s_ft_s2 = float(g_s_ft_s2)
-        a = self.arcs
-        t_start = [x.t_start_s for x in a]
-        m_start = [x.m_start_slug for x in a]
-        flow = [x.mass_flow_slug_s for x in a]
-        tau = [x.t_end_s - x.t_start_s for x in a]
-        m_end = [ms - q * ta for ms, q, ta in zip(m_start, flow, tau)]
-        t0, lh, cw = self.t0_s, self.lambda_h, self.c_w
-        l0 = [cw + lh * (ts - t0) for ts in t_start]  # Eqs. (4.45), (4.49)-(4.50)
-        # Per-arc data as plain lists; the numpy arrays of the vectorised evaluations are built on
-        # first use (:meth:`__getattr__`): a Newton iteration of the BVP needs none of them.
-        self._lists = {"_t_start": t_start, "_t_end": [x.t_end_s for x in a], "_m_start": m_start,
-                       "_thrust": [x.thrust_lbf for x in a], "_flow": flow, "_ax": [x.ax_lbf for x in a],
-                       "_az": [x.az_lbf for x in a], "_tau": tau, "_m_end": m_end, "_l0": l0}
+        # Per-arc data as plain lists (one pass over the arcs); the numpy arrays of the vectorised
+        # evaluations are built on first use (:meth:`__getattr__`): a Newton iteration of the BVP
+        # needs none of them.
+        t_start, t_end, m_start, thrust, flow, ax, az, tau, m_end, l0 = [], [], [], [], [], [], [], [], [], []
+        for x in a:
+            ts, te, ms, q = x.t_start_s, x.t_end_s, x.m_start_slug, x.mass_flow_slug_s
+            ta = te - ts
+            t_start.append(ts)
+            t_end.append(te)
+            m_start.append(ms)
+            thrust.append(x.thrust_lbf)
+            flow.append(q)
+            ax.append(x.ax_lbf)
+            az.append(x.az_lbf)
+            tau.append(ta)
+            m_end.append(ms - q * ta)
+            l0.append(cw + lh * (ts - t0))  # Eqs. (4.45), (4.49)-(4.50)
+        self._lists = {"_t_start": t_start, "_t_end": t_end, "_m_start": m_start, "_thrust": thrust,
+                       "_flow": flow, "_ax": ax, "_az": az, "_tau": tau, "_m_end": m_end, "_l0": l0}
         self._m_f = m_end[-1]
         try:
             self._chain_scalar(m_end, m_start, flow, tau, l0)
@@ -751,48 +758,49 @@ class ZerothOrderPath:
     # ------------------------------------------------------------------
     def _chain_scalar(self, m_end, m_start, flow, tau, l0) -> None:
         """:meth:`_chain` in plain floats (:func:`_arc_increment_scalar`), the same sums in the same order."""
+        lists = self._lists
+        t_start, thrust, ax, az = lists["_t_start"], lists["_thrust"], lists["_ax"], lists["_az"]
         u_s, w_s, h_s, x_s = [], [], [], []
         pu_s, pw_s, ph_s = [], [], []
         su = sw = sh = sx = 0.0
-        pu = [0.0, 0.0, 0.0]
-        pw = [0.0, 0.0, 0.0]
-        ph = [0.0, 0.0, 0.0]
+        pu = pw = ph = (0.0, 0.0, 0.0)
         t0, lh, cu, g = self.t0_s, self.lambda_h, self.c_u, self.g_s_ft_s2
         u0, w0, h0, x0 = self.u0_ft_s, self.w0_ft_s, self.h0_ft, self.x0_ft
-        n = len(self.arcs)
-        for i, arc in enumerate(self.arcs):
+        last = len(m_end) - 1
+        isfinite = math.isfinite
+        ok = True
+        for i in range(last + 1):
             du, dw, dh, dx, d_u, d_w, d_h = _arc_increment_scalar(
-                m_end[i], m_start[i], arc.thrust_lbf, flow[i], lh, cu, l0[i], g, arc.ax_lbf, arc.az_lbf)
-            ui, wi = u0 + su, w0 + sw
+                m_end[i], m_start[i], thrust[i], flow[i], lh, cu, l0[i], g, ax[i], az[i])
+            ui, wi, hi, xi = u0 + su, w0 + sw, h0 + sh, x0 + sx
+            ok = ok and isfinite(ui) and isfinite(wi) and isfinite(hi) and isfinite(xi)
             ta = tau[i]
             u_s.append(ui)
             w_s.append(wi)
-            h_s.append(h0 + sh)
-            x_s.append(x0 + sx)
-            dt = arc.t_start_s - t0
-            gu = (d_u[0] + dt * d_u[2], d_u[1], d_u[2])
-            gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
-            gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
-            pu_s.append(tuple(pu))
-            pw_s.append(tuple(pw))
-            ph_s.append(tuple(ph))
-            if i == n - 1:  # floats; terminal() builds the arrays on demand
-                self._tf = (ui + du, wi + dw, h_s[-1] + dh - wi * ta, x_s[-1] + dx + ui * ta,
-                            tuple(pu[j] + gu[j] for j in range(3)), tuple(pw[j] + gw[j] for j in range(3)),
-                            tuple(ph[j] + gh[j] - ta * pw[j] for j in range(3)))
+            h_s.append(hi)
+            x_s.append(xi)
+            dt = t_start[i] - t0
+            gu0, gw0, gh0 = d_u[0] + dt * d_u[2], d_w[0] + dt * d_w[2], d_h[0] + dt * d_h[2]
+            pu_s.append(pu)
+            pw_s.append(pw)
+            ph_s.append(ph)
+            if i == last:  # floats; terminal() builds the arrays on demand
+                tu = (pu[0] + gu0, pu[1] + d_u[1], pu[2] + d_u[2])
+                tw = (pw[0] + gw0, pw[1] + d_w[1], pw[2] + d_w[2])
+                self._tf = (ui + du, wi + dw, hi + dh - wi * ta, xi + dx + ui * ta, tu, tw,
+                            (ph[0] + gh0 - ta * pw[0], ph[1] + d_h[1] - ta * pw[1], ph[2] + d_h[2] - ta * pw[2]))
                 break
             su, sw = su + du, sw + dw
             sh, sx = sh + (dh - wi * ta), sx + (dx + ui * ta)
-            ph = [ph[j] + (gh[j] - pw[j] * ta) for j in range(3)]
-            pu = [pu[j] + gu[j] for j in range(3)]
-            pw = [pw[j] + gw[j] for j in range(3)]
-        vals = (*u_s, *w_s, *h_s, *x_s)
-        if not all(math.isfinite(v) for v in vals) or not all(
-                math.isfinite(v) for v in self._tf[4]) or not all(math.isfinite(v) for v in self._tf[5]):
+            ph = (ph[0] + (gh0 - pw[0] * ta), ph[1] + (d_h[1] - pw[1] * ta), ph[2] + (d_h[2] - pw[2] * ta))
+            pu = (pu[0] + gu0, pu[1] + d_u[1], pu[2] + d_u[2])
+            pw = (pw[0] + gw0, pw[1] + d_w[1], pw[2] + d_w[2])
+        if not (ok and isfinite(tu[0]) and isfinite(tu[1]) and isfinite(tu[2]) and isfinite(tw[0])
+                and isfinite(tw[1]) and isfinite(tw[2])):
             raise ValueError("non-finite arc value")
-        self._lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
-                            "_ph_s": ph_s})
-        self.n_arcs = n
+        lists.update({"_u_s": u_s, "_w_s": w_s, "_h_s": h_s, "_x_s": x_s, "_pu_s": pu_s, "_pw_s": pw_s,
+                      "_ph_s": ph_s})
+        self.n_arcs = last + 1
 
     def __getattr__(self, name: str):
         """The per-arc numpy arrays (``_t_start``, ``_u_s``, ``_pu_s``, ...), built from the lists on first use."""
@@ -859,6 +867,25 @@ class ZerothOrderPath:
         """:meth:`terminal` as floats: (u_f, w_f, h_f, X_f, du_f, dw_f, dh_f), the partials as 3-tuples."""
         return self._tf
 
+    def terminal_terms(self) -> tuple:
+        """What the BVP's residual and Jacobian take at t_f, each term computed once, in floats.
+
+        Returns (H_f, (du/dt, dw/dt, dh/dt, dX/dt), dH/dt, lambda_w(t_f), rho(t_f), m_f): the values of
+        :meth:`terminal_hamiltonian` (with the path's w_f), :meth:`terminal_rates` and
+        :meth:`terminal_hamiltonian_rate`, by the same operations. Eqs. (4.18)-(4.23), (5.29).
+        """
+        u_f, w_f = self._tf[0], self._tf[1]
+        last = self.arcs[-1]
+        lh, cu = self.lambda_h, self.c_u
+        T, q, ax, az, g = last.thrust_lbf, last.mass_flow_slug_s, last.ax_lbf, last.az_lbf, self.g_s_ft_s2
+        lw = self.c_w + lh * (self.t_f_s - self.t0_s)
+        m = last.m_start_slug - last.mass_flow_slug_s * (self.t_f_s - last.t_start_s)
+        rho = math.hypot(cu, lw)
+        H = -lh * w_f - T * rho / m + (cu * ax + lw * az) / m + lw * g  # Eqs. (4.23), (6.7), (5.29)
+        rates = ((-T * cu / rho + ax) / m, (-T * lw / rho + az) / m + g, -w_f, u_f)  # (4.20), (4.21), (4.19), (4.18)
+        H_dot = q * (-T * rho + cu * ax + lw * az) / (m * m)  # dH/dt = -q dH/dm along the extremal
+        return H, rates, H_dot, lw, rho, m
+
     def terminal_rates(self) -> tuple[float, float, float, float]:
         """(du/dt, dw/dt, dh/dt, dX/dt) at t_f: ft/s^2, ft/s^2, ft/s, ft/s (:func:`burn_arc_rates`, in floats)."""
         u_f, w_f = self._tf[0], self._tf[1]
@@ -922,8 +949,15 @@ class ZerothOrderPath:
         return new
 
     def _index(self, t: np.ndarray) -> np.ndarray:
+        """The arc holding each time (int array of t's shape; times outside [t0, t_f]: the first or last arc)."""
         i = np.searchsorted(self._t_start, t, side="right") - 1
-        return np.clip(i, 0, len(self.arcs) - 1)
+        return np.minimum(np.maximum(i, 0), len(self.arcs) - 1)  # np.clip(i, 0, n - 1), without its wrapper
+
+    def _arc_index(self, t: np.ndarray):
+        """:meth:`_index` for indexing per-arc data that is then combined with arrays of t's shape:
+        the int 0 on a one-arc path (most of stage 2), so that the per-arc values are scalars
+        that broadcast (the same values element by element, without the gathers)."""
+        return 0 if len(self.arcs) == 1 else self._index(t)
 
     # ------------------------------------------------------------------
     @property
@@ -934,7 +968,7 @@ class ZerothOrderPath:
     def mass_slug(self, t_s: ArrayLike) -> np.ndarray:
         """Mass at times ``t_s`` (linear per arc, drop at staging), slug."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         return self._m_start[i] - self._flow[i] * (t - self._t_start[i])
 
     def lambda_w(self, t_s: ArrayLike) -> np.ndarray:
@@ -944,7 +978,7 @@ class ZerothOrderPath:
     def states(self, t_s: ArrayLike) -> ArcState:
         """u, w, h, X at times ``t_s`` (vectorised)."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         m = self._m_start[i] - self._flow[i] * (t - self._t_start[i])
         return burn_arc(m, m0_slug=self._m_start[i], thrust_lbf=self._thrust[i], mass_flow_slug_s=self._flow[i],
                         lambda_h=self.lambda_h, c_u=self.c_u, lambda_w0=self._l0[i], u0_ft_s=self._u_s[i],
@@ -966,25 +1000,27 @@ class ZerothOrderPath:
         dw/dw0 = 1, dh/dh0 = 1, dh/dw0 = -(t - t0), all others 0.
         """
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         m = self._m_start[i] - self._flow[i] * (t - self._t_start[i])
         p = burn_arc_partials(m, m0_slug=self._m_start[i], thrust_lbf=self._thrust[i],
                               mass_flow_slug_s=self._flow[i], lambda_h=self.lambda_h, c_u=self.c_u,
                               lambda_w0=self._l0[i], u0_ft_s=self._u_s[i], w0_ft_s=self._w_s[i],
                               h0_ft=self._h_s[i], x0_ft=self._x_s[i], g_s_ft_s2=self.g_s_ft_s2,
                               ax_lbf=self._ax[i], az_lbf=self._az[i])
-        dt = (self._t_start[i] - self.t0_s)[..., None]
-        conv = lambda d: np.stack([d[..., 0] + dt[..., 0] * d[..., 2], d[..., 1], d[..., 2]], axis=-1)  # noqa: E731
+        dt = self._t_start[i] - self.t0_s
+        # Global partials: d/dlambda_h = d/dlambda_h|arc + (t_a - t0) d/dlambda_w0 (in place: p's arrays are ours).
+        for d in (p.d_u, p.d_w, p.d_h):
+            d[..., 0] += dt * d[..., 2]
         tau = (t - self._t_start[i])[..., None]
-        d_u = self._pu_s[i] + conv(p.d_u)
-        d_w = self._pw_s[i] + conv(p.d_w)
-        d_h = self._ph_s[i] - tau * self._pw_s[i] + conv(p.d_h)
+        d_u = self._pu_s[i] + p.d_u
+        d_w = self._pw_s[i] + p.d_w
+        d_h = self._ph_s[i] - tau * self._pw_s[i] + p.d_h
         return p.state, d_u, d_w, d_h
 
     def rates(self, t_s: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(du/dt, dw/dt, dh/dt, dX/dt) at times ``t_s``: ft/s^2, ft/s^2, ft/s, ft/s."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         s = self.states(t)
         return burn_arc_rates(self.mass_slug(t), thrust_lbf=self._thrust[i], c_u=self.c_u,
                               lambda_w=self.lambda_w(t), w_ft_s=s.w_ft_s, u_ft_s=s.u_ft_s,
@@ -997,7 +1033,7 @@ class ZerothOrderPath:
         overrides the path's w (e.g. the target w_f).
         """
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         w = self.states(t).w_ft_s if w_ft_s is None else np.asarray(w_ft_s, dtype=float)
         lw = self.lambda_w(t)
         m = self.mass_slug(t)
@@ -1008,7 +1044,7 @@ class ZerothOrderPath:
     def hamiltonian_rate(self, t_s: ArrayLike) -> np.ndarray:
         """dH/dt along the path (= -q dH/dm: explicit mass dependence), 1/s."""
         t = np.asarray(t_s, dtype=float)
-        i = self._index(t)
+        i = self._arc_index(t)
         m = self.mass_slug(t)
         lw = self.lambda_w(t)
         rho = np.hypot(self.c_u, lw)
