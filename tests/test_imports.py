@@ -53,3 +53,31 @@ def test_fmus_has_no_import_cycle():
 
 def test_the_cycle_detector_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
+
+
+#: Packages that take 0.1-0.5 s each to import: loaded only by the functions that use them, so that a
+#: process that loads our FMUs or starts a run, a campaign worker or a compare worker does not pay
+#: for them at start-up (issue 12: start-up cost).
+HEAVY_PACKAGES = ("scipy", "matplotlib", "dask", "distributed", "pandas", "numba")
+
+#: Modules a fresh process loads to host our FMUs or to run the master (``run``, the campaign and the
+#: comparison's workers).
+START_UP_MODULES = ("fmus.vehicle.slave", "fmus.guidance.slave", "fmus.openloop.slave",
+                    "fmus.vehicle.vehicle_fmu", "fmus.guidance.guidance_fmu", "fmus.openloop.openloop_fmu",
+                    "orchestrator.cli", "orchestrator.master.run", "orchestrator.master.session",
+                    "orchestrator.comparison.runs", "orchestrator.campaign.executor",
+                    "orchestrator.campaign.runners", "orchestrator.campaign.dispersions")
+
+
+def test_start_up_modules_import_no_heavy_package():
+    """A fresh interpreter that imports the FMUs' slaves and the master loads none of HEAVY_PACKAGES
+    (scipy.optimize alone cost each such process about 0.4 s: the plant's cut-off root, the chapter 8
+    orders' scipy.integrate through the order registry, the campaign's scipy.special)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in START_UP_MODULES)
+            + f"print(' '.join(sorted({{k.split('.')[0] for k in sys.modules}} & set({HEAVY_PACKAGES!r}))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [], f"imported at start-up: {out.stdout.strip()}"

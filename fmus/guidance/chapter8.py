@@ -44,8 +44,6 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import root
 
 from fmus.guidance.perturbation import _pulse_wind, _zeroth_wind_rates, engines_at
 from fmus.guidance.pulses import PulseSchedule
@@ -360,6 +358,10 @@ def _breaks(c: ZerothConstants, data: VehicleData, pulses: Optional[PulseSchedul
 def _integrate(prob: _Problem, s0: np.ndarray, breaks: list[float], rtol: float, atol,
                t_eval: Optional[np.ndarray] = None):
     """Integrate the 30-vector over the pieces; with ``t_eval`` also return its values there."""
+    # scipy is imported where it is used: at module level it cost every process that loads the
+    # guidance (through the order registry) about 0.4 s.
+    from scipy.integrate import solve_ivp
+
     s = s0.copy()
     out = None if t_eval is None else np.full((30, len(t_eval)), np.nan)
     for a, b in zip(breaks[:-1], breaks[1:]):
@@ -541,6 +543,8 @@ def integrate_zeroth_path(c: ZerothConstants, data: VehicleData, pulses: Optiona
     Returns ``(z_f, sol_t, sol_z)``: z = (w, u, h, lambda_w, lambda_u, lambda_h) at t_f,
     and, if ``t_eval`` is given (sorted, inside [t0, t_f]), the times and states there.
     """
+    from scipy.integrate import solve_ivp  # here, not at module level (see _integrate)
+
     prob = _Problem(c, data, pulses)
 
     def rhs(tau, z):
@@ -582,6 +586,8 @@ def solve_zeroth_numerically(t0_s: float, h0_ft: float, V0_ft_s: float, gamma0_r
     default pulses, the pulse intervals are fixed in time (the last one is
     extended to the final time).
     """
+    from scipy.optimize import root  # here, not at module level (see _integrate)
+
     t_wall = time.perf_counter()
     hf, Vf, gf = targets
     target = np.array([-Vf * math.sin(gf), Vf * math.cos(gf), hf])

@@ -44,7 +44,6 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Optional
 
 import numpy as np
-from scipy.optimize import brentq
 
 from fmus.vehicle import model
 from fmus.vehicle.model import VehicleData
@@ -421,6 +420,10 @@ def split_at_events(state, dt: float, substeps: int, v_cut: float, t_cut: float,
             # Velocity cut-off inside the piece: root of speed(RK4(y0, tau)) - V_cut.
             def f(tau: float) -> float:
                 return float(speed(rk4(y0, tau, n, True)) - v_cut)
+
+            # Imported here, once per flight: scipy.optimize at module level cost every process that
+            # loads the plant (every run, campaign worker, FMU instantiation) about 0.4 s.
+            from scipy.optimize import brentq
 
             tau, info = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S, full_output=True)
             out.iterations += info.iterations

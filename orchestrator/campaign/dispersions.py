@@ -53,7 +53,6 @@ from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 from fmus.common.fmi import UNITS
 
@@ -117,11 +116,17 @@ class Dispersion:
         -------
         float
         """
+        # scipy.special is imported where it is used: at module level it cost every process that
+        # imports the campaign (each worker) about 0.3 s.
         if self.distribution == "uniform":
             x = self.low + u * (self.high - self.low)
         elif self.distribution == "normal":
+            from scipy.special import ndtri
+
             x = self.mean + self.sigma * float(ndtri(u))
         else:  # truncnormal by the inverse CDF restricted to [low, high]
+            from scipy.special import ndtr, ndtri
+
             if self.sigma == 0.0:
                 x = min(max(self.mean, self.low), self.high)
             else:
