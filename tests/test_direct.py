@@ -38,6 +38,15 @@ def direct20(shooting_optimum):
     return r
 
 
+@pytest.fixture(scope="module")
+def direct10(shooting_optimum):
+    """The direct solution on 10 intervals per stage from the shooting optimum (shared: the convergence
+    order and the perturbed start)."""
+    r = solve_direct(P, shooting_optimum.alpha, shooting_optimum.t_f_s, OPT10)
+    assert r.status == STATUS_OK, r.message
+    return r
+
+
 def _exact_terminal_state(direct_result):
     """The direct solution's control flown by DOP853 (node interval by node interval: alpha has kinks there)."""
     d = P.data
@@ -78,23 +87,24 @@ def test_direct_lands_on_the_shooting_optimum_and_does_not_beat_it(direct20, sho
         assert np.degrees(np.max(np.abs(a[1:-1] - s.alpha(inner)))) < 0.05
 
 
-def test_direct_loss_is_fourth_order_in_the_control_interval(direct20, shooting_optimum):
-    r10 = solve_direct(P, shooting_optimum.alpha, shooting_optimum.t_f_s, OPT10)
-    assert r10.status == STATUS_OK, r10.message
-    loss10 = r10.t_f_s - shooting_optimum.t_f_s
+def test_direct_loss_is_fourth_order_in_the_control_interval(direct20, direct10, shooting_optimum):
+    loss10 = direct10.t_f_s - shooting_optimum.t_f_s
     loss20 = direct20.t_f_s - shooting_optimum.t_f_s
     assert loss10 > loss20 > 0
     assert 8.0 < loss10 / loss20 < 32.0       # 2^4 = 16 (16.4 measured)
 
 
-def test_direct_moves_to_the_optimum_from_a_perturbed_start(direct20, shooting_optimum):
+def test_direct_moves_to_the_optimum_from_a_perturbed_start(direct10, shooting_optimum):
+    # On the 10-interval grid (the same problem, 40 % cheaper than 20 intervals): the claim is that SLSQP
+    # from a start 2 deg and 3 s off converges to the solution it reaches from the optimum (88 iterations,
+    # t_f within 2e-11 s, alpha within 1e-4 deg measured on both grids).
     s = shooting_optimum
     start = lambda t: s.alpha(t) + math.radians(2.0) * np.sin(np.asarray(t) / 30.0)  # noqa: E731
-    r = solve_direct(P, start, s.t_f_s + 3.0, OPT20)
+    r = solve_direct(P, start, s.t_f_s + 3.0, OPT10)
     assert r.status == STATUS_OK, r.message
     assert r.iterations > 20
-    assert r.t_f_s == pytest.approx(direct20.t_f_s, abs=1e-7)
-    for a, b in zip(r.alpha_nodes_rad, direct20.alpha_nodes_rad):
+    assert r.t_f_s == pytest.approx(direct10.t_f_s, abs=1e-7)
+    for a, b in zip(r.alpha_nodes_rad, direct10.alpha_nodes_rad):
         np.testing.assert_allclose(a, b, atol=math.radians(1e-3))
 
 
