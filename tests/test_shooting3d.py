@@ -117,8 +117,11 @@ def test_direct_method_lands_on_the_shooting_optimum_within_0_01_s(east):
     def bank0(t):
         return direct3d.fold_controls(east.alpha(t), east.bank(t))[1] + 0.05
 
+    # 4 RK4 substeps per control interval (40 steps per stage): the 0.01 s claim holds on that grid with the
+    # same margin as on 8 substeps (t_f +0.000429 s against +0.000426 s, h -0.013 ft against -0.016 ft,
+    # measured), at 57 % of the cost.
     d = direct3d.solve_direct_3d(EAST, alpha0, bank0, east.t_f_s + 1.0,
-                                 direct3d.Direct3DOptions(intervals_per_stage=10, substeps=8, maxiter=80))
+                                 direct3d.Direct3DOptions(intervals_per_stage=10, substeps=4, maxiter=80))
     # Measured: +0.0004 s after 80 SLSQP iterations (SLSQP stops on its iteration limit at ftol 1e-14).
     assert -1e-3 < d.t_f_s - east.t_f_s < 0.01
     assert abs(d.residuals["dh_ft"]) < 0.1 and abs(d.residuals["dV_inertial_ft_s"]) < 0.01
