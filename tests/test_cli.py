@@ -93,9 +93,21 @@ def test_fatal_controller_exit_1_clean(tmp_path, fmus):
     assert s["failure"]["kind"] == "fmi2Fatal" and s["rows"] == 30
 
 
-def test_build_packs_ssp_archives(tmp_path, built_fmus):
-    p = cli("build", "-o", tmp_path / "b", cwd=tmp_path)
+def test_build_packs_ssp_archives(tmp_path, built_fmus, built_fmus3):
+    """``build -o DIR`` packs every scenario into DIR/*.ssp with the FMUs there. DIR starts with copies of the
+    session's FMUs (newer than their sources: ``up to date``), so the command packs without building the
+    seven FMUs again; the build of them all from an empty folder is tests/test_host_isolation.py's
+    ``installed_build`` (a regular install, the same command)."""
+    import shutil
+
+    out = tmp_path / "b"
+    (out / "fmi3").mkdir(parents=True)
+    for fmus, folder in ((built_fmus, out), (built_fmus3, out / "fmi3")):
+        for fmu in fmus.values():
+            shutil.copy2(fmu, folder / Path(fmu).name)  # keeps the mtime: newer than every source
+    p = cli("build", "-o", out, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
+    assert "up to date" in p.stdout and "built " not in p.stdout, p.stdout
     packed = sorted((tmp_path / "b").glob("*.ssp"))
     expect = {"open_loop.ssp"} if "OpenLoop" in built_fmus else set()
     if "Guidance" in built_fmus:
