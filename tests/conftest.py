@@ -21,6 +21,14 @@ vehicle_reference (session)
     ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-11), independent of the
     RK4 code under test.
 
+closed_loop_flights (session)
+    :class:`Flights`: ``closed_loop_flights[order]``, the in-process closed loop of a guidance
+    order (``benchmarks.bench_first_order.fly``, 400 steps per stage), flown once per session and
+    shared by the modules that check it (its law a :class:`RecordingLaw`).
+unconstrained, touch (session)
+    The shooting optimum of ``ShootingProblem()`` (through the session's open-loop cache) and the
+    q-limited one.
+
 Helpers (import from ``tests.conftest``)
 ----------------------------------------
 FmuInstance
@@ -373,3 +381,63 @@ def touch(unconstrained):
     r = solve_q_limited(unconstrained.problem, Q_MAX_LBF_FT2, unconstrained=unconstrained)
     assert r.status == STATUS_OK, r.message
     return r
+
+
+# ----------------------------------------------------------------------
+# In-process closed loops (Table 7.1), flown once per session for every module that needs them
+
+class RecordingLaw:
+    """A GuidanceLaw that records, at every update, ``(t s, t_f_pred s, eps P1 s, t_f0 s)``: the
+    zeroth-order final time of the solution whose P1 the first-order correction computed (NaN when
+    the update did not converge or has no first-order result). The commands are the law's own."""
+
+    def __init__(self, order: str) -> None:
+        from fmus.guidance.law import GuidanceLaw
+
+        self.law = GuidanceLaw(order)
+        self.rows: list[tuple[float, float, float, float]] = []
+
+    def update(self, t, h, V, g, m, stage=None):
+        out = self.law.update(t, h, V, g, m, stage=stage)
+        r = getattr(self.law.strategy, "last_first_order", None)
+        ok = out.status_name == "converged" and r is not None
+        self.rows.append((t, out.t_f_pred_s, r.P1_s if ok else math.nan, r.t_f0_s if ok else math.nan))
+        return out
+
+
+class Flights:
+    """``flights[order]``: :func:`benchmarks.bench_first_order.fly` of ``order`` (400 steps per stage from the
+    chapter-7 initial state, the law a :class:`RecordingLaw`), flown on first use and kept for the session;
+    ``flights.recording(order)`` is its law. ``flights.put(order, flight)`` stores a flight flown elsewhere
+    (a worker process)."""
+
+    def __init__(self) -> None:
+        self._flights: dict[str, Any] = {}
+        self._laws: dict[str, RecordingLaw] = {}
+
+    def __getitem__(self, order: str):
+        if order not in self._flights:
+            from benchmarks.bench_first_order import fly
+
+            self._laws[order] = RecordingLaw(order)
+            self._flights[order] = fly(order, law=self._laws[order])
+        return self._flights[order]
+
+    def __contains__(self, order: str) -> bool:
+        return order in self._flights
+
+    def put(self, order: str, flight) -> None:
+        self._flights.setdefault(order, flight)
+
+    def recording(self, order: str) -> RecordingLaw:
+        self[order]
+        if order not in self._laws:
+            raise KeyError(f"the flight of {order!r} was flown elsewhere: no recording")
+        return self._laws[order]
+
+
+@pytest.fixture(scope="session")
+def closed_loop_flights() -> Flights:
+    """The in-process closed loops of the guidance orders, each flown once per session (tests/test_first_order.py,
+    tests/test_chapter8_law.py: the same flights of ``first`` and ``first_pulse``)."""
+    return Flights()

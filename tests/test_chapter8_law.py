@@ -146,37 +146,23 @@ def test_guidance_fmu_accepts_the_order(new, hjb):
 # ----------------------------------------------------------------------
 # Closed loops: GuidanceLaw + the RK4 plant, 400 steps per stage, cut-off on velocity (Table 8.2)
 
-class _Recording:
-    """A GuidanceLaw that records (t, t_f_pred, eps P1) of every update (for the ERRATA 17 test)."""
-
-    def __init__(self, order: str) -> None:
-        self.law = GuidanceLaw(order)
-        self.rows: list[tuple[float, float, float]] = []
-
-    def update(self, t, h, V, g, m, stage=None):
-        out = self.law.update(t, h, V, g, m, stage=stage)
-        r = self.law.strategy.last_first_order
-        ok = out.status_name == "converged" and r is not None
-        if ok:
-            assert r.t_f0_s == out.t_f_pred_s  # P1 belongs to the solution whose t_f is predicted
-        self.rows.append((t, out.t_f_pred_s, r.P1_s if ok else math.nan))
-        return out
-
-
 @pytest.fixture(scope="module")
-def flights():
+def flights(closed_loop_flights):
     """first_ch8 and first_pulse_ch8 in two worker processes (about 55 s and 80 s of CPU), first and
-    first_pulse in this process meanwhile (recording their predictions)."""
+    first_pulse in this process meanwhile (recording their predictions; the session's flights, shared
+    with tests/test_first_order.py)."""
     from benchmarks.bench_first_order import fly
 
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
-        futures = {o: pool.submit(fly, o) for o in ("first_pulse_ch8", "first_ch8")}
+        futures = {o: pool.submit(fly, o) for o in ("first_pulse_ch8", "first_ch8") if o not in closed_loop_flights}
         out, rec = {}, {}
         for order in ("first", "first_pulse"):
-            rec[order] = _Recording(order)
-            out[order] = fly(order, law=rec[order])
-        out.update({o: f.result() for o, f in futures.items()})
+            out[order] = closed_loop_flights[order]
+            rec[order] = closed_loop_flights.recording(order)
+        for o, f in futures.items():
+            closed_loop_flights.put(o, f.result())
+        out.update({o: closed_loop_flights[o] for o in ("first_pulse_ch8", "first_ch8")})
     return out, rec
 
 
@@ -220,6 +206,10 @@ def test_errata_17_t_f0_plus_P1_predicts_the_closed_loop_cut_off_worse_than_t_f0
     t_cut = out[order].t_f_s
     rows = np.array(rec[order].rows)
     t, tf0, p1 = rows[:, 0], rows[:, 1], rows[:, 2]
+    # P1 belongs to the solution whose t_f is predicted (at every converged update with a first-order result)
+    has_p1 = np.isfinite(rows[:, 3])
+    assert np.count_nonzero(has_p1) > 0.9 * len(t)
+    assert np.array_equal(rows[has_p1, 3], tf0[has_p1])
     err0, err1 = np.abs(tf0 - t_cut), np.abs(tf0 + p1 - t_cut)
 
     def at(tq):

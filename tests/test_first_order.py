@@ -111,17 +111,16 @@ def test_table_8_1_hjb_first_row_at_35_s(at35):
 # Closed loop (Table 7.1): GuidanceLaw + the RK4 plant, 400 steps per stage, cut-off on velocity.
 
 @pytest.fixture(scope="module")
-def flights():
-    from benchmarks.bench_first_order import fly
-    return {order: fly(order) for order in ("zeroth", "first", "first_pulse")}
+def flights(closed_loop_flights):
+    """zeroth, first, first_pulse (the session's flights: first and first_pulse are also
+    tests/test_chapter8_law.py's)."""
+    return {order: closed_loop_flights[order] for order in ("zeroth", "first", "first_pulse")}
 
 
 @pytest.fixture(scope="module")
-def shooting_weight_lb():
-    from fmus.openloop.shooting import ShootingProblem, solve_shooting
-    r = solve_shooting(ShootingProblem())
-    assert r.success, r.message
-    return float(r.weight_f_lb)
+def shooting_weight_lb(unconstrained):
+    """The shooting optimum's final weight (the session's solution of ShootingProblem(), conftest.py)."""
+    return float(unconstrained.weight_f_lb)
 
 
 def test_table_7_1_ordering_of_the_final_weights(flights, shooting_weight_lb):
