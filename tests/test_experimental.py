@@ -17,7 +17,7 @@ from fmus.guidance.experimental import (FirstPulsePlusStrategy, SecondOrderPulse
                                         second_order_P2x)
 from fmus.guidance.first_order import first_order_P1
 from fmus.guidance.law import GuidanceLaw
-from fmus.openloop.shooting import ShootingProblem, solve_shooting
+from fmus.openloop.shooting import ShootingProblem
 from fmus.vehicle import model
 from fmus.vehicle.model import VehicleData
 
@@ -25,10 +25,12 @@ DATA = VehicleData()
 
 
 @pytest.fixture(scope="module")
-def shooting():
-    sh = solve_shooting(ShootingProblem(data=DATA))
-    assert sh.success, sh.message
-    return sh
+def shooting(unconstrained):
+    """The shooting optimum of the default case: the session's solution (conftest.py, also test_direct's,
+    test_shooting3d's and the q-limit tests' reference), not a second cold solve."""
+    assert unconstrained.problem == ShootingProblem(data=DATA)
+    assert unconstrained.success, unconstrained.message
+    return unconstrained
 
 
 def _on_optimum(sh, t_s: float):
