@@ -15,7 +15,8 @@ discrete events inside the step instead of at its end:
 * **velocity cut-off** (DESIGN.md: engine cut-off on velocity): when an RK4
   piece that starts with V < ``cutoff_velocity_ft_s`` ends with V >= it while
   burning, the piece length tau at which the RK4 step gives V = V_cut is found
-  by Brent's method (``scipy.optimize.brentq``, ``xtol`` 1e-12 s); the vehicle
+  by Brent's method (:func:`fmus.vehicle.roots.brentq`, scipy's ``brentq`` in plain
+  Python, ``xtol`` 1e-12 s); the vehicle
   then coasts (thrust 0, no mass flow, aerodynamics and gravity still act) for
   the rest of the step. Only the end of each piece is tested, so a V that rises
   above V_cut and falls back inside one piece is not detected.
@@ -47,6 +48,7 @@ import numpy as np
 
 from fmus.vehicle import model
 from fmus.vehicle.model import VehicleData
+from fmus.vehicle.roots import brentq
 
 #: Default altitude below the ground (ft) past which a step is refused: h < -1000 ft.
 MAX_BELOW_GROUND_FT = 1000.0
@@ -421,13 +423,10 @@ def split_at_events(state, dt: float, substeps: int, v_cut: float, t_cut: float,
             def f(tau: float) -> float:
                 return float(speed(rk4(y0, tau, n, True)) - v_cut)
 
-            # Imported here, once per flight: scipy.optimize at module level cost every process that
-            # loads the plant (every run, campaign worker, FMU instantiation) about 0.4 s.
-            from scipy.optimize import brentq
-
-            tau, info = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S, full_output=True)
-            out.iterations += info.iterations
-            out.nfev += 4 * info.function_calls
+            root = brentq(f, 0.0, b - a, xtol=CUTOFF_XTOL_S)
+            tau = root.root
+            out.iterations += root.iterations
+            out.nfev += 4 * root.function_calls
             yc = rk4(y0, tau, n, True)
             out.nfev += 4
             tc = a + tau
@@ -436,7 +435,7 @@ def split_at_events(state, dt: float, substeps: int, v_cut: float, t_cut: float,
             check(s, f"at the velocity cut-off at t = {tc!r} s")
             out.cutoff_state = s
             events.append(f"cut-off (cutoff_velocity_ft_s = {v_cut!r}{speed_label}) at t = {tc!r} s, "
-                          f"|{speed_symbol} - V_cut| = {out.residual:.3g} ft/s, {info.iterations} Brent iterations")
+                          f"|{speed_symbol} - V_cut| = {out.residual:.3g} ft/s, {root.iterations} Brent iterations")
             if b - tc > 0.0:
                 y1 = rk4(yc, b - tc, n, False)
                 out.nfev += 4
