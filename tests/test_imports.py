@@ -81,3 +81,23 @@ def test_start_up_modules_import_no_heavy_package():
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == [], f"imported at start-up: {out.stdout.strip()}"
+
+
+def test_a_closed_loop_run_process_imports_no_heavy_package(built_fmus, tmp_path):
+    """``python -m orchestrator run`` of the default closed loop (both FMUs loaded, flown to the cut-off, whose
+    root is found by fmus.vehicle.roots): ``-X importtime`` lists none of HEAVY_PACKAGES. 20 steps per stage:
+    the verdict may miss the target (exit 3); the flight still reaches the cut-off."""
+    import subprocess
+    import sys
+
+    fmu_dir = built_fmus["Vehicle"].parent
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "orchestrator", "run",
+                           str(ROOT / "ssp" / "closed_loop.ssd"), "--fmu-dir", str(fmu_dir), "--steps-per-stage",
+                           "20", "--no-plot", "--out", str(tmp_path / "out")], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode in (0, 3), proc.stdout + proc.stderr[-3000:]
+    assert "engine cut-off" in proc.stdout, proc.stdout
+    imported = {line.rsplit("|", 1)[-1].strip().split(".")[0] for line in proc.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert "numpy" in imported  # the listing is there
+    assert imported.isdisjoint(HEAVY_PACKAGES), sorted(imported & set(HEAVY_PACKAGES))
