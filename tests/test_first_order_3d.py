@@ -105,3 +105,18 @@ def test_flat_rates_equal_a_numerical_derivative_of_a_model3d_flight():
     rates, a_out, b_out = flat_rates(np.array([t0]), xf, d, np.array([m0]), fr, D)
     assert a_out[0] == pytest.approx(alpha, abs=1e-12) and b_out[0] == pytest.approx(bank, abs=1e-12)
     assert np.allclose(rates[0], fd, rtol=1e-8, atol=1e-7), (rates[0], fd)
+
+
+def test_written_out_cross_product_is_np_cross_bit_for_bit():
+    """first_order_3d._cross (the flat-frame rates' cross products) against np.cross: real and complex
+    (complex step) arrays, a (3,) vector against (N, 3) rows, (N, 3) against (N, 3): identical values."""
+    from fmus.guidance.first_order_3d import _cross
+
+    rng = np.random.default_rng(12)
+    a, b = rng.normal(size=(50, 3)) * 1e7, rng.normal(size=(50, 3))
+    ac = a + 1j * 1e-30 * rng.normal(size=(50, 3))
+    n = rng.normal(size=3)
+    for x, y in ((a, b), (n, b), (b, n), (ac, b), (n, ac), (ac, ac), (n, n)):
+        got, ref = _cross(x, y), np.cross(x, y)
+        assert got.shape == ref.shape and got.dtype == ref.dtype
+        assert np.array_equal(got.view(np.float64), ref.view(np.float64))

@@ -92,11 +92,20 @@ def earth_state(t_s: np.ndarray, R: np.ndarray, v: np.ndarray, data: VehicleData
     return (r - data.r_e_ft, lat, lon, V, gam, chi), v_rel, up
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` of (..., 3) arrays (real or complex, broadcast), written out: the same products
+    and differences in the same order, so bit for bit np.cross's values (tests/test_first_order_3d.py),
+    without its generic axis handling (a fifth of a 3-D first_pulse update went there)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _alpha_bank(d_inertial: np.ndarray, v_rel: np.ndarray, up: np.ndarray):
     eV = v_rel / np.linalg.norm(v_rel, axis=1, keepdims=True)
     lv = up - np.sum(up * eV, axis=1, keepdims=True) * eV
     eL = lv / np.linalg.norm(lv, axis=1, keepdims=True)
-    eR = np.cross(eV, eL)
+    eR = _cross(eV, eL)
     tV, tL, tR = (np.sum(d_inertial * e, axis=1) for e in (eV, eL, eR))
     a = np.arctan2(np.hypot(tL, tR), tV)
     neg = tL < 0.0
@@ -123,12 +132,12 @@ def flat_rates(t_s: np.ndarray, x: np.ndarray, d_flat: np.ndarray, m: np.ndarray
     Un = U @ n
     cphi = np.sqrt(1.0 - Un * Un)
     phid = (v @ n - Uv * Un) / (r * cphi)
-    thd = (np.cross(R, v) @ n) / (r * r * cphi * cphi)
-    c = np.cross(n, U)
-    cd = np.cross(n, Ud)
+    thd = (_cross(R, v) @ n) / (r * r * cphi * cphi)
+    c = _cross(n, U)
+    cd = _cross(n, Ud)
     cn = np.sqrt(np.sum(c * c, axis=1))
     Ed = cd / cn[:, None] - c * (np.sum(c * cd, axis=1) / cn ** 3)[:, None]
-    Nd = np.cross(Ud, E) + np.cross(U, Ed)
+    Nd = _cross(Ud, E) + _cross(U, Ed)
     rates = np.stack([data.r_e_ft * thd, data.r_e_ft * phid, Uv,
                       np.sum(a * E, axis=1) + np.sum(v * Ed, axis=1),
                       np.sum(a * N, axis=1) + np.sum(v * Nd, axis=1),
