@@ -42,6 +42,7 @@ import sys
 import tempfile
 import time
 import zipfile
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional, Sequence
@@ -174,6 +175,23 @@ def code_tag(entries: Iterable[tuple[str, bytes]]) -> str:
     return h.hexdigest()[:TAG_DIGITS]
 
 
+def _import_statements(tree: ast.AST) -> Iterable[ast.AST]:
+    """Every ``import``/``from ... import`` statement of ``tree``, in :func:`ast.walk`'s (breadth-first) order.
+
+    Statements sit only in the bodies of modules, statements, exception handlers and match cases, never
+    inside expressions; so only those nodes are descended into (what made the whole-tree walk cost
+    about half of every FMU build: every expression node of every shipped file, for every FMU).
+    """
+    todo = deque([tree])
+    while todo:
+        node = todo.popleft()
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+            continue
+        todo.extend(c for c in ast.iter_child_nodes(node)
+                    if isinstance(c, (ast.stmt, ast.excepthandler, ast.match_case)))
+
+
 def _rewrite_imports(source: str, renames: dict[str, str], where: str) -> str:
     """``source`` with absolute imports of the packages in ``renames`` renamed.
 
@@ -188,7 +206,7 @@ def _rewrite_imports(source: str, renames: dict[str, str], where: str) -> str:
         tree = ast.parse(out)
     except SyntaxError as exc:
         raise BuildError(f"{where}: cannot parse after renaming the imports: {exc}") from exc
-    for node in ast.walk(tree):
+    for node in _import_statements(tree):
         if isinstance(node, ast.Import):
             mods = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
