@@ -57,7 +57,7 @@ from typing import Optional
 
 import numpy as np
 
-from fmus.guidance import bvp
+from fmus.guidance import bvp, kernels
 from fmus.guidance.bvp import BVPResult
 from fmus.guidance.hamiltonian_control import minimize_hamiltonian, vacuum_alpha_rad
 from fmus.guidance.perturbation import engines_at, first_order_integrand
@@ -268,6 +268,10 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
     dx0 = initial_state_partials(V0_ft_s, gamma0_rad)  # rows u0, w0
     t0 = path.t0_s
     t, wq = arc_nodes(path.arcs, n_nodes)
+    if kernels.available():  # the compiled loop (optional, numba): the same quantities, to round-off
+        res = _first_order_compiled(path, data, t, wq, dx0, dp_dx, pulses, n_nodes, t_wall)
+        if res is not None:
+            return res
     nq = len(t)
     # The quadrature nodes, t_f and t0 in one evaluation of the path (the closed form per element).
     t_all = np.concatenate((t, [path.t_f_s, t0]))
@@ -311,6 +315,46 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 
+def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, dp_dx,
+                          pulses: Optional[PulseSchedule], n_nodes: int, t_wall: float) -> Optional[FirstOrderResult]:
+    """:func:`first_order_correction` by :func:`fmus.guidance.kernels.first_order_sums`; None if a
+    sum is not finite (the numpy path then decides what is wrong)."""
+    P1, I0, I1, Ff, u_min = kernels.first_order_sums(path, data, t, wq, dx0, dp_dx, pulses)
+    if not all(math.isfinite(v) for v in (P1, I0, I1, Ff, u_min)):
+        return None
+    _check_path(u_min, path.c_u, "quadrature nodes")
+    terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
+    P1x = np.array([I0, I1]) + terminal  # Eqs. (2.39), (6.13)
+    V0, g0 = cartesian_to_wind_state(np.array([path.u0_ft_s]), np.array([path.w0_ft_s]))  # the path at t0
+    lV0, lg0 = cartesian_to_wind_multipliers(np.array([path.c_u]), np.array([path.c_w]), V0, g0)
+    lam0 = np.array([float(lV0[0]), float(lg0[0])])
+    return FirstOrderResult(P1_s=float(P1), P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
+                            terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
+                            status="ok", message=f"{len(path.arcs)} arcs x {n_nodes} nodes (compiled)",
+                            nfev=7, wall_time_s=time.perf_counter() - t_wall)
+
+
+def _P1x_batch_compiled(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx, pulses: Optional[PulseSchedule],
+                        n_nodes: int) -> Optional[np.ndarray]:
+    """:func:`first_order_P1x_batch` by :func:`fmus.guidance.kernels.first_order_sums` per path; None if a
+    sum is not finite (the numpy path then decides)."""
+    K = len(paths)
+    dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
+    V0 = np.asarray(V0_ft_s, dtype=float).reshape(K)
+    g0 = np.asarray(gamma0_rad, dtype=float).reshape(K)
+    out = np.empty((K, 2))
+    for k, p in enumerate(paths):
+        t, wq = arc_nodes(p.arcs, n_nodes)
+        _, I0, I1, Ff, u_min = kernels.first_order_sums(p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])),
+                                                        dp[k], pulses)
+        if not all(math.isfinite(v) for v in (I0, I1, Ff, u_min)):
+            return None
+        _check_path(u_min, p.c_u, "quadrature nodes")
+        out[k, 0] = I0 + Ff * dp[k, 3, 0]  # Eqs. (2.39), (6.13)
+        out[k, 1] = I1 + Ff * dp[k, 3, 1]
+    return out
+
+
 def first_order_P1x_batch(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
                           pulses: Optional[PulseSchedule] = None, n_nodes: int = DEFAULT_NODES) -> np.ndarray:
     """eps P1x of :func:`first_order_correction` for several paths in one vectorised pass.
@@ -329,6 +373,10 @@ def first_order_P1x_batch(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
     """
     from fmus.guidance.zeroth_order import batch_partials
 
+    if kernels.available():  # the compiled loop (optional, numba), one path at a time
+        out = _P1x_batch_compiled(paths, data, V0_ft_s, gamma0_rad, dp_dx, pulses, n_nodes)
+        if out is not None:
+            return out
     K = len(paths)
     dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
     nodes = [arc_nodes(p.arcs, n_nodes) for p in paths]
