@@ -31,6 +31,7 @@ import numpy as np
 
 from fmus.guidance.chapter8 import (Chapter8Result, ZerothConstants, _FD_THETA, _CS, _Problem, _breaks,
                                     multipliers_to_wind, optimal_pitch, solve_terminal_conditions)
+from fmus.guidance import kernels, kernels_ch8
 from fmus.guidance.perturbation import engines_at
 from fmus.guidance.pulse_schedule import PulseSchedule
 from fmus.guidance.zeroth_order import ZerothOrderPath
@@ -205,27 +206,74 @@ def first_order_multipliers_ch8_collocation(c: ZerothConstants, data: VehicleDat
     h_k = np.asarray(hs)
     N = len(t_k)
     tau = (t_k[:, None] + h_k[:, None] * cn[None, :]).ravel()  # (N s,) nodes, step-major
+    sf = path.terminal()[0]
+    zf = np.array([float(sf.w_ft_s), float(sf.u_ft_s), float(sf.h_ft), c.C_w + c.lambda_h * (c.t_f_s - c.t0_s),
+                   c.C_u, c.lambda_h])
+    if kernels.available():  # the compiled loop (optional, numba): the same steps, to round-off
+        Y = kernels_ch8.collocation(path, data, tau, h_k, a, b, pulses)
+        pieces = _terminal_pieces_compiled(prob, zf)
+        if np.all(np.isfinite(Y)) and all(np.all(np.isfinite(p)) for p in pieces):
+            return _result(c, Y[:, :3], Y[:, 3], zf, *pieces, targets, s, N, t_wall, " (compiled)")
+        # not finite: the numpy path decides what is wrong
+    Phi, zp = _propagate(prob, path, c, tau, t_k, h_k, a, b)
+    return _result(c, Phi, zp, zf, *_terminal_pieces(prob, zf), targets, s, N, t_wall, "")
+
+
+def _terminal_pieces_compiled(prob: _Problem, zf: np.ndarray):
+    """:func:`_terminal_pieces` by :func:`fmus.guidance.kernels_ch8.terminal_pieces`."""
+    tau = prob.c.t_f_s
+    n, T, frame, a1, a2, _ = prob.setup(tau)
+    m = prob.mass(tau)
+    pul = prob.pulses is not None
+    f0, g0, lam_f0y, dH_dm, H0f = kernels_ch8.terminal_pieces(zf, m, n, T, frame, a1 if pul else None,
+                                                              a2 if pul else None, prob.data)
+    mdot = -prob.data.mass_flow_slug_s(1 if n == prob.data.engines_stage1 else 2)
+    return f0, g0, lam_f0y, dH_dm * mdot, H0f
+
+
+def _propagate(prob: _Problem, path: ZerothOrderPath, c: ZerothConstants, tau, t_k, h_k, a, b):
+    """[Phi | z_p] at t_f by the numpy path: A and G at every node in one pass, the step systems in one
+    batched solve, the steps chained."""
+    N = len(t_k)
+    s = len(b)
     st = path.states(tau)
     lw = c.C_w + c.lambda_h * (tau - c.t0_s)
     z = np.stack([st.w_ft_s, st.u_ft_s, st.h_ft, lw, np.full_like(tau, c.C_u), np.full_like(tau, c.lambda_h)])
     A, G = _coefficients(prob, tau, z)
     A = A.reshape(N, s, 6, 6)
     G = G.reshape(N, s, 6)
-    # Collocation: Y_i = y_k + h sum_j a_ij (A_j Y_j + G_j)  =>  M Y = E y_k + h (a x I) G.
-    hA = h_k[:, None, None, None] * A  # (N, s, 6, 6)
-    # M[:, i, :, j, :] = -a_ij hA_j (one broadcast product, the same values), plus I on the diagonal blocks.
-    M = (-a)[None, :, None, :, None] * hA.transpose(0, 2, 1, 3)[:, None, :, :, :]
+    # Collocation: X_i = x_k + h sum_j a_ij (A_j X_j + G_j), for the seven columns [I | 0] (x_k = e_c)
+    # and [0 | 1] (x_k = 0, with G). The lambda rows of A are exactly (0 0 0 0 0 1; 0; 0) (the field's
+    # lambda equations, Eqs. 4.26-4.28), so the lambda stages are explicit and only the y stages need a
+    # solve, (I - h a x A_yy) Y = x_y + h a (A_yl Lam + G_y): a 3s x 3s system per step (the full 6s x 6s
+    # one mixed the lambda rows with the y rows of h A_yl, ~1e4 larger, and lost ~1e-11 relative).
+    hh = h_k[:, None]
+    Lam = np.zeros((N, s, 3, 7))  # lambda stage values (w, u, h) per column
+    Lam[:, :, 0, 3] = 1.0
+    Lam[:, :, 1, 4] = 1.0
+    Lam[:, :, 2, 5] = 1.0
+    Lam[:, :, 0, 5] = hh * (a @ np.ones(s))  # lambda_w = lambda_w,k + (tau - t_k) lambda_h,k
+    Lam[:, :, 1, 6] = hh * (G[:, :, 4] @ a.T)  # h sum_j a_ij G_u,j
+    Lam[:, :, 2, 6] = hh * (G[:, :, 5] @ a.T)
+    Lam[:, :, 0, 6] = hh * ((Lam[:, :, 2, 6] + G[:, :, 3]) @ a.T)
+    Ayy, Ayl = A[:, :, :3, :3], A[:, :, :3, 3:]
+    F = Ayl @ Lam  # (N, s, 3, 7)
+    F[:, :, :, 6] += G[:, :, :3]
+    rhs = h_k[:, None, None, None] * np.einsum("ij,njrc->nirc", a, F)
+    for r in range(3):
+        rhs[:, :, r, r] += 1.0
+    hAyy = h_k[:, None, None, None] * Ayy  # (N, s, 3, 3)
+    M = (-a)[None, :, None, :, None] * hAyy.transpose(0, 2, 1, 3)[:, None, :, :, :]  # (N, s, 3, s, 3)
     for i in range(s):
-        M[:, i, :, i, :] += np.eye(6)
-    M = M.reshape(N, 6 * s, 6 * s)
-    rhs = np.empty((N, s, 6, 7))
-    rhs[:, :, :, :6] = np.eye(6)
-    rhs[:, :, :, 6] = h_k[:, None, None] * (a @ G)  # h sum_j a_ij G_j
-    X = np.linalg.solve(M, rhs.reshape(N, 6 * s, 7)).reshape(N, s, 6, 7)
-    # y_{k+1} = y_k + h sum_i b_i (A_i Y_i + G_i): the step as a 7 x 7 affine map [P q; 0 1].
-    AX = hA @ X  # (N, s, 6, 7)
-    step = np.tensordot(b, AX, axes=(0, 1))  # (N, 6, 7)
-    step[:, :, 6] += h_k[:, None] * np.tensordot(b, G, axes=(0, 1))
+        M[:, i, :, i, :] += np.eye(3)
+    Ys = np.linalg.solve(M.reshape(N, 3 * s, 3 * s), rhs.reshape(N, 3 * s, 7)).reshape(N, s, 3, 7)
+    # x_{k+1} = x_k + h sum_i b_i (A_i X_i + G_i): the step as a 7 x 7 affine map [P q; 0 1].
+    step = np.zeros((N, 6, 7))
+    step[:, :3] = h_k[:, None, None] * np.tensordot(b, Ayy @ Ys + F, axes=(0, 1))
+    dl = np.zeros((N, s, 3, 7))
+    dl[:, :, 0] = Lam[:, :, 2]  # L Lam: lambda_w' = lambda_h
+    dl[:, :, :, 6] += G[:, :, 3:]
+    step[:, 3:] = h_k[:, None, None] * np.tensordot(b, dl, axes=(0, 1))
     step[:, :, :6] += np.eye(6)
     # Chain the steps: Y <- [P q] [Y; 1], Y = [Phi (6 x 3) | zp] from [0; I | 0].
     Y = np.zeros((7, 4))
@@ -233,12 +281,12 @@ def first_order_multipliers_ch8_collocation(c: ZerothConstants, data: VehicleDat
     Y[6, 3] = 1.0
     for k in range(N):
         Y[:6] = step[k] @ Y
-    Phi = Y[:6, :3]
-    zp = Y[:6, 3]
-    sf = path.terminal()[0]
-    zf = np.array([float(sf.w_ft_s), float(sf.u_ft_s), float(sf.h_ft), c.C_w + c.lambda_h * (c.t_f_s - c.t0_s),
-                   c.C_u, c.lambda_h])
-    f0, g0, lam_f0y, Hdot, H0f = _terminal_pieces(prob, zf)
+    return Y[:6, :3], Y[:6, 3]
+
+
+def _result(c: ZerothConstants, Phi, zp, zf, f0, g0, lam_f0y, Hdot, H0f, targets, s: int, N: int, t_wall: float,
+            how: str) -> Chapter8Result:
+    """The terminal conditions (8.27)-(8.28) and the result."""
     lamf = zf[3:]
     qv, resid = solve_terminal_conditions(Phi, zp, f0, g0, lam_f0y, Hdot, lamf)  # Eqs. (8.27)-(8.28)
     lam1 = qv[:3]
@@ -253,7 +301,7 @@ def first_order_multipliers_ch8_collocation(c: ZerothConstants, data: VehicleDat
     return Chapter8Result(lambda1_cartesian=lam1, lambda_V1=float(lamV1), lambda_gamma1=float(lamg1),
                           lambda_V0=float(lamV0), lambda_gamma0=float(lamg0), tau_1f_s=float(qv[3]),
                           status="ok" if ok else "failed",
-                          message=(f"collocation ({s} stages, {N} steps); 4x4 solve residual {resid:.2e}; "
+                          message=(f"collocation ({s} stages, {N} steps){how}; 4x4 solve residual {resid:.2e}; "
                                    f"H0(t_f) = {H0f:.12f}"),
                           residual=resid, nfev=int(N * s), wall_time_s=time.perf_counter() - t_wall,
                           H0_tf=H0f, terminal_state_error=err, profile=None, magnitude_scale=None)

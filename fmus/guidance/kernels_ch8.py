@@ -1,0 +1,382 @@
+"""Optional compiled kernel (numba) for chapter 8's collocation: A(tau) and G(tau) at the nodes.
+
+:func:`coefficients` computes, in one compiled loop over the collocation nodes, what
+:func:`fmus.guidance.chapter8_collocation._coefficients` computes with numpy (Eqs. 8.19-8.22 and
+8.30's G with f_uy = 0): the complex-step Jacobian A of the zeroth-order canonical field and the
+forcing G = [g + f_theta theta_eps; -g_y^T lambda0] with g = f_full - f_zeroth - pulses.
+
+One source of truth, as :mod:`fmus.guidance.kernels`: the vehicle is
+:func:`fmus.vehicle.model.equations_of_motion` compiled by numba from its own source (the full
+model and its vacuum, flat-Earth limit), the pulses :func:`fmus.guidance.perturbation._pulse_accelerations`.
+Only the frame map of :func:`fmus.guidance.chapter8.cartesian_rates` (Eqs. 4.11, 4.16-4.17) and the
+pitch law of :func:`fmus.guidance.chapter8.optimal_pitch` (4.25, 6.16) are written again here (a few
+lines, the same operations). The complex-step evaluations that the numpy path makes twice with the
+same arguments (the vacuum rates at y + i h e_j, in A and in g_y; at theta + i h, in f_theta and g_theta)
+are made once; the direction lambda_h, whose field column is exactly (0, 0, 0, 1, 0, 0) (f0 does not
+depend on lambda_h; Eqs. 4.26-4.28), is not evaluated. tests/test_kernels_ch8.py checks the kernel
+against the numpy path to 1e-12 (vacuum, local and body pulses, both stages).
+
+The switch, the cache and numba's import are those of :mod:`fmus.guidance.kernels`
+(``ALS_GUIDANCE_JIT=0`` runs the numpy path; :func:`fmus.guidance.kernels.available`); the compiled
+loop is cached on disk in a subdirectory of :func:`fmus.guidance.kernels.cache_dir` keyed by this
+file's content too. No module-level mutable state (the memo of compiled code is a cache of code).
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from fmus.guidance import kernels, perturbation, zeroth_order
+from fmus.vehicle import model
+
+_CS = 1e-30        # complex step, as fmus.guidance.chapter8._CS
+_FD_THETA = 1e-4   # central difference for H_theta_theta, rad, as fmus.guidance.chapter8._FD_THETA
+
+
+# ----------------------------------------------------------------------
+# The kernel source (plain Python; compiled by numba in _compiled())
+
+def _cartesian_point(w, u, h, theta, m, n, data, ax, az, aa, an):
+    """(dw/dt, du/dt, dh/dt) at one point: :func:`fmus.guidance.chapter8.cartesian_rates` (floats or complex)."""
+    V = np.sqrt(u * u + w * w)  # Eq. (4.16)
+    g = np.arctan(-w / u)  # Eq. (4.17), u > 0
+    alpha = theta - g
+    sg, cg = np.sin(g), np.cos(g)
+    r = model.equations_of_motion(h, V, g, m, alpha, n, data)
+    pV, pg = perturbation._pulse_accelerations(V, g, m, alpha, ax, az, aa, an)  # Eqs. (6.2), (6.21)
+    Vd = r[1] + pV
+    gd = r[2] + pg
+    return -Vd * sg - V * gd * cg, Vd * cg - V * gd * sg, r[0]  # Eq. (4.11) differentiated
+
+
+def _pitch(lw, lu, T, frame, a1, a2):
+    """:func:`fmus.guidance.chapter8.optimal_pitch`: Eq. (4.25); body-axes pulses Eq. (6.16)."""
+    theta = np.arctan(-lw / lu)
+    if frame == 2:
+        theta = theta - np.arctan(a2 / (T + a1))
+    return theta
+
+
+def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k, yv):
+    """A(tau) into A[k] (6, 6) and G(tau) into G[k] (6,) at one node: the numpy path's
+    :func:`fmus.guidance.chapter8_collocation._coefficients` for one point (``yv``: 3 x 3 scratch)."""
+    c = 1j * _CS
+    ax = az = aa = an = 0.0
+    if frame == 1:
+        ax, az = b1, b2
+    elif frame == 2:
+        aa, an = b1, b2
+    theta = _pitch(lw, lu, Tk, frame, b1, b2)
+    # A: columns w, u, h (complex y, real pitch), lambda_w, lambda_u (complex pitch); lambda_h exact.
+    # yv: imag of the vacuum rates at y + i h e_j, by direction j (also g_y's vacuum part)
+    for j in range(3):
+        wc = w + (c if j == 0 else 0j)
+        uc = u + (c if j == 1 else 0j)
+        hc = h + (c if j == 2 else 0j)
+        f = _cartesian_point(wc, uc, hc, theta + 0j, mk, nk, zdata, ax, az, aa, an)
+        for i in range(3):
+            yv[i, j] = f[i].imag
+            A[k, i, j] = f[i].imag / _CS
+    for j in range(2):
+        th = _pitch(lw + (c if j == 0 else 0j), lu + (c if j == 1 else 0j), Tk, frame, b1, b2)
+        f = _cartesian_point(w, u, h, th, mk, nk, zdata, ax, az, aa, an)
+        A[k, 0, 3 + j] = f[0].imag / _CS
+        A[k, 1, 3 + j] = f[1].imag / _CS
+        A[k, 2, 3 + j] = f[2].imag / _CS
+    for i in range(6):
+        A[k, i, 5] = 0.0
+        if i >= 3:
+            for j in range(5):
+                A[k, i, j] = 0.0
+    A[k, 3, 5] = 1.0  # Eqs. (4.26)-(4.28): lambda_w' = lambda_h
+    # G = [g + f_theta theta_eps; -g_y^T lambda0] (Eq. 8.30 with f_uy = 0).
+    full0 = _cartesian_point(w, u, h, theta, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
+    vac0 = _cartesian_point(w, u, h, theta, mk, nk, zdata, ax, az, aa, an)
+    vth = _cartesian_point(w, u, h, theta + c, mk, nk, zdata, ax, az, aa, an)
+    fp = _cartesian_point(w, u, h, theta + _FD_THETA + c, mk, nk, zdata, ax, az, aa, an)
+    fm = _cartesian_point(w, u, h, theta - _FD_THETA + c, mk, nk, zdata, ax, az, aa, an)
+    h_p = lw * (fp[0].imag / _CS) + lu * (fp[1].imag / _CS) + lh * (fp[2].imag / _CS)
+    h_m = lw * (fm[0].imag / _CS) + lu * (fm[1].imag / _CS) + lh * (fm[2].imag / _CS)
+    h_thth = (h_p - h_m) / (2 * _FD_THETA)
+    fth = _cartesian_point(w, u, h, theta + c, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
+    g_th0 = (fth[0].imag - vth[0].imag) / _CS
+    g_th1 = (fth[1].imag - vth[1].imag) / _CS
+    g_th2 = (fth[2].imag - vth[2].imag) / _CS
+    theta_eps = -(lw * g_th0 + lu * g_th1 + lh * g_th2) / h_thth
+    G[k, 0] = (full0[0] - vac0[0]) + (vth[0].imag / _CS) * theta_eps
+    G[k, 1] = (full0[1] - vac0[1]) + (vth[1].imag / _CS) * theta_eps
+    G[k, 2] = (full0[2] - vac0[2]) + (vth[2].imag / _CS) * theta_eps
+    for j in range(3):
+        wc = w + (c if j == 0 else 0j)
+        uc = u + (c if j == 1 else 0j)
+        hc = h + (c if j == 2 else 0j)
+        f = _cartesian_point(wc, uc, hc, theta + 0j, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
+        gy0 = (f[0].imag - yv[0, j]) / _CS
+        gy1 = (f[1].imag - yv[1, j]) / _CS
+        gy2 = (f[2].imag - yv[2, j]) / _CS
+        G[k, 3 + j] = -(gy0 * lw + gy1 * lu + gy2 * lh)
+
+
+def _coefficients_loop(z, m, n, T, frame, a1, a2, data, zdata, A, G):
+    """The loop of :func:`coefficients` (see there); fills A (K, 6, 6) and G (K, 6)."""
+    yv = np.empty((3, 3))
+    for k in range(z.shape[1]):
+        _node(z[0, k], z[1, k], z[2, k], z[3, k], z[4, k], z[5, k], m[k], n[k], T[k], frame, a1[k], a2[k],
+              data, zdata, A, G, k, yv)
+
+
+def _solve_in_place(M, R, nrow, ncol):
+    """Gaussian elimination with partial pivoting: M (nrow x nrow) X = R (nrow x ncol), X into R."""
+    for p in range(nrow):
+        q = p
+        big = abs(M[p, p])
+        for r in range(p + 1, nrow):
+            if abs(M[r, p]) > big:
+                big = abs(M[r, p])
+                q = r
+        if q != p:
+            for c in range(nrow):
+                M[p, c], M[q, c] = M[q, c], M[p, c]
+            for c in range(ncol):
+                R[p, c], R[q, c] = R[q, c], R[p, c]
+        piv = M[p, p]
+        for r in range(p + 1, nrow):
+            f = M[r, p] / piv
+            if f != 0.0:
+                for c in range(p + 1, nrow):
+                    M[r, c] -= f * M[p, c]
+                for c in range(ncol):
+                    R[r, c] -= f * R[p, c]
+    for p in range(nrow - 1, -1, -1):
+        for c in range(ncol):
+            acc = R[p, c]
+            for r in range(p + 1, nrow):
+                acc -= M[p, r] * R[r, c]
+            R[p, c] = acc / M[p, p]
+
+
+def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s,
+                      ax_s, az_s, t0, lh, cu, cw, g, data, zdata, Y):
+    """The loop of :func:`collocation` (see there): Y (6, 4) = [Phi | z_p] at the end of the last step."""
+    s = a.shape[0]
+    N = h_k.shape[0]
+    n_arcs = t_start.shape[0]
+    A = np.empty((s, 6, 6))
+    G = np.empty((s, 6))
+    yv = np.empty((3, 3))
+    Lam = np.empty((s, 3, 4))  # lambda stage values (w, u, h) per column
+    M = np.empty((3 * s, 3 * s))
+    R = np.empty((3 * s, 4))
+    for r in range(6):
+        for c in range(4):
+            Y[r, c] = 0.0
+    Y[3, 0] = Y[4, 1] = Y[5, 2] = 1.0  # Phi(t, t) lambda columns: [0; I]; z_p(t) = 0
+    for kk in range(N):
+        h = h_k[kk]
+        for i in range(s):
+            k = kk * s + i
+            tj = tau[k]
+            ia = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
+            ia = min(max(ia, 0), n_arcs - 1)
+            m = m_start[ia] - flow[ia] * (tj - t_start[ia])
+            du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[ia], thrust[ia], flow[ia],
+                                                                                lh, cu, l0[ia], g, ax_s[ia], az_s[ia])
+            u = u_s[ia] + du  # Eqs. (4.41)-(4.43) from the arc-start state
+            w = w_s[ia] + dw
+            hh = h_s[ia] - w_s[ia] * (tj - t_start[ia]) + dh
+            lw = cw + lh * (tj - t0)  # Eq. (4.28)
+            n = data.engines_stage1 if tj < data.t_stage_s else data.engines_stage2
+            _node(w, u, hh, lw, cu, lh, m, n, n * data.thrust_vac_per_engine_lbf, frame, a1n[k], a2n[k],
+                  data, zdata, A, G, i, yv)
+        # Stage values Y_i = x_k + h sum_j a_ij (A_j Y_j + G_j) (G in column 3 only). The lambda rows of A
+        # are exactly (0 0 0 0 0 1; 0; 0) (Eqs. 4.26-4.28), so the lambda stages are explicit (lambda_h and
+        # lambda_u first, then lambda_w) and only the y stages need a solve: (I - h a x A_yy) Y = rhs.
+        for c in range(4):
+            wg = 1.0 if c == 3 else 0.0
+            for i in range(s):
+                su = 0.0
+                sh = 0.0
+                for j in range(s):
+                    su += a[i, j] * (wg * G[j, 4])
+                    sh += a[i, j] * (wg * G[j, 5])
+                Lam[i, 1, c] = Y[4, c] + h * su
+                Lam[i, 2, c] = Y[5, c] + h * sh
+            for i in range(s):
+                sw = 0.0
+                for j in range(s):
+                    sw += a[i, j] * (Lam[j, 2, c] + wg * G[j, 3])
+                Lam[i, 0, c] = Y[3, c] + h * sw
+            for i in range(s):
+                for r in range(3):
+                    acc = 0.0
+                    for j in range(s):
+                        t = wg * G[j, r]
+                        for q in range(3):
+                            t += A[j, r, 3 + q] * Lam[j, q, c]
+                        acc += a[i, j] * t
+                    R[3 * i + r, c] = Y[r, c] + h * acc
+        for i in range(s):
+            for r in range(3):
+                for j in range(s):
+                    for q in range(3):
+                        M[3 * i + r, 3 * j + q] = (1.0 if (i == j and r == q) else 0.0) - h * a[i, j] * A[j, r, q]
+        _solve_in_place(M, R, 3 * s, 4)
+        # x_{k+1} = x_k + h sum_i b_i (A_i Y_i + G_i).
+        for c in range(4):
+            wg = 1.0 if c == 3 else 0.0
+            for r in range(3):
+                acc = 0.0
+                for i in range(s):
+                    t = wg * G[i, r]
+                    for q in range(3):
+                        t += A[i, r, q] * R[3 * i + q, c] + A[i, r, 3 + q] * Lam[i, q, c]
+                    acc += b[i] * t
+                Y[r, c] += h * acc
+            aw = 0.0
+            au = 0.0
+            ah = 0.0
+            for i in range(s):
+                aw += b[i] * (Lam[i, 2, c] + wg * G[i, 3])
+                au += b[i] * (wg * G[i, 4])
+                ah += b[i] * (wg * G[i, 5])
+            Y[3, c] += h * aw
+            Y[4, c] += h * au
+            Y[5, c] += h * ah
+
+
+def _terminal_loop(zf, m, n, T, frame, b1, b2, data, zdata, out):
+    """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` at one point: out (11,) = f0 (3), g0 (3),
+    lambda0^T f0_y (3), lambda0^T df0/dm m (1, times 1/m: dH0/dm), H0 (1)."""
+    w, u, h, lw, lu, lh = zf[0], zf[1], zf[2], zf[3], zf[4], zf[5]
+    ax = az = aa = an = 0.0
+    if frame == 1:
+        ax, az = b1, b2
+    elif frame == 2:
+        aa, an = b1, b2
+    theta = _pitch(lw, lu, T, frame, b1, b2)
+    f0 = _cartesian_point(w, u, h, theta, m, n, zdata, ax, az, aa, an)
+    full = _cartesian_point(w, u, h, theta, m, n, data, 0.0, 0.0, 0.0, 0.0)
+    c = 1j * _CS
+    out[0], out[1], out[2] = f0[0], f0[1], f0[2]
+    out[3], out[4], out[5] = full[0] - f0[0], full[1] - f0[1], full[2] - f0[2]
+    for j in range(3):
+        f = _cartesian_point(w + (c if j == 0 else 0j), u + (c if j == 1 else 0j), h + (c if j == 2 else 0j),
+                             theta + 0j, m + 0j, n, zdata, ax, az, aa, an)
+        out[6 + j] = lw * (f[0].imag / _CS) + lu * (f[1].imag / _CS) + lh * (f[2].imag / _CS)
+    f = _cartesian_point(w + 0j, u + 0j, h + 0j, theta + 0j, m + c * m, n, zdata, ax, az, aa, an)
+    out[9] = lw * (f[0].imag / (_CS * m)) + lu * (f[1].imag / (_CS * m)) + lh * (f[2].imag / (_CS * m))
+    out[10] = lw * f0[0] + lu * f0[1] + lh * f0[2]
+
+
+# ----------------------------------------------------------------------
+# Compilation (lazy, memoised, cached on disk by content: kernels.py's helpers)
+
+def _cache_directory():
+    """kernels.cache_dir() / a key of this file's content (None: caching off)."""
+    base = kernels.cache_dir()
+    if base is None:
+        return None
+    key = hashlib.sha256(base.name.encode() + Path(__file__).read_bytes()).hexdigest()[:24]
+    return base / key
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled():
+    """The jitted loop (memoised; compiled on its first call). Registers the model's functions through
+    :func:`fmus.guidance.kernels._compiled` first."""
+    import numba
+    from numba.extending import register_jitable
+
+    kernels._compiled()  # registers model.*, perturbation._pulse_accelerations and the elementary overloads
+    opts = dict(error_model="numpy")
+    for fn in (_cartesian_point, _pitch, _node, _solve_in_place):
+        register_jitable(**opts)(fn)
+    directory = None
+    try:
+        directory = _cache_directory()
+    except OSError:
+        pass
+    loops = {}
+    for name, fn in (("coefficients", _coefficients_loop), ("collocation", _collocation_loop),
+                     ("terminal", _terminal_loop)):
+        loop = numba.njit(**opts)(fn)
+        if directory is not None:
+            cache = kernels._content_cache(loop.py_func, directory)
+            if cache is not None:
+                loop._cache = cache
+        loops[name] = loop
+    return loops
+
+
+def coefficients(z, m, n, T, frame: str, a1, a2, data):
+    """A(tau) (K, 6, 6) and G(tau) (K, 6) at K nodes, compiled.
+
+    Parameters
+    ----------
+    z : ndarray (6, K)
+        The zeroth-order path (w ft/s, u ft/s, h ft, lambda_w, lambda_u s/(ft/s), lambda_h s/ft) at the nodes.
+    m, n, T : ndarray (K,)
+        Mass slug, burning engines, vacuum thrust lbf at the nodes.
+    frame : str
+        ``"local"`` or ``"body"`` (the pulses' frame; ``a1 = a2 = 0`` means no pulses).
+    a1, a2 : ndarray (K,) or None
+        Pulse forces (A_x, A_z) or (A_A, A_N), lbf (None: no pulses).
+    data : VehicleData
+        The full problem (its vacuum, flat-Earth limit is the zeroth order).
+    """
+    K = z.shape[1]
+    if a1 is None:
+        fr, a1, a2 = kernels.FRAME_NONE, np.zeros(K), np.zeros(K)
+    else:
+        fr = kernels.FRAME_BODY if frame == "body" else kernels.FRAME_LOCAL
+    full, zeroth = kernels._data_tuples(data)
+    A = np.empty((K, 6, 6))
+    G = np.empty((K, 6))
+    _compiled()["coefficients"](np.ascontiguousarray(z, dtype=float), np.asarray(m, dtype=float), np.asarray(n, dtype=float),
+                np.asarray(T, dtype=float), fr, np.asarray(a1, dtype=float), np.asarray(a2, dtype=float), full, zeroth,
+                A, G)
+    return A, G
+
+
+def collocation(path, data, tau, h_k, a, b, pulses=None):
+    """[Phi | z_p] (6, 4) at t_f: chapter 8's linear problem (8.19)-(8.30) by Gauss-Legendre collocation, compiled.
+
+    The steps of :func:`fmus.guidance.chapter8_collocation.first_order_multipliers_ch8_collocation` (its
+    nodes ``tau`` (N s,), step-major, its step lengths ``h_k`` (N,) s and the tableau ``a`` (s, s), ``b``
+    (s,)): the zeroth-order path at the nodes from the closed-form arcs of ``path`` (as
+    :mod:`fmus.guidance.kernels`), A and G there (:func:`coefficients`), each step's stage system and the
+    chain of steps applied to the four columns (Phi's lambda columns and the particular solution).
+    """
+    tau = np.asarray(tau, dtype=float)
+    if pulses is None:
+        fr, a1, a2 = kernels.FRAME_NONE, np.zeros(tau.size), np.zeros(tau.size)
+    else:
+        fr = kernels.FRAME_BODY if pulses.frame == "body" else kernels.FRAME_LOCAL
+        a1, a2 = (np.asarray(x, dtype=float) for x in pulses.values(tau))
+    full, zeroth = kernels._data_tuples(data)
+    Y = np.empty((6, 4))
+    _compiled()["collocation"](tau, np.asarray(h_k, dtype=float), np.asarray(a, dtype=float),
+                               np.asarray(b, dtype=float), a1, a2, fr, path._t_start, path._m_start, path._thrust,
+                               path._flow, path._l0, path._u_s, path._w_s, path._h_s, path._ax, path._az,
+                               path.t0_s, path.lambda_h, path.c_u, path.c_w, path.g_s_ft_s2, full, zeroth, Y)
+    return Y
+
+
+def terminal_pieces(zf, m, n, T, frame: str, a1, a2, data):
+    """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` compiled: (f0, g0, lambda0^T f0_y, dH0/dm, H0).
+
+    ``zf`` (6,) the zeroth-order path at t_f, ``m`` slug, ``n`` engines, ``T`` lbf there; ``a1``, ``a2`` the
+    pulse forces (None: no pulses) in ``frame``. dH0/dm is per slug (the caller multiplies by dm/dt).
+    """
+    if a1 is None:
+        fr, a1, a2 = kernels.FRAME_NONE, 0.0, 0.0
+    else:
+        fr = kernels.FRAME_BODY if frame == "body" else kernels.FRAME_LOCAL
+    full, zeroth = kernels._data_tuples(data)
+    out = np.empty(11)
+    _compiled()["terminal"](np.asarray(zf, dtype=float), float(m), float(n), float(T), fr, float(a1), float(a2),
+                            full, zeroth, out)
+    return out[0:3], out[3:6], out[6:9], float(out[9]), float(out[10])
