@@ -123,7 +123,8 @@ def test_terminal_pieces(states, frame):
                                         sol.path.terminal()[0].h_ft)),
                    c.C_w + c.lambda_h * (c.t_f_s - c.t0_s), c.C_u, c.lambda_h])
     ref = cc._terminal_pieces(prob, zf)
-    got = cc._terminal_pieces_compiled(prob, zf)
+    out, mdot = cc._terminal_pieces_compiled(prob, zf)
+    got = (out[0:3], out[3:6], out[6:9], out[9] * mdot, out[10])
     for r, g in zip(ref, got):
         r, g = np.atleast_1d(r), np.atleast_1d(g)
         np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-12 * np.max(np.abs(r)))
@@ -182,3 +183,14 @@ def test_a_non_finite_kernel_result_falls_back_on_the_numpy_path(monkeypatch, st
     monkeypatch.setattr(k8, "collocation", lambda *a, **k: np.full((6, 4), np.nan))
     r = cc.first_order_multipliers_ch8_collocation(c, D, sol.path)
     assert r.status == "ok" and "(compiled)" not in r.message
+
+
+@needs_numba
+def test_path_u_equals_the_closed_form_states(states):
+    """The u > 0 check of chapter8_law (33 points of the path) by the kernel: the path's own states to 1e-12."""
+    from fmus.guidance import kernels_ch8 as k8
+
+    for sol in states.values():
+        for s, _ in (_problem(sol, "vacuum"), _problem(sol, "local")):
+            t = np.linspace(s.state.t0_s, s.t_f_s, 33)
+            np.testing.assert_allclose(k8.path_u(s.path, t), s.path.states(t).u_ft_s, rtol=1e-12, atol=0.0)

@@ -211,24 +211,24 @@ def first_order_multipliers_ch8_collocation(c: ZerothConstants, data: VehicleDat
                    c.C_u, c.lambda_h])
     if kernels.available():  # the compiled loop (optional, numba): the same steps, to round-off
         Y = kernels_ch8.collocation(path, data, tau, h_k, a, b, pulses)
-        pieces = _terminal_pieces_compiled(prob, zf)
-        if np.all(np.isfinite(Y)) and all(np.all(np.isfinite(p)) for p in pieces):
-            return _result(c, Y[:, :3], Y[:, 3], zf, *pieces, targets, s, N, t_wall, " (compiled)")
+        out, mdot = _terminal_pieces_compiled(prob, zf)
+        if np.isfinite(Y).all() and np.isfinite(out).all():
+            return _result(c, Y[:, :3], Y[:, 3], zf, out[0:3], out[3:6], out[6:9], float(out[9]) * mdot,
+                           float(out[10]), targets, s, N, t_wall, " (compiled)")
         # not finite: the numpy path decides what is wrong
     Phi, zp = _propagate(prob, path, c, tau, t_k, h_k, a, b)
     return _result(c, Phi, zp, zf, *_terminal_pieces(prob, zf), targets, s, N, t_wall, "")
 
 
 def _terminal_pieces_compiled(prob: _Problem, zf: np.ndarray):
-    """:func:`_terminal_pieces` by :func:`fmus.guidance.kernels_ch8.terminal_pieces`."""
+    """:func:`_terminal_pieces` by :func:`fmus.guidance.kernels_ch8.terminal_pieces`: its array (f0, g0,
+    lambda0^T f0_y, dH0/dm, H0) and dm/dt (slug/s) at t_f."""
     tau = prob.c.t_f_s
     n, T, frame, a1, a2, _ = prob.setup(tau)
     m = prob.mass(tau)
     pul = prob.pulses is not None
-    f0, g0, lam_f0y, dH_dm, H0f = kernels_ch8.terminal_pieces(zf, m, n, T, frame, a1 if pul else None,
-                                                              a2 if pul else None, prob.data)
-    mdot = -prob.data.mass_flow_slug_s(1 if n == prob.data.engines_stage1 else 2)
-    return f0, g0, lam_f0y, dH_dm * mdot, H0f
+    out = kernels_ch8.terminal_pieces(zf, m, n, T, frame, a1 if pul else None, a2 if pul else None, prob.data)
+    return out, -prob.data.mass_flow_slug_s(1 if n == prob.data.engines_stage1 else 2)
 
 
 def _propagate(prob: _Problem, path: ZerothOrderPath, c: ZerothConstants, tau, t_k, h_k, a, b):

@@ -44,6 +44,7 @@ from typing import Optional
 
 import numpy as np
 
+from fmus.guidance import kernels, kernels_ch8
 from fmus.guidance.bvp import BVPResult
 from fmus.guidance.chapter8 import Chapter8Result, constants_from_bvp, first_order_multipliers_ch8
 from fmus.guidance.chapter8_collocation import first_order_multipliers_ch8_collocation
@@ -155,7 +156,8 @@ def first_order_ch8_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional
     if not bvp.c_u < 0.0:
         return _failed(tf, f"chapter 8: lambda_u = C_u = {bvp.c_u!r} >= 0 (expected < 0: thrust with a "
                            "forward component)", time.perf_counter() - wall0), None
-    u = bvp.path.states(np.linspace(t0, tf, _PATH_CHECK_POINTS)).u_ft_s
+    t_check = np.linspace(t0, tf, _PATH_CHECK_POINTS)
+    u = kernels_ch8.path_u(bvp.path, t_check) if kernels.available() else bvp.path.states(t_check).u_ft_s
     if not np.all(np.asarray(u) > 0.0):
         return _failed(tf, "chapter 8: u <= 0 on the zeroth-order path (gamma = atan(-w/u) assumes u > 0)",
                        time.perf_counter() - wall0), None

@@ -39,17 +39,27 @@ _FD_THETA = 1e-4   # central difference for H_theta_theta, rad, as fmus.guidance
 # ----------------------------------------------------------------------
 # The kernel source (plain Python; compiled by numba in _compiled())
 
-def _cartesian_point(w, u, h, theta, m, n, data, ax, az, aa, an):
-    """(dw/dt, du/dt, dh/dt) at one point: :func:`fmus.guidance.chapter8.cartesian_rates` (floats or complex)."""
+def _wind(w, u):
+    """(V, gamma, sin gamma, cos gamma) of (w, u): the frame map of :func:`fmus.guidance.chapter8.cartesian_rates`."""
     V = np.sqrt(u * u + w * w)  # Eq. (4.16)
     g = np.arctan(-w / u)  # Eq. (4.17), u > 0
+    return V, g, np.sin(g), np.cos(g)
+
+
+def _rates(h, V, g, sg, cg, theta, m, n, data, ax, az, aa, an):
+    """(dw/dt, du/dt, dh/dt) from the wind-axes state: the rest of :func:`fmus.guidance.chapter8.cartesian_rates`."""
     alpha = theta - g
-    sg, cg = np.sin(g), np.cos(g)
     r = model.equations_of_motion(h, V, g, m, alpha, n, data)
     pV, pg = perturbation._pulse_accelerations(V, g, m, alpha, ax, az, aa, an)  # Eqs. (6.2), (6.21)
     Vd = r[1] + pV
     gd = r[2] + pg
     return -Vd * sg - V * gd * cg, Vd * cg - V * gd * sg, r[0]  # Eq. (4.11) differentiated
+
+
+def _cartesian_point(w, u, h, theta, m, n, data, ax, az, aa, an):
+    """(dw/dt, du/dt, dh/dt) at one point: :func:`fmus.guidance.chapter8.cartesian_rates` (floats or complex)."""
+    V, g, sg, cg = _wind(w, u)
+    return _rates(h, V, g, sg, cg, theta, m, n, data, ax, az, aa, an)
 
 
 def _pitch(lw, lu, T, frame, a1, a2):
@@ -60,9 +70,9 @@ def _pitch(lw, lu, T, frame, a1, a2):
     return theta
 
 
-def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k, yv):
+def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k):
     """A(tau) into A[k] (6, 6) and G(tau) into G[k] (6,) at one node: the numpy path's
-    :func:`fmus.guidance.chapter8_collocation._coefficients` for one point (``yv``: 3 x 3 scratch)."""
+    :func:`fmus.guidance.chapter8_collocation._coefficients` for one point."""
     c = 1j * _CS
     ax = az = aa = an = 0.0
     if frame == 1:
@@ -70,19 +80,27 @@ def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k, 
     elif frame == 2:
         aa, an = b1, b2
     theta = _pitch(lw, lu, Tk, frame, b1, b2)
-    # A: columns w, u, h (complex y, real pitch), lambda_w, lambda_u (complex pitch); lambda_h exact.
-    # yv: imag of the vacuum rates at y + i h e_j, by direction j (also g_y's vacuum part)
+    # The frame map is evaluated once per distinct (w, u): the vacuum and full rates at the same point share it.
+    V, g, sg, cg = _wind(w, u)
+    # A: columns w, u, h (complex y, real pitch; the same points give g_y with the full rates),
+    # lambda_w, lambda_u (complex pitch); lambda_h exact.
     for j in range(3):
         wc = w + (c if j == 0 else 0j)
         uc = u + (c if j == 1 else 0j)
         hc = h + (c if j == 2 else 0j)
-        f = _cartesian_point(wc, uc, hc, theta + 0j, mk, nk, zdata, ax, az, aa, an)
-        for i in range(3):
-            yv[i, j] = f[i].imag
-            A[k, i, j] = f[i].imag / _CS
+        Vc, gc, sgc, cgc = _wind(wc, uc)
+        f = _rates(hc, Vc, gc, sgc, cgc, theta + 0j, mk, nk, zdata, ax, az, aa, an)
+        A[k, 0, j] = f[0].imag / _CS
+        A[k, 1, j] = f[1].imag / _CS
+        A[k, 2, j] = f[2].imag / _CS
+        ff = _rates(hc, Vc, gc, sgc, cgc, theta + 0j, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
+        gy0 = (ff[0].imag - f[0].imag) / _CS  # g = f_full - f_zeroth (- pulses), Eq. (8.30)
+        gy1 = (ff[1].imag - f[1].imag) / _CS
+        gy2 = (ff[2].imag - f[2].imag) / _CS
+        G[k, 3 + j] = -(gy0 * lw + gy1 * lu + gy2 * lh)  # -g_y^T lambda0
     for j in range(2):
         th = _pitch(lw + (c if j == 0 else 0j), lu + (c if j == 1 else 0j), Tk, frame, b1, b2)
-        f = _cartesian_point(w, u, h, th, mk, nk, zdata, ax, az, aa, an)
+        f = _rates(h, V, g, sg, cg, th, mk, nk, zdata, ax, az, aa, an)
         A[k, 0, 3 + j] = f[0].imag / _CS
         A[k, 1, 3 + j] = f[1].imag / _CS
         A[k, 2, 3 + j] = f[2].imag / _CS
@@ -93,15 +111,15 @@ def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k, 
                 A[k, i, j] = 0.0
     A[k, 3, 5] = 1.0  # Eqs. (4.26)-(4.28): lambda_w' = lambda_h
     # G = [g + f_theta theta_eps; -g_y^T lambda0] (Eq. 8.30 with f_uy = 0).
-    full0 = _cartesian_point(w, u, h, theta, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
-    vac0 = _cartesian_point(w, u, h, theta, mk, nk, zdata, ax, az, aa, an)
-    vth = _cartesian_point(w, u, h, theta + c, mk, nk, zdata, ax, az, aa, an)
-    fp = _cartesian_point(w, u, h, theta + _FD_THETA + c, mk, nk, zdata, ax, az, aa, an)
-    fm = _cartesian_point(w, u, h, theta - _FD_THETA + c, mk, nk, zdata, ax, az, aa, an)
+    full0 = _rates(h, V, g, sg, cg, theta, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
+    vac0 = _rates(h, V, g, sg, cg, theta, mk, nk, zdata, ax, az, aa, an)
+    vth = _rates(h, V, g, sg, cg, theta + c, mk, nk, zdata, ax, az, aa, an)
+    fp = _rates(h, V, g, sg, cg, theta + _FD_THETA + c, mk, nk, zdata, ax, az, aa, an)
+    fm = _rates(h, V, g, sg, cg, theta - _FD_THETA + c, mk, nk, zdata, ax, az, aa, an)
     h_p = lw * (fp[0].imag / _CS) + lu * (fp[1].imag / _CS) + lh * (fp[2].imag / _CS)
     h_m = lw * (fm[0].imag / _CS) + lu * (fm[1].imag / _CS) + lh * (fm[2].imag / _CS)
     h_thth = (h_p - h_m) / (2 * _FD_THETA)
-    fth = _cartesian_point(w, u, h, theta + c, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
+    fth = _rates(h, V, g, sg, cg, theta + c, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
     g_th0 = (fth[0].imag - vth[0].imag) / _CS
     g_th1 = (fth[1].imag - vth[1].imag) / _CS
     g_th2 = (fth[2].imag - vth[2].imag) / _CS
@@ -109,23 +127,13 @@ def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k, 
     G[k, 0] = (full0[0] - vac0[0]) + (vth[0].imag / _CS) * theta_eps
     G[k, 1] = (full0[1] - vac0[1]) + (vth[1].imag / _CS) * theta_eps
     G[k, 2] = (full0[2] - vac0[2]) + (vth[2].imag / _CS) * theta_eps
-    for j in range(3):
-        wc = w + (c if j == 0 else 0j)
-        uc = u + (c if j == 1 else 0j)
-        hc = h + (c if j == 2 else 0j)
-        f = _cartesian_point(wc, uc, hc, theta + 0j, mk, nk, data, 0.0, 0.0, 0.0, 0.0)
-        gy0 = (f[0].imag - yv[0, j]) / _CS
-        gy1 = (f[1].imag - yv[1, j]) / _CS
-        gy2 = (f[2].imag - yv[2, j]) / _CS
-        G[k, 3 + j] = -(gy0 * lw + gy1 * lu + gy2 * lh)
 
 
 def _coefficients_loop(z, m, n, T, frame, a1, a2, data, zdata, A, G):
     """The loop of :func:`coefficients` (see there); fills A (K, 6, 6) and G (K, 6)."""
-    yv = np.empty((3, 3))
     for k in range(z.shape[1]):
         _node(z[0, k], z[1, k], z[2, k], z[3, k], z[4, k], z[5, k], m[k], n[k], T[k], frame, a1[k], a2[k],
-              data, zdata, A, G, k, yv)
+              data, zdata, A, G, k)
 
 
 def _solve_in_place(M, R, nrow, ncol):
@@ -166,7 +174,6 @@ def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust,
     n_arcs = t_start.shape[0]
     A = np.empty((s, 6, 6))
     G = np.empty((s, 6))
-    yv = np.empty((3, 3))
     Lam = np.empty((s, 3, 4))  # lambda stage values (w, u, h) per column
     M = np.empty((3 * s, 3 * s))
     R = np.empty((3 * s, 4))
@@ -190,7 +197,7 @@ def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust,
             lw = cw + lh * (tj - t0)  # Eq. (4.28)
             n = data.engines_stage1 if tj < data.t_stage_s else data.engines_stage2
             _node(w, u, hh, lw, cu, lh, m, n, n * data.thrust_vac_per_engine_lbf, frame, a1n[k], a2n[k],
-                  data, zdata, A, G, i, yv)
+                  data, zdata, A, G, i)
         # Stage values Y_i = x_k + h sum_j a_ij (A_j Y_j + G_j) (G in column 3 only). The lambda rows of A
         # are exactly (0 0 0 0 0 1; 0; 0) (Eqs. 4.26-4.28), so the lambda stages are explicit (lambda_h and
         # lambda_u first, then lambda_w) and only the y stages need a solve: (I - h a x A_yy) Y = rhs.
@@ -247,6 +254,19 @@ def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust,
             Y[5, c] += h * ah
 
 
+def _path_u_loop(t, t_start, m_start, thrust, flow, l0, u_s, ax_s, az_s, lh, cu, g, out):
+    """u (ft/s) of the zeroth-order path at the times t (the closed-form arcs, as :mod:`fmus.guidance.kernels`)."""
+    n_arcs = t_start.shape[0]
+    for k in range(t.shape[0]):
+        tj = t[k]
+        ia = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
+        ia = min(max(ia, 0), n_arcs - 1)
+        m = m_start[ia] - flow[ia] * (tj - t_start[ia])
+        du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[ia], thrust[ia], flow[ia],
+                                                                            lh, cu, l0[ia], g, ax_s[ia], az_s[ia])
+        out[k] = u_s[ia] + du  # Eq. (4.41) from the arc-start state
+
+
 def _terminal_loop(zf, m, n, T, frame, b1, b2, data, zdata, out):
     """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` at one point: out (11,) = f0 (3), g0 (3),
     lambda0^T f0_y (3), lambda0^T df0/dm m (1, times 1/m: dH0/dm), H0 (1)."""
@@ -292,7 +312,7 @@ def _compiled():
 
     kernels._compiled()  # registers model.*, perturbation._pulse_accelerations and the elementary overloads
     opts = dict(error_model="numpy")
-    for fn in (_cartesian_point, _pitch, _node, _solve_in_place):
+    for fn in (_wind, _rates, _cartesian_point, _pitch, _node, _solve_in_place):
         register_jitable(**opts)(fn)
     directory = None
     try:
@@ -301,7 +321,7 @@ def _compiled():
         pass
     loops = {}
     for name, fn in (("coefficients", _coefficients_loop), ("collocation", _collocation_loop),
-                     ("terminal", _terminal_loop)):
+                     ("terminal", _terminal_loop), ("path_u", _path_u_loop)):
         loop = numba.njit(**opts)(fn)
         if directory is not None:
             cache = kernels._content_cache(loop.py_func, directory)
@@ -366,10 +386,11 @@ def collocation(path, data, tau, h_k, a, b, pulses=None):
 
 
 def terminal_pieces(zf, m, n, T, frame: str, a1, a2, data):
-    """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` compiled: (f0, g0, lambda0^T f0_y, dH0/dm, H0).
+    """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` compiled: one array (11,) of f0 (3), g0 (3),
+    lambda0^T f0_y (3), dH0/dm (1, per slug: the caller multiplies by dm/dt) and H0 (1).
 
     ``zf`` (6,) the zeroth-order path at t_f, ``m`` slug, ``n`` engines, ``T`` lbf there; ``a1``, ``a2`` the
-    pulse forces (None: no pulses) in ``frame``. dH0/dm is per slug (the caller multiplies by dm/dt).
+    pulse forces (None: no pulses) in ``frame``.
     """
     if a1 is None:
         fr, a1, a2 = kernels.FRAME_NONE, 0.0, 0.0
@@ -379,4 +400,13 @@ def terminal_pieces(zf, m, n, T, frame: str, a1, a2, data):
     out = np.empty(11)
     _compiled()["terminal"](np.asarray(zf, dtype=float), float(m), float(n), float(T), fr, float(a1), float(a2),
                             full, zeroth, out)
-    return out[0:3], out[3:6], out[6:9], float(out[9]), float(out[10])
+    return out
+
+
+def path_u(path, t):
+    """u (ft/s) of the zeroth-order path ``path`` at the times ``t`` (s): ``path.states(t).u_ft_s`` compiled."""
+    t = np.asarray(t, dtype=float)
+    out = np.empty(t.size)
+    _compiled()["path_u"](t, path._t_start, path._m_start, path._thrust, path._flow, path._l0, path._u_s, path._ax,
+                          path._az, path.lambda_h, path.c_u, path.g_s_ft_s2, out)
+    return out
