@@ -14,7 +14,13 @@ differently, for the closed-loop orders ``first_ch8`` and ``first_pulse_ch8``:
   exactly as chapter 8's right-hand side does node by node);
 * each step's propagator comes from the s-stage Gauss-Legendre collocation method
   (order 2s, A-stable), all steps solved at once (one batched linear solve), and the
-  steps are chained: Phi_{k+1} = P_k Phi_k, z_p,k+1 = P_k z_p,k + q_k.
+  steps are chained: Phi_{k+1} = P_k Phi_k, z_p,k+1 = P_k z_p,k + q_k. The lambda rows of A
+  are exactly (0 0 0 0 0 1; 0; 0) (Eqs. 4.26-4.28), so the lambda stage values are explicit
+  and only the y stages are solved (a 3s x 3s system per step, better conditioned than the
+  full 6s x 6s one, which lost ~1e-11 relative).
+* with numba installed (the ``[fast]`` extra) and ``ALS_GUIDANCE_JIT`` not ``0``, all of it
+  runs as one compiled loop (:mod:`fmus.guidance.kernels_ch8`: the same steps, equal to this
+  numpy path to round-off, tests/test_kernels_ch8.py); a non-finite result falls back on numpy.
 
 Steps are uniform within each piece between staging and pulse edges (where A and G jump).
 With the defaults (5 stages, steps of at most :data:`DEFAULT_MAX_STEP_S`) the multipliers
