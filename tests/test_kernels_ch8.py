@@ -194,3 +194,15 @@ def test_path_u_equals_the_closed_form_states(states):
         for s, _ in (_problem(sol, "vacuum"), _problem(sol, "local")):
             t = np.linspace(s.state.t0_s, s.t_f_s, 33)
             np.testing.assert_allclose(k8.path_u(s.path, t), s.path.states(t).u_ft_s, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("frame", ["vacuum", "local"])
+def test_lambda_rows_of_the_numpy_coefficients_are_exact(states, frame):
+    """The block stage solve of both paths takes A's lambda rows as exactly (0 0 0 0 0 1; 0; 0) (Eqs. 4.26-4.28):
+    the complex-step A of the numpy pass has exactly these (no numba needed)."""
+    sol, sched = _problem(states["near_staging"], frame)
+    prob, tau, z = _nodes(sol, sched)
+    A, _ = cc._coefficients(prob, tau, z)
+    exact = np.zeros((3, 6))
+    exact[0, 5] = 1.0
+    assert np.array_equal(A[:, 3:, :], np.broadcast_to(exact, (tau.size, 3, 6)))
