@@ -27,6 +27,13 @@ def _fmus(request, version):
     return request.getfixturevalue("built_fmus" if version == "2.0" else "built_fmus3")
 
 
+def _openloop_cache(request) -> str:
+    """The session's open-loop cache folder (tests/test_shooting.py, test_direct.py, conftest ``unconstrained``:
+    the OpenLoop FMU finds the default case's optimum there instead of solving it again; a case it solves
+    is stored for the next test)."""
+    return str(request.getfixturevalue("tmp_path_factory").getbasetemp() / "openloop_cache")
+
+
 def _all_values(comp):
     """Every variable of the instance by name (the whole FMI-visible state), but the guidance's
     ``update_time_s`` (the wall time of its latest solve: it differs between any two solves)."""
@@ -52,6 +59,8 @@ def test_a_reset_instance_holds_exactly_the_values_of_a_just_instantiated_one(re
 
     from orchestrator.master.instance import FmuComponent
 
+    if model == "OpenLoop":  # the session's open-loop cache: the FMI 3.0 case loads the FMI 2.0 case's solve
+        params = dict(params, cache_dir=_openloop_cache(request))
     fmu = _fmus(request, version)[model]
     md = read_model_description(str(fmu))
     sink: dict = {}
@@ -96,6 +105,10 @@ def _rows(path):
 def test_a_flight_on_reset_instances_equals_one_on_fresh_instances(request, tmp_path, version, ssd,
                                                                    first_overrides, overrides):
     fmu_dir = Path(_fmus(request, version)["Vehicle"]).parent
+    if ssd == "open_loop.ssd":  # the optimum through the session's cache (solved once, not in each flight)
+        cache = {"openloop": {"cache_dir": _openloop_cache(request)}}
+        first_overrides = {**first_overrides, **cache}
+        overrides = {**overrides, **cache}
     pool = WorkerPool()
     try:
         entry = pool.get(SSP_DIR / ssd, [fmu_dir])
