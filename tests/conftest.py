@@ -10,6 +10,8 @@ built_fmus (session)
     does not stop the others: ``built_fmus.errors`` maps its script to the
     error, and ``built_fmus["X"]`` for a failed or missing FMU fails the test
     with that error.
+packed_scenarios (session)
+    ``(packed, skipped)`` of ``orchestrator.ssp.pack_all`` into the ``built_fmus`` folder, once.
 fmu_instance
     A factory ``fmu_instance(path, name="instance") -> FmuInstance`` whose
     instances are freed at the end of the test.
@@ -99,6 +101,14 @@ def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> BuiltFMUs:
             continue
         fmus[fmu.stem] = fmu
     return BuiltFMUs(fmus, errors)
+
+
+@pytest.fixture(scope="session")
+def packed_scenarios(built_fmus: BuiltFMUs) -> tuple[list[Path], list[str]]:
+    """``ssp.pack_all`` of the session's FMU folder, once: (the .ssp archives beside the FMUs, what was skipped)."""
+    from orchestrator import ssp
+
+    return ssp.pack_all(built_fmus["Vehicle"].parent)
 
 
 # ----------------------------------------------------------------------

@@ -21,10 +21,7 @@ T_BRANCH_S = 200.0
 
 
 @pytest.fixture(scope="module")
-def scenario(built_fmus, tmp_path_factory):
-    from orchestrator import ssp
-
-    ssp.pack_all(built_fmus["Vehicle"].parent)
+def scenario(built_fmus, packed_scenarios, tmp_path_factory):
     work = tmp_path_factory.mktemp("branch_work")
     sc = master.load_scenario(built_fmus["Vehicle"].parent / "closed_loop.ssp", work)
     return sc, replace(sc.settings, steps_stage1=STEPS, steps_stage2=STEPS)

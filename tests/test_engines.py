@@ -34,11 +34,9 @@ def _require(module: str):
 
 
 @pytest.fixture(scope="module")
-def closed_loop_ssp(built_fmus):
-    """build/closed_loop.ssp packed with this session's FMUs."""
-    from orchestrator import ssp
-
-    packed, skipped = ssp.pack_all(built_fmus["Vehicle"].parent)
+def closed_loop_ssp(built_fmus, packed_scenarios):
+    """build/closed_loop.ssp packed with this session's FMUs (conftest packed_scenarios)."""
+    packed, skipped = packed_scenarios
     path = built_fmus["Vehicle"].parent / "closed_loop.ssp"
     assert path in packed, skipped
     return path
