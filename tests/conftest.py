@@ -451,3 +451,21 @@ def closed_loop_flights() -> Flights:
     """The in-process closed loops of the guidance orders, each flown once per session (tests/test_first_order.py,
     tests/test_chapter8_law.py: the same flights of ``first`` and ``first_pulse``)."""
     return Flights()
+
+
+@pytest.fixture(scope="session")
+def due_east_zeroth_3d():
+    """The in-process 3-D closed loop (fmus.guidance.simulate_3d.fly_3d, 400 steps per stage) of the zeroth-order
+    law from 28.5 deg N, 80.6 deg W due east into i = 28.5 deg over the rotating Earth (ssp/closed_loop_3d.ssd's
+    case), flown once per session (tests/test_law_3d.py, tests/test_guidance_fmu3d.py)."""
+    from fmus.guidance.bvp_3d import Targets3D
+    from fmus.guidance.law_3d import GuidanceLaw3D
+    from fmus.guidance.simulate_3d import fly_3d
+    from fmus.vehicle import integrate3d, model3d
+    from fmus.vehicle.model import VehicleData
+
+    d, w = VehicleData(), model3d.EARTH_RATE_RAD_S
+    law = GuidanceLaw3D("zeroth", Targets3D(inclination_rad=math.radians(28.5)), d, w)
+    start = integrate3d.initial_state(35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0,
+                                      math.radians(58.0), math.radians(90.0), 3021107.44 / d.g_s_ft_s2, d)
+    return fly_3d(law, start, d, w)

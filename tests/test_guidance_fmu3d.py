@@ -3,20 +3,13 @@ their 3-D options), against the same closed loop run in-process (fmus.guidance.s
 in-flight retargeting of the inclination by a scenario event."""
 import json
 import re
-import math
 from pathlib import Path
 
 import pytest
 
-from fmus.guidance.bvp_3d import Targets3D
-from fmus.guidance.law_3d import GuidanceLaw3D
-from fmus.guidance.simulate_3d import fly_3d
-from fmus.vehicle import integrate3d, model3d
-from fmus.vehicle.model import VehicleData
 from orchestrator import master, ssp
 
 REPO = Path(__file__).resolve().parents[1]
-W = model3d.EARTH_RATE_RAD_S
 
 
 def _run(built_fmus, tmp_path, ssd: Path):
@@ -24,14 +17,12 @@ def _run(built_fmus, tmp_path, ssd: Path):
     return master.run_gauss_seidel(structure, mds, tmp_path / "out", plot=False)
 
 
-def test_closed_loop_3d_scenario_equals_the_in_process_loop(built_fmus, tmp_path):
+def test_closed_loop_3d_scenario_equals_the_in_process_loop(built_fmus, tmp_path, due_east_zeroth_3d):
+    """Reference: fly_3d of GuidanceLaw3D("zeroth", Targets3D(inclination 28.5 deg)) from 28.5 deg N, 80.6 deg W,
+    heading 90 deg (conftest's due_east_zeroth_3d, flown once per session)."""
     r = _run(built_fmus, tmp_path, REPO / "ssp" / "closed_loop_3d.ssd")
     assert r.status == "ok", r.message
-    d = VehicleData()
-    law = GuidanceLaw3D("zeroth", Targets3D(inclination_rad=math.radians(28.5)), d, W)
-    st = integrate3d.initial_state(35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0, math.radians(58.0),
-                                   math.radians(90.0), 3021107.44 / d.g_s_ft_s2, d)
-    ref = fly_3d(law, st, d, W)
+    ref = due_east_zeroth_3d
     assert r.final_time_s == pytest.approx(ref.t_f_s, abs=1e-6)
     assert r.final_weight_lb == pytest.approx(ref.weight_f_lb, abs=1e-3)
     s = json.loads((tmp_path / "out" / "summary.json").read_text())

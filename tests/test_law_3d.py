@@ -48,11 +48,11 @@ def test_planar_first_orders_command_the_2d_alpha(order):
         assert three.t_f_pred_s == pytest.approx(two.t_f_pred_s, abs=1e-8)
 
 
-def test_due_east_from_28_5_deg_reaches_the_plane_over_the_rotating_earth():
+def test_due_east_from_28_5_deg_reaches_the_plane_over_the_rotating_earth(due_east_zeroth_3d):
     """Zeroth order, 28.5 deg N due east to i = 28.5 deg over the rotating Earth: inclination within 1e-5 deg,
-    inertial speed exact (cut-off), more payload than the non-rotating equatorial flight (322,720 lb)."""
-    law = GuidanceLaw3D("zeroth", Targets3D(inclination_rad=math.radians(28.5)), D, W)
-    r = fly_3d(law, _start(28.5), D, W)
+    inertial speed exact (cut-off), more payload than the non-rotating equatorial flight (322,720 lb).
+    The flight: conftest's due_east_zeroth_3d (this law from _start(28.5), also test_guidance_fmu3d's reference)."""
+    r = due_east_zeroth_3d
     assert r.status == "ok" and r.guidance_status_counts.get("fallback", 0) == 0
     assert abs(r.errors["inclination_err_deg"]) < 1e-5
     assert abs(r.errors["V_err_ft_s"]) < 1e-6
