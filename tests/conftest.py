@@ -476,3 +476,26 @@ def due_east_zeroth_3d():
     start = integrate3d.initial_state(35.0, 9406.0, math.radians(28.5), math.radians(-80.6), 660.0,
                                       math.radians(58.0), math.radians(90.0), 3021107.44 / d.g_s_ft_s2, d)
     return fly_3d(law, start, d, w)
+
+
+@pytest.fixture(scope="session")
+def vacuum_bvp_states():
+    """Vacuum zeroth-order BVP solutions from the chapter-7 state at 35 s (``"stage1"``) and from the states
+    its path reaches at 150 s (``"near_staging"``, 3.5 s before staging) and 250 s (``"stage2"``): the
+    states at which the compiled kernels are checked against the numpy paths (test_kernels*.py)."""
+    from fmus.guidance import bvp
+    from fmus.vehicle.model import VehicleData
+
+    d, targets = VehicleData(), bvp.Targets()
+    first = bvp.solve(bvp.BVPState(t0_s=35.0, h0_ft=9406.0, V0_ft_s=660.0, gamma0_rad=math.radians(58.0),
+                                   m0_slug=3021107.44 / d.g_s_ft_s2), targets, d)
+    assert first.converged, first.message
+    out = {"stage1": first}
+    for name, t in (("near_staging", 150.0), ("stage2", 250.0)):
+        s = first.evaluate(np.array([t]))
+        r = bvp.solve(bvp.BVPState(t0_s=t, h0_ft=float(s.h_ft[0]), V0_ft_s=float(s.V_ft_s[0]),
+                                   gamma0_rad=float(s.gamma_rad[0]), m0_slug=float(s.m_slug[0])),
+                      targets, d, guess=first)
+        assert r.converged, r.message
+        out[name] = r
+    return out

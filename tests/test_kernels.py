@@ -10,7 +10,6 @@ Table 7.1's first_pulse row to the printed digits, as the numpy path does. Skipp
 """
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import sys
@@ -32,26 +31,14 @@ _NUMBA_AT_IMPORT = "numba" in sys.modules
 REPO = Path(__file__).resolve().parent.parent
 D = VehicleData()
 TARGETS = bvp.Targets()
-X0 = dict(t0_s=35.0, h0_ft=9406.0, V0_ft_s=660.0, gamma0_rad=math.radians(58.0), m0_slug=3021107.44 / 32.174)
 
 needs_numba = pytest.mark.skipif(not kernels._numba_installed(), reason="numba (the [fast] extra) not installed")
 
 
 @pytest.fixture(scope="module")
-def states():
-    """BVP states at 35 s (stage 1), 150 s (3.5 s before staging) and 250 s (stage 2) on the vacuum
-    path from 35 s."""
-    first = bvp.solve(bvp.BVPState(**X0), TARGETS, D)
-    assert first.converged, first.message
-    out = {"stage1": first}
-    for name, t in (("near_staging", 150.0), ("stage2", 250.0)):
-        s = first.evaluate(np.array([t]))
-        r = bvp.solve(bvp.BVPState(t0_s=t, h0_ft=float(s.h_ft[0]), V0_ft_s=float(s.V_ft_s[0]),
-                                   gamma0_rad=float(s.gamma_rad[0]), m0_slug=float(s.m_slug[0])),
-                      TARGETS, D, guess=first)
-        assert r.converged, r.message
-        out[name] = r
-    return out
+def states(vacuum_bvp_states):
+    """The conftest's vacuum BVP solutions at 35 s, 150 s and 250 s (stage 1, just before staging, stage 2)."""
+    return vacuum_bvp_states
 
 
 def _problem(sol, frame, data=D):

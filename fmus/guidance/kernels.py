@@ -89,6 +89,17 @@ def call(fn, *args):
 # ----------------------------------------------------------------------
 # The kernel source (plain Python; compiled by numba in _compiled())
 
+def pulse_forces(frame, a1, a2):
+    """(A_x, A_z, A_A, A_N), lbf, of pulses ``a1``, ``a2`` given in ``frame``: FRAME_LOCAL (A_x, A_z),
+    FRAME_BODY (A_A, A_N) or FRAME_NONE (all zero); the other frame's components are 0."""
+    ax = az = aa = an = 0.0
+    if frame == 1:
+        ax, az = a1, a2
+    elif frame == 2:
+        aa, an = a1, a2
+    return ax, az, aa, an
+
+
 def _integrand_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata):
     """F = lambda0^T eps g at one node: :func:`fmus.guidance.first_order._integrand` for one point.
 
@@ -102,11 +113,8 @@ def _integrand_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata):
     lam_V = lu * cg - lw * sg  # Eq. (4.12)
     lam_g = -V * (lu * sg + lw * cg)  # Eq. (4.13)
     theta = np.arctan(-lw / lu)  # Eq. (4.25)
-    ax = az = aa = an = 0.0
-    if frame == 1:
-        ax, az = a1, a2
-    elif frame == 2:
-        aa, an = a1, a2
+    ax, az, aa, an = pulse_forces(frame, a1, a2)
+    if frame == 2:
         T = n * data.thrust_vac_per_engine_lbf
         theta = theta - np.arctan(an / (T + aa))  # Eq. (6.16)
     alpha = theta - gamma
@@ -300,7 +308,7 @@ def _compiled():
     for fn in (model.density_slug_ft3, model.pressure_lbf_ft2, model.speed_of_sound_ft_s, model.gravity_ft_s2,
                model.thrust_lbf, model.aero_coefficients, model.dynamic_pressure_lbf_ft2, model.aero_forces_lbf,
                model.equations_of_motion, perturbation._pulse_accelerations, zeroth_order._log_n_scalar,
-               zeroth_order._arc_increment_scalar, _integrand_point):
+               zeroth_order._arc_increment_scalar, pulse_forces, _integrand_point):
         register_jitable(**opts)(fn)
     directory = None
     try:

@@ -83,11 +83,7 @@ def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k):
     """A(tau) into A[k] (6, 6) and G(tau) into G[k] (6,) at one node: the numpy path's
     :func:`fmus.guidance.chapter8_collocation._coefficients` for one point."""
     c = 1j * _CS
-    ax = az = aa = an = 0.0
-    if frame == 1:
-        ax, az = b1, b2
-    elif frame == 2:
-        aa, an = b1, b2
+    ax, az, aa, an = kernels.pulse_forces(frame, b1, b2)
     theta = _pitch(lw, lu, Tk, frame, b1, b2)
     # The frame map is evaluated once per distinct (w, u): the vacuum and full rates at the same point share it.
     V, g, sg, cg = _wind(w, u)
@@ -280,11 +276,7 @@ def _terminal_loop(zf, m, n, T, frame, b1, b2, data, zdata, out):
     """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` at one point: out (11,) = f0 (3), g0 (3),
     lambda0^T f0_y (3), lambda0^T df0/dm m (1, times 1/m: dH0/dm), H0 (1)."""
     w, u, h, lw, lu, lh = zf[0], zf[1], zf[2], zf[3], zf[4], zf[5]
-    ax = az = aa = an = 0.0
-    if frame == 1:
-        ax, az = b1, b2
-    elif frame == 2:
-        aa, an = b1, b2
+    ax, az, aa, an = kernels.pulse_forces(frame, b1, b2)
     theta = _pitch(lw, lu, T, frame, b1, b2)
     f0 = _cartesian_point(w, u, h, theta, m, n, zdata, ax, az, aa, an)
     full = _cartesian_point(w, u, h, theta, m, n, data, 0.0, 0.0, 0.0, 0.0)
