@@ -217,3 +217,13 @@ def test_a_failing_kernel_falls_back_to_numpy_with_a_warning(monkeypatch, states
     monkeypatch.setattr(kernels, "available", lambda: False)
     ref = fo.first_order_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, dp)
     assert got.P1_s == ref.P1_s and np.array_equal(got.P1x, ref.P1x) and got.message == ref.message
+
+
+def test_vehicle_data_reaches_the_compiled_loops_as_plain_tuples():
+    """The loops get VehicleData as plain tuples of floats, ints and bools (kernels._data_tuples) and make the
+    namedtuple inside: numba's C-level argument typing cannot tell two namedtuple classes of one name apart
+    (the source tree's and an FMU's copy of this module in one process), a plain tuple it types exactly."""
+    full, zeroth = kernels._data_tuples(D)
+    for t, data in ((full, D), (zeroth, D.vacuum_flat_earth())):
+        assert type(t) is tuple and kernels.VehicleDataTuple(*t) == kernels.data_tuple(data)
+        assert {type(v) for v in t} <= {float, int, bool}

@@ -126,7 +126,8 @@ def _integrand_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata):
 
 def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
                       pu_s, pw_s, ph_s, t0, lh, cu, cw, g, dx0, dp, frame, a1, a2, data, zdata):
-    """The loop of :func:`first_order_sums` (see there)."""
+    """The loop of :func:`first_order_sums` (see there); ``data``, ``zdata`` plain tuples (:func:`_data_tuples`)."""
+    data, zdata = VehicleDataTuple(*data), VehicleDataTuple(*zdata)
     n_arcs = t_start.shape[0]
     P1 = 0.0
     I0 = 0.0
@@ -187,7 +188,9 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
 
 def _average_sums(t, wq, n_per, edges, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
                   t0, lh, cu, cw, g, frame, data):
-    """The loop of :func:`average_pulses_along` (see there): the time averages (6.6) per interval."""
+    """The loop of :func:`average_pulses_along` (see there): the time averages (6.6) per interval; ``data`` a
+    plain tuple (:func:`_data_tuples`)."""
+    data = VehicleDataTuple(*data)
     n_arcs = t_start.shape[0]
     n_int = edges.shape[0] - 1
     a1 = np.zeros(n_int)
@@ -343,8 +346,15 @@ def data_tuple(data):
 
 @functools.lru_cache(maxsize=16)
 def _data_tuples(data):
-    """:func:`data_tuple` of ``data`` and of its vacuum, flat-Earth limit (memoised: VehicleData is frozen)."""
-    return data_tuple(data), data_tuple(data.vacuum_flat_earth())
+    """:func:`data_tuple` of ``data`` and of its vacuum, flat-Earth limit as plain tuples (memoised: VehicleData is
+    frozen); the compiled loops make the namedtuples again inside.
+
+    Plain tuples, because numba's fast argument typing (in C, by a fingerprint of the value) does not tell two
+    namedtuple classes of the same name and fields apart: a second copy of this module in the process (the
+    source tree's and a Guidance FMU's ``fmus_<hash>`` package) then resolved every call's types in Python,
+    about 50 us per call (a first-order update 60 % slower); a plain tuple of floats, ints and bools is typed
+    in C in under a microsecond, the same for every copy."""
+    return tuple(data_tuple(data)), tuple(data_tuple(data.vacuum_flat_earth()))
 
 
 #: The declared type of each field of VehicleDataTuple.

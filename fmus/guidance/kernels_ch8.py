@@ -135,7 +135,9 @@ def _node(w, u, h, lw, lu, lh, mk, nk, Tk, frame, b1, b2, data, zdata, A, G, k):
 
 
 def _coefficients_loop(z, m, n, T, frame, a1, a2, data, zdata, A, G):
-    """The loop of :func:`coefficients` (see there); fills A (K, 6, 6) and G (K, 6)."""
+    """The loop of :func:`coefficients` (see there); fills A (K, 6, 6) and G (K, 6). ``data``, ``zdata``: plain
+    tuples (:func:`fmus.guidance.kernels._data_tuples`)."""
+    data, zdata = kernels.VehicleDataTuple(*data), kernels.VehicleDataTuple(*zdata)
     for k in range(z.shape[1]):
         _node(z[0, k], z[1, k], z[2, k], z[3, k], z[4, k], z[5, k], m[k], n[k], T[k], frame, a1[k], a2[k],
               data, zdata, A, G, k)
@@ -173,7 +175,9 @@ def _solve_in_place(M, R, nrow, ncol):
 
 def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s,
                       ax_s, az_s, t0, lh, cu, cw, g, data, zdata, Y):
-    """The loop of :func:`collocation` (see there): Y (6, 4) = [Phi | z_p] at the end of the last step."""
+    """The loop of :func:`collocation` (see there): Y (6, 4) = [Phi | z_p] at the end of the last step. ``data``,
+    ``zdata``: plain tuples (:func:`fmus.guidance.kernels._data_tuples`)."""
+    data, zdata = kernels.VehicleDataTuple(*data), kernels.VehicleDataTuple(*zdata)
     s = a.shape[0]
     N = h_k.shape[0]
     n_arcs = t_start.shape[0]
@@ -274,7 +278,8 @@ def _path_u_loop(t, t_start, m_start, thrust, flow, l0, u_s, ax_s, az_s, lh, cu,
 
 def _terminal_loop(zf, m, n, T, frame, b1, b2, data, zdata, out):
     """:func:`fmus.guidance.chapter8_collocation._terminal_pieces` at one point: out (11,) = f0 (3), g0 (3),
-    lambda0^T f0_y (3), lambda0^T df0/dm m (1, times 1/m: dH0/dm), H0 (1)."""
+    lambda0^T f0_y (3), lambda0^T df0/dm m (1, times 1/m: dH0/dm), H0 (1). ``data``, ``zdata``: plain tuples."""
+    data, zdata = kernels.VehicleDataTuple(*data), kernels.VehicleDataTuple(*zdata)
     w, u, h, lw, lu, lh = zf[0], zf[1], zf[2], zf[3], zf[4], zf[5]
     ax, az, aa, an = kernels.pulse_forces(frame, b1, b2)
     theta = _pitch(lw, lu, T, frame, b1, b2)
