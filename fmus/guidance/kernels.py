@@ -100,6 +100,20 @@ def pulse_forces(frame, a1, a2):
     return ax, az, aa, an
 
 
+def path_point(tj, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az, lh, cu, g):
+    """The zeroth-order path at time ``tj`` from its per-arc data (:class:`fmus.guidance.zeroth_order.ZerothOrderPath`'s
+    ``_t_start``, ``_m_start``, ...): (arc index, mass slug, time into the arc s, u ft/s, w ft/s, h ft, and the arc's
+    partials d_u, d_w, d_h in (lambda_h, C_u, lambda_w0) from :func:`~fmus.guidance.zeroth_order._arc_increment_scalar`)."""
+    i = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
+    i = min(max(i, 0), t_start.shape[0] - 1)
+    m = m_start[i] - flow[i] * (tj - t_start[i])
+    du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[i], thrust[i], flow[i], lh, cu, l0[i],
+                                                                        g, ax[i], az[i])
+    tau = tj - t_start[i]
+    # Eqs. (4.41)-(4.43) from the arc-start state
+    return i, m, tau, u_s[i] + du, w_s[i] + dw, h_s[i] - w_s[i] * tau + dh, d_u, d_w, d_h
+
+
 def _integrand_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata):
     """F = lambda0^T eps g at one node: :func:`fmus.guidance.first_order._integrand` for one point.
 
@@ -128,7 +142,6 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
                       pu_s, pw_s, ph_s, t0, lh, cu, cw, g, dx0, dp, frame, a1, a2, data, zdata):
     """The loop of :func:`first_order_sums` (see there); ``data``, ``zdata`` plain tuples (:func:`_data_tuples`)."""
     data, zdata = VehicleDataTuple(*data), VehicleDataTuple(*zdata)
-    n_arcs = t_start.shape[0]
     P1 = 0.0
     I0 = 0.0
     I1 = 0.0
@@ -136,14 +149,8 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
     u_min = np.inf
     for j in range(nq + 1):
         tj = t[j]
-        i = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
-        i = min(max(i, 0), n_arcs - 1)
-        m = m_start[i] - flow[i] * (tj - t_start[i])
-        du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[i], thrust[i], flow[i], lh, cu, l0[i], g, ax[i], az[i])
-        tau = tj - t_start[i]
-        u = u_s[i] + du  # Eqs. (4.41)-(4.43) from the arc-start state
-        w = w_s[i] + dw
-        h = h_s[i] - w_s[i] * tau + dh
+        i, m, tau, u, w, h, d_u, d_w, d_h = path_point(tj, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
+                                                       lh, cu, g)
         lw = cw + lh * (tj - t0)  # Eq. (4.28)
         n = data.engines_stage1 if tj < data.t_stage_s else data.engines_stage2
         F = _integrand_point(h, u, w, cu, lw, m, n, frame, a1[j], a2[j], data, zdata)
@@ -191,21 +198,13 @@ def _average_sums(t, wq, n_per, edges, t_start, m_start, thrust, flow, l0, u_s, 
     """The loop of :func:`average_pulses_along` (see there): the time averages (6.6) per interval; ``data`` a
     plain tuple (:func:`_data_tuples`)."""
     data = VehicleDataTuple(*data)
-    n_arcs = t_start.shape[0]
     n_int = edges.shape[0] - 1
     a1 = np.zeros(n_int)
     a2 = np.zeros(n_int)
     for j in range(t.shape[0]):
         tj = t[j]
-        i = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
-        i = min(max(i, 0), n_arcs - 1)
-        m = m_start[i] - flow[i] * (tj - t_start[i])
-        du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[i], thrust[i], flow[i], lh, cu,
-                                                                            l0[i], g, ax[i], az[i])
-        tau = tj - t_start[i]
-        u = u_s[i] + du  # Eqs. (4.41)-(4.43) from the arc-start state
-        w = w_s[i] + dw
-        h = h_s[i] - w_s[i] * tau + dh
+        i, m, tau, u, w, h, d_u, d_w, d_h = path_point(tj, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
+                                                       lh, cu, g)
         V = np.hypot(u, w)  # Eq. (4.16)
         gamma = np.arctan2(-w, u)  # Eq. (4.17)
         lw = cw + lh * (tj - t0)  # Eq. (4.28)
@@ -311,7 +310,7 @@ def _compiled():
     for fn in (model.density_slug_ft3, model.pressure_lbf_ft2, model.speed_of_sound_ft_s, model.gravity_ft_s2,
                model.thrust_lbf, model.aero_coefficients, model.dynamic_pressure_lbf_ft2, model.aero_forces_lbf,
                model.equations_of_motion, perturbation._pulse_accelerations, zeroth_order._log_n_scalar,
-               zeroth_order._arc_increment_scalar, pulse_forces, _integrand_point):
+               zeroth_order._arc_increment_scalar, pulse_forces, path_point, _integrand_point):
         register_jitable(**opts)(fn)
     directory = None
     try:

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.guidance import kernels, perturbation, zeroth_order
+from fmus.guidance import kernels, perturbation
 from fmus.vehicle import model
 
 _CS = 1e-30        # complex step, as fmus.guidance.chapter8._CS
@@ -180,7 +180,6 @@ def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust,
     data, zdata = kernels.VehicleDataTuple(*data), kernels.VehicleDataTuple(*zdata)
     s = a.shape[0]
     N = h_k.shape[0]
-    n_arcs = t_start.shape[0]
     A = np.empty((s, 6, 6))
     G = np.empty((s, 6))
     Lam = np.empty((s, 3, 4))  # lambda stage values (w, u, h) per column
@@ -195,14 +194,8 @@ def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust,
         for i in range(s):
             k = kk * s + i
             tj = tau[k]
-            ia = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
-            ia = min(max(ia, 0), n_arcs - 1)
-            m = m_start[ia] - flow[ia] * (tj - t_start[ia])
-            du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[ia], thrust[ia], flow[ia],
-                                                                                lh, cu, l0[ia], g, ax_s[ia], az_s[ia])
-            u = u_s[ia] + du  # Eqs. (4.41)-(4.43) from the arc-start state
-            w = w_s[ia] + dw
-            hh = h_s[ia] - w_s[ia] * (tj - t_start[ia]) + dh
+            _, m, _, u, w, hh, _, _, _ = kernels.path_point(tj, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s,
+                                                            ax_s, az_s, lh, cu, g)
             lw = cw + lh * (tj - t0)  # Eq. (4.28)
             n = data.engines_stage1 if tj < data.t_stage_s else data.engines_stage2
             _node(w, u, hh, lw, cu, lh, m, n, n * data.thrust_vac_per_engine_lbf, frame, a1n[k], a2n[k],
@@ -263,17 +256,10 @@ def _collocation_loop(tau, h_k, a, b, a1n, a2n, frame, t_start, m_start, thrust,
             Y[5, c] += h * ah
 
 
-def _path_u_loop(t, t_start, m_start, thrust, flow, l0, u_s, ax_s, az_s, lh, cu, g, out):
-    """u (ft/s) of the zeroth-order path at the times t (the closed-form arcs, as :mod:`fmus.guidance.kernels`)."""
-    n_arcs = t_start.shape[0]
+def _path_u_loop(t, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax_s, az_s, lh, cu, g, out):
+    """u (ft/s) of the zeroth-order path at the times t (the closed-form arcs, :func:`fmus.guidance.kernels.path_point`)."""
     for k in range(t.shape[0]):
-        tj = t[k]
-        ia = np.searchsorted(t_start, tj, side="right") - 1  # ZerothOrderPath._index
-        ia = min(max(ia, 0), n_arcs - 1)
-        m = m_start[ia] - flow[ia] * (tj - t_start[ia])
-        du, dw, dh, dx, d_u, d_w, d_h = zeroth_order._arc_increment_scalar(m, m_start[ia], thrust[ia], flow[ia],
-                                                                            lh, cu, l0[ia], g, ax_s[ia], az_s[ia])
-        out[k] = u_s[ia] + du  # Eq. (4.41) from the arc-start state
+        out[k] = kernels.path_point(t[k], t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax_s, az_s, lh, cu, g)[3]
 
 
 def _terminal_loop(zf, m, n, T, frame, b1, b2, data, zdata, out):
@@ -413,6 +399,6 @@ def path_u(path, t):
     """u (ft/s) of the zeroth-order path ``path`` at the times ``t`` (s): ``path.states(t).u_ft_s`` compiled."""
     t = np.asarray(t, dtype=float)
     out = np.empty(t.size)
-    _compiled()["path_u"](t, path._t_start, path._m_start, path._thrust, path._flow, path._l0, path._u_s, path._ax,
-                          path._az, path.lambda_h, path.c_u, path.g_s_ft_s2, out)
+    _compiled()["path_u"](t, path._t_start, path._m_start, path._thrust, path._flow, path._l0, path._u_s, path._w_s,
+                          path._h_s, path._ax, path._az, path.lambda_h, path.c_u, path.g_s_ft_s2, out)
     return out
