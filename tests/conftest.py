@@ -478,6 +478,11 @@ def due_east_zeroth_3d():
     return fly_3d(law, start, d, w)
 
 
+#: Skip a test of the compiled kernels where numba (the ``[fast]`` extra) is not installed (tests/test_kernels*.py).
+needs_numba = pytest.mark.skipif(__import__("importlib.util").util.find_spec("numba") is None,
+                                 reason="numba (the [fast] extra) not installed")
+
+
 @pytest.fixture(scope="session")
 def vacuum_bvp_states():
     """Vacuum zeroth-order BVP solutions from the chapter-7 state at 35 s (``"stage1"``) and from the states

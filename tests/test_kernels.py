@@ -22,6 +22,7 @@ from fmus.guidance import bvp, kernels
 from fmus.guidance import first_order as fo
 from fmus.guidance import pulses as pu
 from fmus.vehicle.model import VehicleData
+from tests.conftest import needs_numba
 
 import fmus.guidance.law  # noqa: E402,F401  (with first_order, pulses and kernels above: the guidance)
 
@@ -32,13 +33,6 @@ REPO = Path(__file__).resolve().parent.parent
 D = VehicleData()
 TARGETS = bvp.Targets()
 
-needs_numba = pytest.mark.skipif(not kernels._numba_installed(), reason="numba (the [fast] extra) not installed")
-
-
-@pytest.fixture(scope="module")
-def states(vacuum_bvp_states):
-    """The conftest's vacuum BVP solutions at 35 s, 150 s and 250 s (stage 1, just before staging, stage 2)."""
-    return vacuum_bvp_states
 
 
 def _problem(sol, frame, data=D):
@@ -75,30 +69,30 @@ def _assert_equal(got, ref):
 @needs_numba
 @pytest.mark.parametrize("frame", ["vacuum", "local", "body"])  # orders first, first_pulse, first_pulse_body
 @pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
-def test_kernel_equals_the_numpy_first_order_correction(monkeypatch, states, where, frame):
-    sol, sched = _problem(states[where], frame)
+def test_kernel_equals_the_numpy_first_order_correction(monkeypatch, vacuum_bvp_states, where, frame):
+    sol, sched = _problem(vacuum_bvp_states[where], frame)
     got, ref = _both(monkeypatch, sol, sched)
     _assert_equal(got, ref)
 
 
 @needs_numba
 @pytest.mark.parametrize("switch", ["atmosphere", "spherical_earth", "back_pressure"])
-def test_kernel_equals_the_numpy_path_with_a_perturbation_switched_off(monkeypatch, states, switch):
+def test_kernel_equals_the_numpy_path_with_a_perturbation_switched_off(monkeypatch, vacuum_bvp_states, switch):
     """The switches are read by the compiled model at run time: each one off changes P1x and the kernel
     follows the numpy path (vacuum: no lift and drag; flat Earth: g = g_s, no V/r)."""
     data = D.replace(**{switch: False})
-    sol = states["stage1"]
+    sol = vacuum_bvp_states["stage1"]
     got, ref = _both(monkeypatch, sol, None, data)
     _assert_equal(got, ref)
     full, _ = _both(monkeypatch, sol, None, D)
     assert abs(got.P1x[0] - full.P1x[0]) > 1e-6 * abs(full.P1x[0])  # the switch mattered
 
 
-def test_switch_off_runs_the_numpy_path(monkeypatch, states):
+def test_switch_off_runs_the_numpy_path(monkeypatch, vacuum_bvp_states):
     """ALS_GUIDANCE_JIT=0 (or numba absent) leaves the numpy path: kernels.available() is False."""
     monkeypatch.setenv(kernels.ENV_SWITCH, "0")
     assert not kernels.available()
-    sol = states["stage1"]
+    sol = vacuum_bvp_states["stage1"]
     st = sol.state
     r = fo.first_order_correction(sol.path, D, st.V0_ft_s, st.gamma0_rad, fo.constant_sensitivities(sol))
     assert r.status == "ok" and not r.message.endswith("(compiled)")
@@ -115,7 +109,7 @@ def test_import_does_not_import_numba():
 
 
 @needs_numba
-def test_compiled_kernel_is_found_again_from_a_copy_of_the_sources_elsewhere(tmp_path, states, monkeypatch):
+def test_compiled_kernel_is_found_again_from_a_copy_of_the_sources_elsewhere(tmp_path, vacuum_bvp_states, monkeypatch):
     """The disk cache is keyed by content, not by the source's path: a copy of the package in a new
     directory (as a Guidance FMU extracted by fmpy to a new temporary directory) loads the kernel
     this process compiled (or loaded) instead of compiling it again."""
@@ -124,7 +118,7 @@ def test_compiled_kernel_is_found_again_from_a_copy_of_the_sources_elsewhere(tmp
     cache = kernels.cache_dir()
     if cache is None:
         pytest.skip("compiled-kernel cache switched off (ALS_GUIDANCE_JIT_CACHE=)")
-    sol, sched = _problem(states["stage1"], "local")
+    sol, sched = _problem(vacuum_bvp_states["stage1"], "local")
     got, ref = _both(monkeypatch, sol, sched)  # compiles into (or loads from) the cache
     _assert_equal(got, ref)
     if not any(cache.glob("*.nbc")):
@@ -164,10 +158,10 @@ def test_table_7_1_first_pulse_row_with_the_kernel(monkeypatch):
 
 
 @needs_numba
-def test_kernel_equals_the_numpy_batch_of_nested_corrections(monkeypatch, states):
+def test_kernel_equals_the_numpy_batch_of_nested_corrections(monkeypatch, vacuum_bvp_states):
     """first_order_P1x_batch (the nested corrections of fmus/guidance/experimental.py) with the kernel,
     one path at a time, against its vectorised numpy pass over the three paths: 1e-12 relative."""
-    sols = [states[k] for k in ("stage1", "near_staging", "stage2")]
+    sols = [vacuum_bvp_states[k] for k in ("stage1", "near_staging", "stage2")]
     args = ([s.path for s in sols], D, [s.state.V0_ft_s for s in sols], [s.state.gamma0_rad for s in sols],
             [fo.constant_sensitivities(s) for s in sols])
     monkeypatch.setenv(kernels.ENV_SWITCH, "0")
@@ -182,10 +176,10 @@ def test_kernel_equals_the_numpy_batch_of_nested_corrections(monkeypatch, states
 @needs_numba
 @pytest.mark.parametrize("frame", ["local", "body"])
 @pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
-def test_kernel_pulse_averages_equal_average_pulses(monkeypatch, states, where, frame):
+def test_kernel_pulse_averages_equal_average_pulses(monkeypatch, vacuum_bvp_states, where, frame):
     """The compiled time averages (6.6) along the vacuum path against pulses.average_pulses with
     vacuum_path_sampler (the numpy path): 1e-12 relative, one and two pulses per stage."""
-    sol = states[where]
+    sol = vacuum_bvp_states[where]
     for per_stage in (1, 2):
         edges = pu.default_edges(sol.state.t0_s, sol.t_f_s, D, per_stage)
         ref = pu.average_pulses(pu.vacuum_path_sampler(sol), edges, D, frame, 48)
@@ -200,7 +194,7 @@ def test_kernel_pulse_averages_equal_average_pulses(monkeypatch, states, where, 
     np.testing.assert_allclose(got.A1_lbf, ref.A1_lbf, rtol=1e-12, atol=0.0)
 
 
-def test_a_failing_kernel_falls_back_to_numpy_with_a_warning(monkeypatch, states):
+def test_a_failing_kernel_falls_back_to_numpy_with_a_warning(monkeypatch, vacuum_bvp_states):
     """Any failure of the optional kernel (e.g. an incompatible numba) is a RuntimeWarning naming it, and
     the numpy path's answer."""
     def broken(*args):
@@ -208,7 +202,7 @@ def test_a_failing_kernel_falls_back_to_numpy_with_a_warning(monkeypatch, states
 
     monkeypatch.setattr(kernels, "available", lambda: True)
     monkeypatch.setattr(kernels, "first_order_sums", broken)
-    sol = states["stage1"]
+    sol = vacuum_bvp_states["stage1"]
     st = sol.state
     dp = fo.constant_sensitivities(sol)
     with pytest.warns(RuntimeWarning, match="no such signature.*numpy path"):

@@ -19,17 +19,11 @@ from fmus.guidance import chapter8 as c8
 from fmus.guidance import chapter8_collocation as cc
 from fmus.guidance import pulses as pu
 from fmus.vehicle.model import VehicleData
+from tests.conftest import needs_numba
 
 D = VehicleData()
 TARGETS = bvp.Targets()
 
-needs_numba = pytest.mark.skipif(not kernels._numba_installed(), reason="numba (the [fast] extra) not installed")
-
-
-@pytest.fixture(scope="module")
-def states(vacuum_bvp_states):
-    """The conftest's vacuum BVP solutions at 35 s, 150 s and 250 s (stage 1, just before staging, stage 2)."""
-    return vacuum_bvp_states
 
 
 def _problem(sol, frame):
@@ -55,8 +49,8 @@ def _both(monkeypatch, sol, sched):
 @needs_numba
 @pytest.mark.parametrize("frame", ["vacuum", "local", "body"])
 @pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
-def test_kernel_equals_the_numpy_collocation(monkeypatch, states, where, frame):
-    sol, sched = _problem(states[where], frame)
+def test_kernel_equals_the_numpy_collocation(monkeypatch, vacuum_bvp_states, where, frame):
+    sol, sched = _problem(vacuum_bvp_states[where], frame)
     got, ref = _both(monkeypatch, sol, sched)
     assert got.status == ref.status == "ok", (got.message, ref.message)
     assert "(compiled)" in got.message and "(compiled)" not in ref.message
@@ -83,13 +77,13 @@ def _nodes(sol, sched, n=60):
 
 @needs_numba
 @pytest.mark.parametrize("frame", ["vacuum", "local", "body"])
-def test_coefficients_node_by_node(states, frame):
+def test_coefficients_node_by_node(vacuum_bvp_states, frame):
     """A(tau) and G(tau) (complex step through the compiled model) against the numpy pass at the same nodes:
     each entry within 1e-12 of the largest entry of its row (the complex-step round-off of the entries that
     vanish in exact arithmetic, e.g. d(du/dt)/dw ~ 1e-19, differs between the two)."""
     from fmus.guidance import kernels_ch8 as k8
 
-    sol, sched = _problem(states["stage1"], frame)
+    sol, sched = _problem(vacuum_bvp_states["stage1"], frame)
     prob, tau, z = _nodes(sol, sched)
     A0, G0 = cc._coefficients(prob, tau, z)
     n, T, m, fr, a1, a2, _ = cc._setup(prob, tau)
@@ -102,8 +96,8 @@ def test_coefficients_node_by_node(states, frame):
 
 @needs_numba
 @pytest.mark.parametrize("frame", ["vacuum", "local"])
-def test_terminal_pieces(states, frame):
-    sol, sched = _problem(states["near_staging"], frame)
+def test_terminal_pieces(vacuum_bvp_states, frame):
+    sol, sched = _problem(vacuum_bvp_states["near_staging"], frame)
     c = c8.constants_from_bvp(sol)
     prob = c8._Problem(c, D, sched)
     zf = np.array([*(float(x) for x in (sol.path.terminal()[0].w_ft_s, sol.path.terminal()[0].u_ft_s,
@@ -118,14 +112,14 @@ def test_terminal_pieces(states, frame):
 
 
 @pytest.mark.parametrize("jit", ["0", "1"])
-def test_lambda_rows_of_phi_are_exact(monkeypatch, states, jit):
+def test_lambda_rows_of_phi_are_exact(monkeypatch, vacuum_bvp_states, jit):
     """lambda1(t_f) = Phi_lambda lambda1(t) + ...: Phi's lambda rows are [[1, 0, t_f - t], [0, 1, 0], [0, 0, 1]]
     (Eqs. 4.26-4.28), which the collocation integrates exactly; both paths keep them to round-off (the earlier
     6s x 6s stage solve lost 3e-9 absolute on t_f - t)."""
     if jit == "1" and not kernels._numba_installed():
         pytest.skip("numba (the [fast] extra) not installed")
     monkeypatch.setenv(kernels.ENV_SWITCH, jit)
-    sol = states["stage1"]
+    sol = vacuum_bvp_states["stage1"]
     c = c8.constants_from_bvp(sol)
     captured = {}
     real = cc._result
@@ -140,11 +134,11 @@ def test_lambda_rows_of_phi_are_exact(monkeypatch, states, jit):
     np.testing.assert_allclose(captured["Phi"][3:], exact, rtol=0.0, atol=1e-12)
 
 
-def test_switch_off_or_no_numba_runs_the_numpy_path(monkeypatch, states):
+def test_switch_off_or_no_numba_runs_the_numpy_path(monkeypatch, vacuum_bvp_states):
     """ALS_GUIDANCE_JIT=0 (or numba absent): no "(compiled)" in the message, numba never asked for."""
     from fmus.guidance import kernels_ch8 as k8
 
-    sol = states["stage2"]
+    sol = vacuum_bvp_states["stage2"]
     c = c8.constants_from_bvp(sol)
 
     def boom(*args, **kwargs):
@@ -161,10 +155,10 @@ def test_switch_off_or_no_numba_runs_the_numpy_path(monkeypatch, states):
 
 
 @needs_numba
-def test_a_non_finite_kernel_result_falls_back_on_the_numpy_path(monkeypatch, states):
+def test_a_non_finite_kernel_result_falls_back_on_the_numpy_path(monkeypatch, vacuum_bvp_states):
     from fmus.guidance import kernels_ch8 as k8
 
-    sol = states["stage2"]
+    sol = vacuum_bvp_states["stage2"]
     c = c8.constants_from_bvp(sol)
     monkeypatch.setenv(kernels.ENV_SWITCH, "1")
     monkeypatch.setattr(k8, "collocation", lambda *a, **k: np.full((6, 4), np.nan))
@@ -173,21 +167,21 @@ def test_a_non_finite_kernel_result_falls_back_on_the_numpy_path(monkeypatch, st
 
 
 @needs_numba
-def test_path_u_equals_the_closed_form_states(states):
+def test_path_u_equals_the_closed_form_states(vacuum_bvp_states):
     """The u > 0 check of chapter8_law (33 points of the path) by the kernel: the path's own states to 1e-12."""
     from fmus.guidance import kernels_ch8 as k8
 
-    for sol in states.values():
+    for sol in vacuum_bvp_states.values():
         for s, _ in (_problem(sol, "vacuum"), _problem(sol, "local")):
             t = np.linspace(s.state.t0_s, s.t_f_s, 33)
             np.testing.assert_allclose(k8.path_u(s.path, t), s.path.states(t).u_ft_s, rtol=1e-12, atol=0.0)
 
 
 @pytest.mark.parametrize("frame", ["vacuum", "local"])
-def test_lambda_rows_of_the_numpy_coefficients_are_exact(states, frame):
+def test_lambda_rows_of_the_numpy_coefficients_are_exact(vacuum_bvp_states, frame):
     """The block stage solve of both paths takes A's lambda rows as exactly (0 0 0 0 0 1; 0; 0) (Eqs. 4.26-4.28):
     the complex-step A of the numpy pass has exactly these (no numba needed)."""
-    sol, sched = _problem(states["near_staging"], frame)
+    sol, sched = _problem(vacuum_bvp_states["near_staging"], frame)
     prob, tau, z = _nodes(sol, sched)
     A, _ = cc._coefficients(prob, tau, z)
     exact = np.zeros((3, 6))
