@@ -19,6 +19,7 @@ make_scenario(folder, fmus, ssd_text, ...) -> Path
 """
 from __future__ import annotations
 
+import csv
 import os
 import shutil
 from pathlib import Path
@@ -157,3 +158,12 @@ def make_scenario(folder: Path, fmus: Mapping[str, Path], ssd_text: str, name: s
     ssd = folder / name
     ssd.write_text(ssd_text, encoding="utf-8")
     return ssd
+
+
+def csv_rows_without_wall_times(path: Path) -> list:
+    """A recorder CSV's rows (header first) without the guidance's ``update_time_s`` column (a wall time, the one
+    column that differs between two runs of the same flight)."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    drop = [i for i, name in enumerate(rows[0]) if "update_time_s" in name]
+    return [[x for i, x in enumerate(row) if i not in drop] for row in rows]

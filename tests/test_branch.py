@@ -7,7 +7,6 @@ it to the last bit), both flown without any FMU state.
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import replace
 
 import pytest
@@ -15,6 +14,7 @@ import pytest
 from orchestrator import master
 from orchestrator.master.branch import run_branches
 from orchestrator.master.settings import Event
+from tests.conftest_master import csv_rows_without_wall_times
 
 STEPS = 60  # per stage: a short schedule keeps the test fast; the branch logic does not depend on it
 T_BRANCH_S = 200.0
@@ -27,12 +27,6 @@ def scenario(built_fmus, packed_scenarios, tmp_path_factory):
     return sc, replace(sc.settings, steps_stage1=STEPS, steps_stage2=STEPS)
 
 
-def _rows(path):
-    """The CSV rows without the guidance's update_time_s column (a wall time, not reproducible)."""
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    drop = [i for i, name in enumerate(rows[0]) if "update_time_s" in name]
-    return [[x for i, x in enumerate(row) if i not in drop] for row in rows]
 
 
 def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_path):
@@ -52,15 +46,15 @@ def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_
         assert (r.final_time_s, r.final_weight_lb, r.terminal_error) == \
             (ref.final_time_s, ref.final_weight_lb, ref.terminal_error), name
         assert (r.status, r.verdict) == (ref.status, ref.verdict), name  # judged as a straight run is
-        rows, ref_rows = _rows(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv"), \
-            _rows(tmp_path / name / "trajectory.csv")
+        rows, ref_rows = csv_rows_without_wall_times(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv"), \
+            csv_rows_without_wall_times(tmp_path / name / "trajectory.csv")
         assert rows[0] == ref_rows[0]  # same columns
         tail = ref_rows[-(len(rows) - 1):]
         assert rows[1:] == tail, name  # every row from the branch point on, bit for bit
         assert float(rows[1][0]) >= T_BRANCH_S - 1e-9
     assert abs(res[1].terminal_error["h_ft"]) < 100.0  # against the new target, read back from the guidance
-    prefix = _rows(tmp_path / "br" / "prefix" / "trajectory.csv")
-    assert float(prefix[-1][0]) == float(_rows(tmp_path / "br" / "branch_0" / "trajectory.csv")[1][0])
+    prefix = csv_rows_without_wall_times(tmp_path / "br" / "prefix" / "trajectory.csv")
+    assert float(prefix[-1][0]) == float(csv_rows_without_wall_times(tmp_path / "br" / "branch_0" / "trajectory.csv")[1][0])
 
 
 def test_a_branch_on_a_fixed_parameter_is_refused_before_flying(scenario, tmp_path):
@@ -88,8 +82,8 @@ def test_engine_what_if_branch_equals_the_run_with_the_same_event_and_isp_scale_
     for r, ref, name in ((res[0], straight, "straight"), (res[1], degraded, "event")):
         assert (r.status, r.final_time_s, r.final_weight_lb, r.terminal_error, r.verdict) == \
             (ref.status, ref.final_time_s, ref.final_weight_lb, ref.terminal_error, ref.verdict), name
-        rows = _rows(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv")
-        assert rows[1:] == _rows(tmp_path / name / "trajectory.csv")[-(len(rows) - 1):], name
+        rows = csv_rows_without_wall_times(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv")
+        assert rows[1:] == csv_rows_without_wall_times(tmp_path / name / "trajectory.csv")[-(len(rows) - 1):], name
     assert res[1].status == "ok"
     # 1 % less thrust after 200 s at the same mass flow: a later cut-off, and a vehicle lighter by exactly the
     # propellant that the unchanged stage-2 flow (3 x 580,110 lbf / 430 s = 4,047.28 lb/s) burns meanwhile.

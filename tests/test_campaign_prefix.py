@@ -10,7 +10,6 @@ prefix again.
 """
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -22,17 +21,13 @@ from orchestrator.campaign.pool import WorkerPool
 from orchestrator.campaign.prefix import PrefixError, fly_and_save, run_from_prefix
 from orchestrator.master.branch import run_branches
 from orchestrator.ssp import SSP_DIR
+from tests.conftest_master import csv_rows_without_wall_times
 
 STEPS = 40  # per stage
 T_S = 200.0
 ORDER = {"guidance": {"order": "first_pulse"}}
 
 
-def _rows(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    drop = [i for i, name in enumerate(rows[0]) if "update_time_s" in name]
-    return [[x for i, x in enumerate(row) if i not in drop] for row in rows]
 
 
 def _fmu_dir(request, version):
@@ -71,8 +66,8 @@ def test_a_run_from_the_saved_prefix_equals_the_branch_of_run_branch_at(request,
         assert r.scenario["prefix"]["at_s"] == ref.scenario["branch"]["at_s"] == manifest["at_s"]
         assert r.scenario["prefix"]["changes"] == change
     for i in range(2):
-        assert _rows(tmp_path / f"r{i}" / "trajectory.csv") == _rows(tmp_path / "br" / "branch_0" / "trajectory.csv")
-    assert _rows(tmp_path / "prefix" / "trajectory.csv") == _rows(tmp_path / "br" / "prefix" / "trajectory.csv")
+        assert csv_rows_without_wall_times(tmp_path / f"r{i}" / "trajectory.csv") == csv_rows_without_wall_times(tmp_path / "br" / "branch_0" / "trajectory.csv")
+    assert csv_rows_without_wall_times(tmp_path / "prefix" / "trajectory.csv") == csv_rows_without_wall_times(tmp_path / "br" / "prefix" / "trajectory.csv")
     summary = json.loads((tmp_path / "r1" / "summary.json").read_text())
     assert summary["scenario"]["prefix"]["folder"] == str(tmp_path / "prefix")
 

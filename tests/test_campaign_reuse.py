@@ -8,7 +8,6 @@ campaign without reuse (the same summaries, bit for bit).
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 from dataclasses import replace
@@ -19,6 +18,7 @@ import pytest
 from orchestrator import master
 from orchestrator.campaign.pool import WorkerPool
 from orchestrator.ssp import SSP_DIR
+from tests.conftest_master import csv_rows_without_wall_times
 
 STEPS = 40  # per stage: short flights; reset does not depend on the schedule
 
@@ -88,12 +88,6 @@ def test_a_reset_instance_holds_exactly_the_values_of_a_just_instantiated_one(re
         used.free()
 
 
-def _rows(path):
-    """The CSV rows without the guidance's update_time_s column (a wall time, not reproducible)."""
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    drop = [i for i, name in enumerate(rows[0]) if "update_time_s" in name]
-    return [[x for i, x in enumerate(row) if i not in drop] for row in rows]
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -129,7 +123,7 @@ def test_a_flight_on_reset_instances_equals_one_on_fresh_instances(request, tmp_
     assert (again.status, again.final_time_s, again.final_weight_lb, again.terminal_error) == \
         (fresh.status, fresh.final_time_s, fresh.final_weight_lb, fresh.terminal_error)
     assert again.scenario["parameters_applied"] == fresh.scenario["parameters_applied"]
-    assert _rows(tmp_path / "reset" / "trajectory.csv") == _rows(tmp_path / "fresh" / "trajectory.csv")
+    assert csv_rows_without_wall_times(tmp_path / "reset" / "trajectory.csv") == csv_rows_without_wall_times(tmp_path / "fresh" / "trajectory.csv")
 
 
 def test_the_pool_reloads_a_changed_scenario_and_drops_an_entry(built_fmus, tmp_path):
