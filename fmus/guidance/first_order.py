@@ -315,23 +315,30 @@ def first_order_correction(path: ZerothOrderPath, data: VehicleData, V0_ft_s: fl
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 
-def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, dp_dx,
-                          pulses: Optional[PulseSchedule], n_nodes: int, t_wall: float) -> Optional[FirstOrderResult]:
-    """:func:`first_order_correction` by :func:`fmus.guidance.kernels.first_order_sums`; None if a
-    sum is not finite (the numpy path then decides what is wrong)."""
+def _P1x_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, dp_dx, pulses: Optional[PulseSchedule]):
+    """(eps P1, eps P1x, the terminal part F(t_f) dt_f/dx) of one path by :func:`fmus.guidance.kernels.first_order_sums`
+    at the nodes ``t`` (weights ``wq``); None if the kernel failed or a sum is not finite (the numpy path then
+    decides what is wrong). Raises ValueError as :func:`_check_path` on the nodes."""
     r = kernels.call(kernels.first_order_sums, path, data, t, wq, dx0, dp_dx, pulses)
-    if r is None:
+    if r is None or not all(math.isfinite(v) for v in r):
         return None
     P1, I0, I1, Ff, u_min = r
-    if not all(math.isfinite(v) for v in (P1, I0, I1, Ff, u_min)):
-        return None
     _check_path(u_min, path.c_u, "quadrature nodes")
-    terminal = Ff * dp_dx[3]  # + F(t_f) dt_f/dx (R1 = -F)
-    P1x = np.array([I0, I1]) + terminal  # Eqs. (2.39), (6.13)
+    terminal = Ff * np.asarray(dp_dx)[3]  # + F(t_f) dt_f/dx (R1 = -F)
+    return float(P1), np.array([I0, I1]) + terminal, terminal  # Eqs. (2.26), (2.39), (6.13)
+
+
+def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, dp_dx,
+                          pulses: Optional[PulseSchedule], n_nodes: int, t_wall: float) -> Optional[FirstOrderResult]:
+    """:func:`first_order_correction` by the compiled kernel (:func:`_P1x_compiled`); None where it gives no answer."""
+    r = _P1x_compiled(path, data, t, wq, dx0, dp_dx, pulses)
+    if r is None:
+        return None
+    P1, P1x, terminal = r
     V0, g0 = cartesian_to_wind_state(np.array([path.u0_ft_s]), np.array([path.w0_ft_s]))  # the path at t0
     lV0, lg0 = cartesian_to_wind_multipliers(np.array([path.c_u]), np.array([path.c_w]), V0, g0)
     lam0 = np.array([float(lV0[0]), float(lg0[0])])
-    return FirstOrderResult(P1_s=float(P1), P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
+    return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
                             status="ok", message=f"{len(path.arcs)} arcs x {n_nodes} nodes (compiled)",
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
@@ -339,8 +346,8 @@ def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, 
 
 def _P1x_batch_compiled(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx, pulses: Optional[PulseSchedule],
                         n_nodes: int) -> Optional[np.ndarray]:
-    """:func:`first_order_P1x_batch` by :func:`fmus.guidance.kernels.first_order_sums` per path; None if a
-    sum is not finite (the numpy path then decides)."""
+    """:func:`first_order_P1x_batch` by the compiled kernel one path at a time (:func:`_P1x_compiled`); None where
+    it gives no answer for a path."""
     K = len(paths)
     dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
     V0 = np.asarray(V0_ft_s, dtype=float).reshape(K)
@@ -348,16 +355,10 @@ def _P1x_batch_compiled(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx, pu
     out = np.empty((K, 2))
     for k, p in enumerate(paths):
         t, wq = arc_nodes(p.arcs, n_nodes)
-        r = kernels.call(kernels.first_order_sums, p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])),
-                         dp[k], pulses)
+        r = _P1x_compiled(p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])), dp[k], pulses)
         if r is None:
             return None
-        _, I0, I1, Ff, u_min = r
-        if not all(math.isfinite(v) for v in (I0, I1, Ff, u_min)):
-            return None
-        _check_path(u_min, p.c_u, "quadrature nodes")
-        out[k, 0] = I0 + Ff * dp[k, 3, 0]  # Eqs. (2.39), (6.13)
-        out[k, 1] = I1 + Ff * dp[k, 3, 1]
+        out[k] = r[1]
     return out
 
 
