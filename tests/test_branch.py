@@ -27,9 +27,27 @@ def scenario(built_fmus, packed_scenarios, tmp_path_factory):
     return sc, replace(sc.settings, steps_stage1=STEPS, steps_stage2=STEPS)
 
 
+@pytest.fixture(scope="module")
+def straight(scenario, tmp_path_factory):
+    """The straight run of the scenario (no change): the reference of every branch without one; (result, CSV)."""
+    sc, settings = scenario
+    out = tmp_path_factory.mktemp("branch_straight")
+    r = master.run_gauss_seidel(sc.structure, sc.model_descriptions, out, settings=settings, plot=False)
+    return r, out / "trajectory.csv"
 
 
-def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_path):
+def _event_run(scenario, out, component, variable, value):
+    """A straight run with a scenario event setting ``component.variable`` = ``value`` at the branch time;
+    (result, CSV)."""
+    sc, settings = scenario
+    event = replace(settings, events=(Event(T_BRANCH_S, component, variable, value),))
+    return (master.run_gauss_seidel(sc.structure, sc.model_descriptions, out, settings=event, plot=False),
+            out / "trajectory.csv")
+
+
+
+
+def test_branches_equal_straight_runs_with_and_without_the_change(scenario, straight, tmp_path):
     sc, settings = scenario
     branches = [{"guidance": {"h_f_ft": 486080.0}}, {"guidance": {"h_f_ft": 496080.0}},
                 {"guidance": {"h_f_ft": 3.0e6}}]  # unreachable: the branch's verdict must say so
@@ -37,17 +55,13 @@ def test_branches_equal_straight_runs_with_and_without_the_change(scenario, tmp_
                        branches=branches, settings=settings)
     assert [r.status for r in res] == ["ok", "ok", "missed_target"]
     assert res[2].verdict["met"] is False and "h_ft" in res[2].verdict["missed"]
-    straight = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "straight",
-                                       settings=settings, plot=False)
-    event = replace(settings, events=(Event(T_BRANCH_S, "guidance", "h_f_ft", 496080.0),))
-    retarget = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "event",
-                                       settings=event, plot=False)
-    for r, ref, name in ((res[0], straight, "straight"), (res[1], retarget, "event")):
+    retarget = _event_run(scenario, tmp_path / "event", "guidance", "h_f_ft", 496080.0)
+    for r, (ref, ref_csv), name in ((res[0], straight, "straight"), (res[1], retarget, "event")):
         assert (r.final_time_s, r.final_weight_lb, r.terminal_error) == \
             (ref.final_time_s, ref.final_weight_lb, ref.terminal_error), name
         assert (r.status, r.verdict) == (ref.status, ref.verdict), name  # judged as a straight run is
         rows, ref_rows = csv_rows_without_wall_times(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv"), \
-            csv_rows_without_wall_times(tmp_path / name / "trajectory.csv")
+            csv_rows_without_wall_times(ref_csv)
         assert rows[0] == ref_rows[0]  # same columns
         tail = ref_rows[-(len(rows) - 1):]
         assert rows[1:] == tail, name  # every row from the branch point on, bit for bit
@@ -66,7 +80,7 @@ def test_a_branch_on_a_fixed_parameter_is_refused_before_flying(scenario, tmp_pa
 
 
 def test_engine_what_if_branch_equals_the_run_with_the_same_event_and_isp_scale_one_the_straight_run(scenario,
-                                                                                                    tmp_path):
+                                                                                                    straight, tmp_path):
     """vehicle.isp_scale (a tunable plant parameter; fmus/vehicle/model.with_isp_scale): the 1 % I_sp loss at
     200 s equals a straight run with a scenario event setting it at 200 s, to the last bit; 1.0 equals the
     straight run; the guidance (nominal model) adapts by feedback and the vehicle ends lighter."""
@@ -74,24 +88,20 @@ def test_engine_what_if_branch_equals_the_run_with_the_same_event_and_isp_scale_
     res = run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_BRANCH_S,
                        branches=[{"vehicle": {"isp_scale": 1.0}}, {"vehicle": {"isp_scale": 0.99}}],
                        settings=settings)
-    straight = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "straight",
-                                       settings=settings, plot=False)
-    event = replace(settings, events=(Event(T_BRANCH_S, "vehicle", "isp_scale", 0.99),))
-    degraded = master.run_gauss_seidel(sc.structure, sc.model_descriptions, tmp_path / "event",
-                                       settings=event, plot=False)
-    for r, ref, name in ((res[0], straight, "straight"), (res[1], degraded, "event")):
+    degraded = _event_run(scenario, tmp_path / "event", "vehicle", "isp_scale", 0.99)
+    for r, (ref, ref_csv), name in ((res[0], straight, "straight"), (res[1], degraded, "event")):
         assert (r.status, r.final_time_s, r.final_weight_lb, r.terminal_error, r.verdict) == \
             (ref.status, ref.final_time_s, ref.final_weight_lb, ref.terminal_error, ref.verdict), name
         rows = csv_rows_without_wall_times(tmp_path / "br" / f"branch_{res.index(r)}" / "trajectory.csv")
-        assert rows[1:] == csv_rows_without_wall_times(tmp_path / name / "trajectory.csv")[-(len(rows) - 1):], name
+        assert rows[1:] == csv_rows_without_wall_times(ref_csv)[-(len(rows) - 1):], name
     assert res[1].status == "ok"
     # 1 % less thrust after 200 s at the same mass flow: a later cut-off, and a vehicle lighter by exactly the
     # propellant that the unchanged stage-2 flow (3 x 580,110 lbf / 430 s = 4,047.28 lb/s) burns meanwhile.
     from fmus.vehicle.model import VehicleData
 
-    dt_s = res[1].final_time_s - straight.final_time_s
+    dt_s = res[1].final_time_s - straight[0].final_time_s
     assert 0.3 < dt_s < 2.0
-    assert straight.final_weight_lb - res[1].final_weight_lb == pytest.approx(
+    assert straight[0].final_weight_lb - res[1].final_weight_lb == pytest.approx(
         dt_s * VehicleData().weight_flow_lb_s(2), rel=1e-8)
 
 
