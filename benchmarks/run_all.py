@@ -60,8 +60,14 @@ COSIM_ORDERS = ("zeroth", "first", "first_pulse", "first_pulse_body")
 # ----------------------------------------------------------------------
 # Sections: run inside a subprocess whose sys.path starts with the tree measured
 
-def section_guidance(order: str, steps_per_stage: int) -> dict:
-    """One in-process closed loop of ``order`` (the report's schedule), update times and flight wall time."""
+def section_guidance(order: str, steps_per_stage: int, first_solve_untimed: bool = False) -> dict:
+    """One in-process closed loop of ``order`` (the report's schedule), update times and flight wall time.
+
+    ``first_solve_untimed`` (the in-process half of :func:`section_cosim_pair`): the law's first (cold)
+    solve at t0 is made before the clock starts, as the Guidance FMU makes it in its initialization,
+    which ``loop_time_s`` of the FMU loop does not count; the timed flight then updates at t0 (warm),
+    t1, ... exactly as the FMU's doSteps do.
+    """
     import numpy as np
 
     from fmus.guidance.bvp import Targets
@@ -70,10 +76,14 @@ def section_guidance(order: str, steps_per_stage: int) -> dict:
     from fmus.vehicle.model import VehicleData
 
     data, targets = VehicleData(), Targets()
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    law = GuidanceLaw(order=order, targets=targets, data=data)
     s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
                                 model.mass_from_weight_slug(3021107.44, data), data)
+    if first_solve_untimed:
+        law = GuidanceLaw(order=order, targets=targets, data=data)
+        law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    if not first_solve_untimed:
+        law = GuidanceLaw(order=order, targets=targets, data=data)
     ts, dt1 = data.t_stage_s, (data.t_stage_s - 35.0) / steps_per_stage
     times, k, left, extra, cut = [], 0, steps_per_stage, 0, None
     while cut is None:
@@ -181,7 +191,12 @@ def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) 
     through ``orchestrator.master.run_gauss_seidel``, as ``python -m orchestrator run`` does, without
     the plot), after one untimed pair that warms both up, and the figure is the median of the per-pair ratios of the stepping-loop time
     (``loop_time_s``: doSteps, value transfer, CSV rows) to the in-process flight time; the CPU-time
-    ratios beside it.
+    ratios beside it. Both halves do the same guidance work: the FMU solves cold in its
+    initialization (outside ``loop_time_s``) and then updates at t0, t1, ... in its doSteps, so the
+    in-process flight makes its cold solve untimed too (``first_solve_untimed``; until 2026-12 it was
+    timed, which charged the in-process flight one cold solve, ~30 ms of first_pulse, that the FMU
+    loop did not pay). ``overhead_us_per_step_median``: (loop - flight) / steps, the absolute
+    per-step cost of going through the FMUs (wall and CPU).
     """
     import dataclasses
     import statistics as st
@@ -189,9 +204,9 @@ def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) 
     from orchestrator import master, ssp
 
     scen = Path(root) / "build" / "closed_loop.ssp"
-    walls, cpus, loops, loop_cpus = [], [], [], []
+    walls, cpus, loops, loop_cpus, steps = [], [], [], [], []
     for k in range(int(pairs) + 1):  # pair 0 warms both up (first calls, the FMU's own copy of the code), untimed
-        g = section_guidance(order, steps_per_stage)
+        g = section_guidance(order, steps_per_stage, first_solve_untimed=True)
         with tempfile.TemporaryDirectory(prefix="bench_pair_") as tmp:
             structure, mds = ssp.read_scenario(scen, Path(tmp) / "work")
             typed = ssp.check_overrides(structure, mds, {"guidance": {"order": order}})
@@ -208,7 +223,10 @@ def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) 
         cpus.append(g["flight_cpu_s"])
         loops.append(r.loop_time_s)
         loop_cpus.append(getattr(r, "loop_cpu_time_s", math.nan))
+        steps.append(sum(r.steps.values()) or math.nan)
     return {"pairs": int(pairs), "flight_wall_s": walls, "loop_s": loops,
+            "overhead_us_per_step_median": st.median(1e6 * (b - a) / n for a, b, n in zip(walls, loops, steps)),
+            "overhead_cpu_us_per_step_median": st.median(1e6 * (b - a) / n for a, b, n in zip(cpus, loop_cpus, steps)),
             "ratio_median": st.median(b / a for a, b in zip(walls, loops)),
             "ratio_cpu_median": st.median(b / a for a, b in zip(cpus, loop_cpus)),
             "loop_s_median": st.median(loops), "flight_wall_s_median": st.median(walls), "status": r.status}
@@ -576,6 +594,9 @@ def main(argv=None) -> int:
         pc, pcb = (med("this", "cosim_pair/first_pulse", "ratio_cpu_median"),
                    med(B, "cosim_pair/first_pulse", "ratio_cpu_median"))
         row("  the same paired, in CPU time", pc, pcb, "<= 1.05", _goal(pc, "<= 1.05"))
+        for key, label in (("overhead_us_per_step_median", "  overhead per step, paired (loop - flight) [us]"),
+                           ("overhead_cpu_us_per_step_median", "  the same in CPU time [us]")):
+            row(label, med("this", "cosim_pair/first_pulse", key), med(B, "cosim_pair/first_pulse", key))
         row("first_pulse closed loop through the FMUs [s]", loop, loopb, "speed-up >= 5" if has_base else "",
             _goal(loopb / loop, ">= 5", True) if has_base else "")
     if args.compare:
