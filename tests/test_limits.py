@@ -57,3 +57,20 @@ def test_guidance_state_inputs_out_of_range_refused_naming_the_input(name, value
     with pytest.raises(ValueError) as e:
         check_state_inputs({**GOOD, name: value})
     assert str(e.value).startswith(f"input {name} = ") and all(w in str(e.value) for w in words), str(e.value)
+
+
+@pytest.mark.parametrize("name", ["h_ft", "V_ft_s", "gamma_deg", "weight_lb"])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1.0, 180.0, -180.0,
+                                   180.00000000000003, 1e308, 5, True, "1.0", None])
+def test_guidance_state_inputs_fast_check_accepts_exactly_what_the_checker_passes_unchanged(name, value):
+    """state_inputs_ok (the guidance FMU's per-step fast path) is True only where check_state_inputs
+    accepts the inputs and returns them unchanged (the same float objects' values and types)."""
+    from fmus.guidance.limits import state_inputs_ok
+
+    inputs = {**GOOD, name: value}
+    try:
+        out = check_state_inputs(inputs)
+        unchanged = all(type(inputs[k]) is float and out[k] == inputs[k] for k in GOOD)
+    except ValueError:
+        unchanged = False
+    assert state_inputs_ok(inputs["h_ft"], inputs["V_ft_s"], inputs["gamma_deg"], inputs["weight_lb"]) is unchanged

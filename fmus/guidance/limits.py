@@ -6,6 +6,7 @@ logs it and refuses the step (fmi2Discard) with its outputs unchanged.
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
 from fmus.vehicle.integrate import check_finite
@@ -14,6 +15,14 @@ from fmus.vehicle.integrate import check_finite
 STATE_INPUT_UNITS = {"h_ft": "ft", "V_ft_s": "ft/s", "gamma_deg": "deg", "weight_lb": "lb"}
 #: Largest accepted |gamma_deg|, deg.
 MAX_GAMMA_DEG = 180.0
+
+
+def state_inputs_ok(h_ft: Any, V_ft_s: Any, gamma_deg: Any, weight_lb: Any) -> bool:
+    """True if :func:`check_state_inputs` accepts these inputs unchanged: four Python floats, finite,
+    V > 0, weight > 0, |gamma| <= MAX_GAMMA_DEG (the per-step fast path; False: ask it for the message)."""
+    return (type(h_ft) is float and type(V_ft_s) is float and type(gamma_deg) is float and type(weight_lb) is float
+            and math.isfinite(h_ft) and math.isfinite(gamma_deg) and V_ft_s > 0.0 and weight_lb > 0.0
+            and V_ft_s < math.inf and weight_lb < math.inf and abs(gamma_deg) <= MAX_GAMMA_DEG)
 
 
 def check_state_inputs(values: Mapping[str, Any]) -> dict[str, float]:

@@ -65,7 +65,7 @@ from typing import Optional
 from fmus.common.slave import SlaveCore, input_, output, parameter, vehicle_data_from, vehicle_parameters
 from fmus.guidance import guidance_fmu3d
 from fmus.guidance.law import DEFAULT_FREEZE_TIME_TO_GO_S
-from fmus.guidance.limits import check_state_inputs
+from fmus.guidance.limits import check_state_inputs, state_inputs_ok
 from fmus.vehicle.model import ISP_SCALE_MAX, check_isp_scale, with_isp_scale
 
 #: |currentCommunicationPoint - own time| accepted by doStep, s.
@@ -197,6 +197,9 @@ class GuidanceSlave(SlaveCore):
 
     def _inputs(self) -> tuple[float, float, float, float]:
         """(h ft, V ft/s, gamma rad, m slug) from the inputs; ValueError naming a bad one."""
+        h, V, gamma, w = self.h_ft, self.V_ft_s, self.gamma_deg, self.weight_lb
+        if state_inputs_ok(h, V, gamma, w):  # the common case, without the dict and the messages
+            return h, V, math.radians(gamma), w / self._data.g_s_ft_s2
         vals = check_state_inputs({name: getattr(self, name) for name, _ in INPUT_UNITS})
         return (vals["h_ft"], vals["V_ft_s"], math.radians(vals["gamma_deg"]),
                 vals["weight_lb"] / self._data.g_s_ft_s2)
@@ -209,15 +212,22 @@ class GuidanceSlave(SlaveCore):
         following steps keep re-solving for the new targets. Raises ValueError naming a
         non-finite target or V_f_ft_s <= 0 (the step is then refused, targets unchanged).
         """
-        new = self._targets()
         if guidance_fmu3d.enabled(self):
-            if guidance_fmu3d.retarget(self, new):
+            if guidance_fmu3d.retarget(self, self._targets()):
                 self._log_info(f"t = {t_s!r} s: new 3-D targets {self._law.targets!r}")
             return
+        # 2-D: nothing to do while the three parameters are those last checked into the law's Targets
+        # (one tuple compare per step; a law restored from an FMU state has other Targets: checked again).
+        raw = (self.h_f_ft, self.V_f_ft_s, self.gamma_f_deg)
+        seen = self.__dict__.get("_targets_seen")
+        if seen is not None and seen[1] is self._law.targets and seen[0] == raw:
+            return
+        new = self._targets()
         if new != self._law.targets:
             self._law.targets = new
             self._log_info(f"t = {t_s!r} s: new targets h_f_ft = {float(self.h_f_ft)!r}, "
                            f"V_f_ft_s = {float(self.V_f_ft_s)!r}, gamma_f_deg = {float(self.gamma_f_deg)!r}")
+        self.__dict__["_targets_seen"] = (raw, self._law.targets)
 
     def _apply_isp_scale(self, t_s: float) -> None:
         """Pass a changed (tunable) ``isp_scale`` to the law: its engine model from this update on.

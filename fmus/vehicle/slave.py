@@ -299,9 +299,10 @@ class VehicleSlave(SlaveCore):
             if isinstance(self._state, fmu3d.PlantState3D):
                 r = fmu3d.step(self, fmu3d.restart_at(self._state, t), dt, alpha, data, t_cut)
             else:
-                start = PlantState(t, self._state.h_ft, self._state.V_ft_s, self._state.gamma_rad,
-                                   self._state.theta_rad, self._state.m_slug, self._state.stage,
-                                   self._state.burning, self._state.cutoff_time_s)
+                start = self._state  # restarted at the master's t (equal in the common case: no new object)
+                if t != start.t_s or t == 0.0:
+                    start = PlantState(t, start.h_ft, start.V_ft_s, start.gamma_rad, start.theta_rad, start.m_slug,
+                                       start.stage, start.burning, start.cutoff_time_s)
                 r = step(start, dt, alpha, data, substeps=int(self.substeps),
                          cutoff_velocity_ft_s=float(self.cutoff_velocity_ft_s), cutoff_time_s=t_cut,
                          max_below_ground_ft=float(self.max_below_ground_ft))

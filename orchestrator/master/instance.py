@@ -310,9 +310,16 @@ class FmuComponent:
 
     def first_nan(self) -> Optional[str]:
         """Name of the first Real output that is NaN, or None (of the values last read)."""
+        if self._nan_fast:
+            # sum() of the buffers is NaN if any value is (it may also be from inf - inf: then the
+            # loop below finds no NaN); one C-level pass per buffer in the common case.
+            for b in self._real_buffers:
+                total = sum(b)
+                if total != total:
+                    break
+            else:
+                return None
         isnan = math.isnan
-        if self._nan_fast and not any(any(map(isnan, b)) for b in self._real_buffers):
-            return None
         for typ, vs in self._by_type.items():
             if real_type(typ) != "Real":
                 continue

@@ -1,7 +1,9 @@
 """A session: the FMU instances of one run, their wiring, parameters, initialization, events and recorder."""
 from __future__ import annotations
 
+import itertools
 import math
+import operator
 import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
@@ -189,8 +191,17 @@ class Session:
 
     def record(self, t: float) -> None:
         """Record the row of ``t``; then stop (StepFailure) if a limit or a stop request says so."""
-        comps = self.components
-        self.recorder.record(t, [comps[n].values[var] for n, var in self.columns])
+        getters = self.__dict__.get("_row_getters")
+        if getters is None:  # the columns in runs of one component: [(component, C-level getter of the run)]
+            getters = self._row_getters = []
+            for n, run in itertools.groupby(self.columns, key=operator.itemgetter(0)):
+                names = [var for _, var in run]
+                getters.append((self.components[n], operator.itemgetter(*names) if len(names) > 1
+                                else (lambda d, k=names[0]: (d[k],))))
+        row: list = []
+        for comp, get in getters:
+            row.extend(get(comp.values))  # comp.values read at each row: a branch may replace the dict
+        self.recorder.record(t, row)
         why = self.limits.check() if self.limits is not None else None
         if why is not None:
             who = self.plant.name if self.plant is not None else "master"
