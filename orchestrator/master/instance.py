@@ -210,9 +210,17 @@ class FmuComponent:
             def read():
                 call()
                 return [bool(x) for x in buf]
-        else:  # a ctypes array of c_double / c_int yields Python floats / ints
+        elif self.fmi_version == "2.0":  # a ctypes array of c_double / c_int yields Python floats / ints
+            def read():  # the call inlined: read every step
+                st = raw(sl.component, vr_arr, n, buf)
+                if st > 1:
+                    raise FMICallException(function=fname, status=st)
+                return buf
+        else:
             def read():
-                call()
+                st = raw(sl.component, vr_arr, n, buf, n)
+                if st > 1:
+                    raise FMICallException(function=fname, status=st)
                 return buf
         return names, read, (buf if real else None), real
 

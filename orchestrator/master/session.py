@@ -285,8 +285,12 @@ class Session:
 
     def step_component(self, comp: FmuComponent, t: float, dt: float) -> None:
         """doStep and read the outputs; a failure or a NaN output raises :class:`StepFailure`."""
+        caller = self.caller
         try:
-            self.caller.call(comp.do_step, t, dt)
+            if caller.direct and not caller.abandoned:  # no limits: what caller.call would do, one frame less
+                comp.do_step(t, dt)
+            else:
+                caller.call(comp.do_step, t, dt)
         except StepAbandoned as exc:
             self.abandoned = True
             raise StepFailure(comp.name, t, f"{comp.name}.doStep(t = {t!r} s, dt = {dt!r} s) did not return: "
