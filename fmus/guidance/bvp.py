@@ -63,6 +63,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
+from fmus.guidance import kernels
 from fmus.guidance.zeroth_order import (PathSample, PulseSchedule, ZerothOrderPath, burn_arc,
                                         make_arcs, stage_at)
 from fmus.vehicle.model import VehicleData, weight_lb
@@ -530,9 +531,62 @@ def _materialise(lazy):
 
 def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,
             pulses: Optional[PulseSchedule], tol: Tolerances, max_iter: int, counters: dict):
-    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations). See :func:`_newton_lazy`."""
+    """Damped Newton from z0; returns (z, r, J, path, ok, message, iterations). See :func:`_newton_lazy`.
+
+    With the compiled kernels on (:func:`fmus.guidance.kernels.available`) the iteration runs compiled
+    (:mod:`fmus.guidance.kernels_law`, the same iteration); if it does not converge, the Python iteration
+    runs from the same start (its messages and failure handling)."""
+    if kernels.available():
+        res = _newton_compiled(z0, state, targets, data, pulses, tol, max_iter, counters)
+        if res is not None:
+            return res
     z, r, J, lazy, ok, msg, it = _newton_lazy(z0, state, targets, data, pulses, tol, max_iter, counters)
     return z, r, J, _materialise(lazy), ok, msg, it
+
+
+def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, pulses: Optional[PulseSchedule],
+                     tol: Tolerances, max_iter: int, counters: dict):
+    """:func:`_newton` by the compiled kernel (:func:`fmus.guidance.kernels_law.newton`): its result if it
+    converged (the path built once, at the answer), else None (the caller runs the Python iteration)."""
+    from fmus.guidance import kernels_law
+
+    if pulses is not None and pulses.frame != "local":
+        return None
+    try:
+        zz = z0 if type(z0) is tuple and len(z0) == 4 else tuple(np.asarray(z0, dtype=float).ravel().tolist())
+        if len(zz) != 4:
+            return None
+        zz = (float(zz[0]), float(zz[1]), float(zz[2]), float(zz[3]))
+        t0, m0 = state.t0_s, state.m0_slug
+        st = stage_at(t0, m0, data) if state.stage is None else int(state.stage)
+        if st not in (1, 2):
+            return None
+        speeds = _speeds(state, targets)
+        p = (float(t0), float(state.h0_ft), float(speeds[0]), float(speeds[1]), float(m0), float(st),
+             float(data.t_stage_s), float(data.staging_drop_mass_slug), float(data.thrust_vac_lbf(1)),
+             float(data.thrust_vac_lbf(2)), float(data.mass_flow_slug_s(1)), float(data.mass_flow_slug_s(2)),
+             float(data.g_s_ft_s2), float(targets.h_f_ft), float(speeds[2]), float(speeds[3]), float(tol.h_ft),
+             float(tol.v_ft_s), float(tol.hamiltonian), float(_t_max(state, data)),
+             float(_speed_scale(state, targets, speeds)))
+    except (ValueError, TypeError, ZeroDivisionError, OverflowError):
+        return None
+    out = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)
+    if out is None or out[0] != kernels_law.NEWTON_CONVERGED:
+        return None
+    it, nfev = int(out[1]), int(out[2])
+    counters["nfev"] += nfev
+    zp, kappa = out[7:11], out[11]
+    try:
+        path = ZerothOrderPath(make_arcs(t0, m0, zp[3], data, pulses, state.stage), speeds[0], speeds[1], state.h0_ft,
+                               zp[0], zp[1], zp[2], data.g_s_ft_s2)
+        if kappa == kappa:  # not NaN: rescaled (_project_scale_lazy)
+            path = path.rescaled(kappa)
+    except (ValueError, ZeroDivisionError, OverflowError):
+        counters["nfev"] -= nfev
+        return None
+    J = out[16:32]
+    return (np.array(out[3:7]), np.array(out[12:16]), np.array([J[0:4], J[4:8], J[8:12], J[12:16]]), path, True,
+            f"converged in {it} iterations", it)
 
 
 def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fmus.guidance import kernels
 from fmus.vehicle import model
 from fmus.vehicle.model import VehicleData
 
@@ -117,6 +118,11 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
     HamiltonianControlResult
     """
     t_start = time.perf_counter()
+    if kernels.available():  # the same iteration compiled (fmus.guidance.kernels_law); None: numpy below
+        r = _minimize_compiled(lambda_V, lambda_gamma, h_ft, V_ft_s, gamma_rad, m_slug, n_engines, data,
+                               alpha_start_rad, max_step_rad, max_excursion_rad, tol, max_iterations, t_start)
+        if r is not None:
+            return r
     nfev = 0
     offsets = np.array([0.0, _FD_STEP, -_FD_STEP])
 
@@ -163,4 +169,35 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
             break
     return HamiltonianControlResult(alpha_rad=alpha, status=status, message=message, iterations=it,
                                     residual=abs(g), H_alpha_alpha=haa, nfev=nfev,
+                                    wall_time_s=time.perf_counter() - t_start)
+
+
+def _minimize_compiled(lambda_V, lambda_gamma, h_ft, V_ft_s, gamma_rad, m_slug, n_engines, data, alpha_start_rad,
+                       max_step_rad, max_excursion_rad, tol, max_iterations, t_start):
+    """:func:`minimize_hamiltonian` by the compiled iteration (:func:`fmus.guidance.kernels_law.minimize`), its
+    result and messages as the numpy path forms them; None if the kernel failed (then numpy runs)."""
+    from fmus.guidance import kernels_law
+
+    if alpha_start_rad is None:
+        alpha = vacuum_alpha_rad(lambda_V, lambda_gamma, V_ft_s)
+    else:
+        alpha = float(alpha_start_rad)
+    r = kernels.call(kernels_law.minimize, float(lambda_V), float(lambda_gamma), float(h_ft), float(V_ft_s),
+                     float(gamma_rad), float(m_slug), float(n_engines), alpha, float(max_step_rad),
+                     float(max_excursion_rad), float(tol), int(max_iterations), data)
+    if r is None:
+        return None
+    a, code, it, g, haa, nfev = r
+    if code == kernels_law.H_CONVERGED:
+        status, message = "converged", f"|H_alpha| = {abs(g):.3e} after {it} iterations"
+    elif code == kernels_law.H_NOT_A_MINIMUM:
+        status, message = "not_a_minimum", f"H_alpha_alpha = {haa:.3e} <= 0 at alpha = {a:.6f} rad"
+    elif code == kernels_law.H_NO_LOCAL_MINIMUM:
+        status = "no_local_minimum"
+        message = (f"alpha left the window |alpha - start| <= {max_excursion_rad:.4f} rad "
+                   f"(start {alpha:.6f} rad) after {it} iterations: no local minimum of H nearby")
+    else:
+        status, message = "max_iterations", f"no convergence in {max_iterations} iterations"
+    return HamiltonianControlResult(alpha_rad=a, status=status, message=message, iterations=int(it),
+                                    residual=abs(g), H_alpha_alpha=haa, nfev=int(nfev),
                                     wall_time_s=time.perf_counter() - t_start)
