@@ -1,0 +1,130 @@
+"""The optional compiled BVP Newton iteration and Hamiltonian minimisation (fmus/guidance/kernels_law.py)
+against the numpy path.
+
+Reference: :func:`fmus.guidance.bvp.solve` and :func:`fmus.guidance.hamiltonian_control.minimize_hamiltonian`
+with ``ALS_GUIDANCE_JIT=0`` (the Python iterations, checked in test_bvp*.py and test_hamiltonian_control.py).
+The compiled iteration must give the same unknowns, residuals, Jacobian, path and iteration count to
+round-off (1e-12 relative) in stage 1, just before staging and in stage 2, vacuum and with local pulses,
+from a warm start and from the cold start (several iterations with line search); and on anything but
+convergence hand over to the Python iteration (the same message). Skipped without numba.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fmus.guidance import bvp, hamiltonian_control, kernels, kernels_law
+from fmus.guidance import pulses as pu
+from fmus.guidance.strategy import zeroth_order_control
+from fmus.vehicle.model import VehicleData
+from tests.conftest import needs_numba
+
+D = VehicleData()
+TARGETS = bvp.Targets()
+REL = 1e-12
+
+
+def _close(a, b, rel=REL, abs_=0.0):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = np.maximum(np.abs(b), 1e-300)
+    assert np.all(np.abs(a - b) <= rel * scale + abs_), (a, b)
+
+
+def _solve_both(monkeypatch, *args, **kw):
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref = bvp.solve(*args, **kw)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    got = bvp.solve(*args, **kw)
+    return got, ref
+
+
+@needs_numba
+@pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
+@pytest.mark.parametrize("pulsed", [False, True])
+def test_compiled_newton_equals_the_python_newton(monkeypatch, vacuum_bvp_states, where, pulsed):
+    sol = vacuum_bvp_states[where]
+    st = sol.state
+    sched = pu.solve_with_pulses(st, TARGETS, D, sol)[1] if pulsed else None
+    # A warm start 2 s later (the closed loop's case, one or two iterations) and the cold start (many, line search).
+    s = sol.evaluate(np.array([st.t0_s + 2.0]))
+    later = bvp.BVPState(st.t0_s + 2.0, float(s.h_ft[0]), float(s.V_ft_s[0]), float(s.gamma_rad[0]),
+                         float(s.m_slug[0]))
+    codes = []
+    newton = kernels_law.newton
+
+    def recording(*a):
+        out = newton(*a)
+        codes.append(out[0])
+        return out
+
+    monkeypatch.setattr(kernels_law, "newton", recording)
+    for state, guess in ((later, sol), (st, None)):
+        codes.clear()
+        got, ref = _solve_both(monkeypatch, state, TARGETS, D, guess=guess, pulses=sched)
+        assert codes and codes[-1] == kernels_law.NEWTON_CONVERGED  # the compiled iteration gave the answer
+        assert ref.converged and got.converged, (ref.message, got.message)
+        assert got.message == ref.message and got.iterations == ref.iterations and got.nfev == ref.nfev
+        assert got.cold_start == ref.cold_start
+        _close([got.lambda_h, got.c_u, got.c_w, got.t_f_s, got.weight_f_lb],
+               [ref.lambda_h, ref.c_u, ref.c_w, ref.t_f_s, ref.weight_f_lb])
+        _close(got.jacobian, ref.jacobian, abs_=1e-12 * np.max(np.abs(ref.jacobian)))
+        # the residuals are round-off at convergence: compare them on the tolerances' scale
+        assert np.all(np.abs(got.residual - ref.residual) <= 1e-6 * bvp.Tolerances().vector())
+        t = np.linspace(state.t0_s, ref.t_f_s, 7)
+        a, b = got.evaluate(t), ref.evaluate(t)
+        for k in ("h_ft", "V_ft_s", "gamma_rad", "m_slug", "lambda_w", "theta_p_rad"):
+            _close(getattr(a, k), getattr(b, k), abs_=1e-12)
+
+
+@needs_numba
+def test_compiled_newton_hands_a_failure_to_the_python_iteration(monkeypatch, vacuum_bvp_states):
+    sol = vacuum_bvp_states["stage1"]
+    far = bvp.Unknowns(sol.lambda_h, sol.c_u, sol.c_w * 3.0, sol.t_f_s + 60.0, sol.t0_s)
+    got, ref = _solve_both(monkeypatch, sol.state, TARGETS, D, guess=far, max_iter=1, cold_fallback=False)
+    assert not ref.converged and not got.converged
+    assert got.message == ref.message and got.iterations == ref.iterations
+    z0 = (far.lambda_h, far.c_u, far.c_w, far.t_f_s)
+    assert bvp._newton_compiled(z0, sol.state, TARGETS, D, None, bvp.Tolerances(), 1, {"nfev": 0}) is None
+
+
+def test_solve4_source_equals_bvp_solve4():
+    """The kernel's elimination (its Python source, which numba compiles) against bvp._solve4: the same pivots
+    and operations, bit for bit; an exactly zero pivot is reported (bvp._solve4 raises)."""
+    rng = np.random.default_rng(12)
+    mats = [rng.normal(size=(4, 4)), np.diag([1e-9, 1.0, 1e9, 3.0]) + 1e-3 * rng.normal(size=(4, 4)),
+            np.array([[0.0, 2.0, 1.0, 0.0], [1.0, 0.0, 0.0, 3.0], [0.0, 0.0, 4.0, 1.0], [5.0, 1.0, 0.0, 0.0]])]
+    for A in mats:
+        b = rng.normal(size=4)
+        x = np.empty(4)
+        assert kernels_law._solve4(A, *b, x)
+        assert tuple(x) == bvp._solve4(tuple(map(tuple, A)), tuple(b))
+    S = np.ones((4, 4))
+    assert not kernels_law._solve4(S, 1.0, 2.0, 3.0, 4.0, np.empty(4))
+    with pytest.raises(np.linalg.LinAlgError):
+        bvp._solve4(tuple(map(tuple, S)), (1.0, 2.0, 3.0, 4.0))
+
+
+@needs_numba
+@pytest.mark.parametrize("where", ["stage1", "stage2"])
+def test_compiled_minimisation_equals_numpy(monkeypatch, vacuum_bvp_states, where):
+    sol = vacuum_bvp_states[where]
+    st = sol.state
+    n = D.engines(1 if where == "stage1" else 2)
+    _, _, lV, lg = zeroth_order_control(sol.c_u, sol.c_w, st.V0_ft_s, st.gamma0_rad)
+    cases = [dict(), dict(alpha_start_rad=math.radians(3.0)),
+             dict(alpha_start_rad=0.0, max_excursion_rad=1e-4),  # no_local_minimum
+             dict(max_iterations=1)]  # max_iterations
+    for kw in cases:
+        args = (1.02 * lV, 0.97 * lg, st.h0_ft, st.V0_ft_s, st.gamma0_rad, st.m0_slug, n, D)
+        monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+        ref = hamiltonian_control.minimize_hamiltonian(*args, **kw)
+        monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+        got = hamiltonian_control.minimize_hamiltonian(*args, **kw)
+        assert (got.status, got.iterations, got.nfev) == (ref.status, ref.iterations, ref.nfev), (got, ref)
+        _close(got.alpha_rad, ref.alpha_rad)
+        _close(got.H_alpha_alpha, ref.H_alpha_alpha, rel=1e-6)
+        assert abs(got.residual - ref.residual) <= 1e-9 * max(abs(lV) * 1e3, 1e-30) + 1e-6 * ref.residual
+        if ref.status != "converged":
+            assert got.message == ref.message
