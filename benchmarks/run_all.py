@@ -98,7 +98,13 @@ def section_guidance(order: str, steps_per_stage: int) -> dict:
         cut = r.cutoff_state
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     ut = np.asarray(times)
-    return {"update_median_s": float(np.median(ut)), "update_p90_s": float(np.percentile(ut, 90)),
+    # The mean and the stage medians beside the median: an order whose stage-1 and stage-2 updates cost
+    # differently (first_pulse_plus adds eps^2 P2x in stage 1 only) has a bimodal distribution whose median
+    # sits at the boundary of the two modes and jumps between them from run to run.
+    n1 = steps_per_stage  # the first steps_per_stage updates are stage 1's
+    return {"update_median_s": float(np.median(ut)), "update_mean_s": float(np.mean(ut)),
+            "update_median_stage1_s": float(np.median(ut[:n1])), "update_median_stage2_s": float(np.median(ut[n1:])),
+            "update_p90_s": float(np.percentile(ut, 90)),
             "updates": len(times), "flight_wall_s": wall, "flight_cpu_s": cpu, "t_f_s": cut.t_s,
             "weight_f_lb": float(model.weight_lb(cut.m_slug, data))}
 
@@ -551,6 +557,11 @@ def main(argv=None) -> int:
         if o in g and "first_pulse" in g:
             ratio(f"{o} / first_pulse update", g[o], g["first_pulse"], gb.get(o, math.nan),
                   gb.get("first_pulse", math.nan), "<= 1.5")
+    for o in ("first_pulse_plus",):  # beside the goal's median ratio, informative: the mean over the flight
+        if o in g and "first_pulse" in g:
+            mean = lambda tree, k: med(tree, f"guidance/{k}", "update_mean_s")  # noqa: E731
+            row(f"{o} / first_pulse update, mean over the flight (no goal)", mean("this", o) / mean("this", "first_pulse"),
+                mean(B, o) / mean(B, "first_pulse"))
     for o8, o5 in (("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")):
         if o8 in g and o5 in g:
             ratio(f"{o8} / {o5} update", g[o8], g[o5], gb.get(o8, math.nan), gb.get(o5, math.nan), "<= 3")

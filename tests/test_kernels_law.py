@@ -128,3 +128,15 @@ def test_compiled_minimisation_equals_numpy(monkeypatch, vacuum_bvp_states, wher
         assert abs(got.residual - ref.residual) <= 1e-9 * max(abs(lV) * 1e3, 1e-30) + 1e-6 * ref.residual
         if ref.status != "converged":
             assert got.message == ref.message
+
+
+@pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
+def test_float_sensitivities_equal_numpy(vacuum_bvp_states, where):
+    """The kernel path's d(lambda_h, C_u, C_w, t_f)/d(V0, gamma0) (two float 4 x 4 solves) against
+    first_order.constant_sensitivities (numpy's solve), to round-off."""
+    from fmus.guidance import first_order as fo
+
+    sol = vacuum_bvp_states[where]
+    ref = fo.constant_sensitivities(sol)
+    got = fo._sensitivities_floats(sol)
+    assert np.all(np.abs(got - ref) <= 1e-11 * np.abs(ref).max(axis=0))

@@ -55,6 +55,7 @@ If every warm start fails, the cold start is tried (``cold_fallback``).
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -544,6 +545,15 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
     return z, r, J, _materialise(lazy), ok, msg, it
 
 
+@functools.lru_cache(maxsize=16)
+def _vehicle_floats(data: VehicleData) -> tuple:
+    """(t_stage s, staging drop slug, T_vac stage 1 and 2 lbf, mass flow stage 1 and 2 slug/s, g_s ft/s^2) of
+    ``data`` for the compiled Newton (memoised: VehicleData is frozen)."""
+    return (float(data.t_stage_s), float(data.staging_drop_mass_slug), float(data.thrust_vac_lbf(1)),
+            float(data.thrust_vac_lbf(2)), float(data.mass_flow_slug_s(1)), float(data.mass_flow_slug_s(2)),
+            float(data.g_s_ft_s2))
+
+
 def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, pulses: Optional[PulseSchedule],
                      tol: Tolerances, max_iter: int, counters: dict):
     """:func:`_newton` by the compiled kernel (:func:`fmus.guidance.kernels_law.newton`): its result if it
@@ -562,12 +572,11 @@ def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, p
         if st not in (1, 2):
             return None
         speeds = _speeds(state, targets)
-        p = (float(t0), float(state.h0_ft), float(speeds[0]), float(speeds[1]), float(m0), float(st),
-             float(data.t_stage_s), float(data.staging_drop_mass_slug), float(data.thrust_vac_lbf(1)),
-             float(data.thrust_vac_lbf(2)), float(data.mass_flow_slug_s(1)), float(data.mass_flow_slug_s(2)),
-             float(data.g_s_ft_s2), float(targets.h_f_ft), float(speeds[2]), float(speeds[3]), float(tol.h_ft),
-             float(tol.v_ft_s), float(tol.hamiltonian), float(_t_max(state, data)),
-             float(_speed_scale(state, targets, speeds)))
+        p = ((float(t0), float(state.h0_ft), float(speeds[0]), float(speeds[1]), float(m0), float(st))
+             + _vehicle_floats(data)
+             + (float(targets.h_f_ft), float(speeds[2]), float(speeds[3]), float(tol.h_ft),
+                float(tol.v_ft_s), float(tol.hamiltonian), float(_t_max(state, data)),
+                float(_speed_scale(state, targets, speeds))))
     except (ValueError, TypeError, ZeroDivisionError, OverflowError):
         return None
     out = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)

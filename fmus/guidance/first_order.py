@@ -335,9 +335,11 @@ def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, 
     if r is None:
         return None
     P1, P1x, terminal = r
-    V0, g0 = cartesian_to_wind_state(np.array([path.u0_ft_s]), np.array([path.w0_ft_s]))  # the path at t0
-    lV0, lg0 = cartesian_to_wind_multipliers(np.array([path.c_u]), np.array([path.c_w]), V0, g0)
-    lam0 = np.array([float(lV0[0]), float(lg0[0])])
+    # the path at t0 in wind axes: cartesian_to_wind_state and _multipliers (4.12)-(4.17) on one point, in floats
+    u0, w0, cu, cw = path.u0_ft_s, path.w0_ft_s, path.c_u, path.c_w
+    V0, g0 = math.hypot(u0, w0), math.atan2(-w0, u0)
+    sg, cg = math.sin(g0), math.cos(g0)
+    lam0 = np.array([cu * cg - cw * sg, -V0 * (cu * sg + cw * cg)])
     return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
                             status="ok", message=f"{len(path.arcs)} arcs x {n_nodes} nodes (compiled)",
@@ -438,8 +440,28 @@ def first_order_from_bvp(bvp: BVPResult, data: VehicleData, pulses: Optional[Pul
     if not bvp.converged:
         raise ValueError(f"first_order_from_bvp: the zeroth-order BVP did not converge ({bvp.message})")
     st = bvp.state
-    return first_order_correction(bvp.path, data, st.V0_ft_s, st.gamma0_rad, constant_sensitivities(bvp),
+    dp_dx = _sensitivities_floats(bvp) if kernels.available() else None
+    return first_order_correction(bvp.path, data, st.V0_ft_s, st.gamma0_rad,
+                                  constant_sensitivities(bvp) if dp_dx is None else dp_dx,
                                   pulses=pulses, n_nodes=n_nodes)
+
+
+def _sensitivities_floats(sol: BVPResult) -> Optional[np.ndarray]:
+    """:func:`constant_sensitivities` in floats (two 4 x 4 solves by :func:`fmus.guidance.bvp._solve4`, the
+    same system to round-off; the kernel path's, the numpy path keeps numpy's); None on a singular Jacobian."""
+    from fmus.guidance.bvp import _solve4
+
+    J = tuple(tuple(row) for row in sol.jacobian.tolist())
+    st = sol.state
+    try:  # -J^-1 dr/du0 and -J^-1 dr/dw0 (BVPResult.sensitivity's columns 1 and 2)
+        a = _solve4(J, (0.0, -1.0, 0.0, 0.0))
+        b = _solve4(J, (sol.t_f_s - sol.t0_s, 0.0, -1.0, sol.lambda_h))
+    except np.linalg.LinAlgError:
+        return None
+    s, c = math.sin(st.gamma0_rad), math.cos(st.gamma0_rad)
+    V = st.V0_ft_s
+    # (5.28): d(u0, w0)/d(V0, gamma0) = [[c, -V s], [-s, -V c]]
+    return np.array([[a[i] * c - b[i] * s, a[i] * (-V * s) + b[i] * (-V * c)] for i in range(4)])
 
 
 def first_order_P1(path: ZerothOrderPath, data: VehicleData, pulses: Optional[PulseSchedule] = None,
