@@ -56,7 +56,7 @@ def test_compiled_newton_equals_the_python_newton(monkeypatch, vacuum_bvp_states
 
     def recording(*a):
         out = newton(*a)
-        codes.append(out[0])
+        codes.append(out[0][0])
         return out
 
     monkeypatch.setattr(kernels_law, "newton", recording)
@@ -72,6 +72,13 @@ def test_compiled_newton_equals_the_python_newton(monkeypatch, vacuum_bvp_states
         _close(got.jacobian, ref.jacobian, abs_=1e-12 * np.max(np.abs(ref.jacobian)))
         # the residuals are round-off at convergence: compare them on the tolerances' scale
         assert np.all(np.abs(got.residual - ref.residual) <= 1e-6 * bvp.Tolerances().vector())
+        # the path built from the kernel's arcs and chain (ZerothOrderPath._from_chain) is the Python one
+        gp, rp = got.path, ref.path
+        assert [a.stage for a in gp.arcs] == [a.stage for a in rp.arcs]
+        for k in rp._lists:
+            _close(np.ravel(getattr(gp, k)), np.ravel(getattr(rp, k)), abs_=1e-9)
+        _close(np.concatenate([np.ravel(v) for v in gp.terminal_floats()]),
+               np.concatenate([np.ravel(v) for v in rp.terminal_floats()]), abs_=1e-12)
         t = np.linspace(state.t0_s, ref.t_f_s, 7)
         a, b = got.evaluate(t), ref.evaluate(t)
         for k in ("h_ft", "V_ft_s", "gamma_rad", "m_slug", "lambda_w", "theta_p_rad"):

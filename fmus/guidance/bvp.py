@@ -579,20 +579,18 @@ def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, p
                 float(_speed_scale(state, targets, speeds))))
     except (ValueError, TypeError, ZeroDivisionError, OverflowError):
         return None
-    out = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)
-    if out is None or out[0] != kernels_law.NEWTON_CONVERGED:
+    res = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)
+    if res is None or res[0][0] != kernels_law.NEWTON_CONVERGED:
         return None
+    out, rows, tf = res
     it, nfev = int(out[1]), int(out[2])
-    counters["nfev"] += nfev
     zp, kappa = out[7:11], out[11]
-    try:
-        path = ZerothOrderPath(make_arcs(t0, m0, zp[3], data, pulses, state.stage), speeds[0], speeds[1], state.h0_ft,
-                               zp[0], zp[1], zp[2], data.g_s_ft_s2)
-        if kappa == kappa:  # not NaN: rescaled (_project_scale_lazy)
-            path = path.rescaled(kappa)
-    except (ValueError, ZeroDivisionError, OverflowError):
-        counters["nfev"] -= nfev
-        return None
+    # the path of the last evaluation (the kernel's arcs and chain), rescaled as _project_scale_lazy left it
+    path = ZerothOrderPath._from_chain(rows, tf, speeds[0], speeds[1], state.h0_ft, zp[0], zp[1], zp[2],
+                                       data.g_s_ft_s2)
+    if kappa == kappa:  # not NaN: rescaled (_project_scale_lazy)
+        path = path.rescaled(kappa)
+    counters["nfev"] += nfev
     J = out[16:32]
     return (np.array(out[3:7]), np.array(out[12:16]), np.array([J[0:4], J[4:8], J[8:12], J[12:16]]), path, True,
             f"converged in {it} iterations", it)

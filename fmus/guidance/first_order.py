@@ -323,7 +323,8 @@ def _P1x_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, dp_dx, p
     if r is None or not all(math.isfinite(v) for v in r):
         return None
     P1, I0, I1, Ff, u_min = r
-    _check_path(u_min, path.c_u, "quadrature nodes")
+    if u_min <= 0.0 or path.c_u >= 0.0:  # _check_path on the floats (its messages)
+        _check_path(u_min, path.c_u, "quadrature nodes")
     terminal = Ff * np.asarray(dp_dx)[3]  # + F(t_f) dt_f/dx (R1 = -F)
     return float(P1), np.array([I0, I1]) + terminal, terminal  # Eqs. (2.26), (2.39), (6.13)
 

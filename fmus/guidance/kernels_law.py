@@ -50,22 +50,25 @@ H_MAX_ITERATIONS, H_CONVERGED, H_NOT_A_MINIMUM, H_NO_LOCAL_MINIMUM = 0, 1, 2, 3
 # ----------------------------------------------------------------------
 # The kernel source (plain Python; compiled by numba in _compiled())
 
-def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
+def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J, A, tfb):
     """The residual (5.29) and Jacobian of unknowns (z0, z1, z2, z3) = (lambda_h, C_u, C_w, t_f), projected on
     H_f = -1: :func:`fmus.guidance.bvp._residual_and_jacobian_floats` then ``_project_scale_lazy``.
 
-    Returns (ok, z0', z1', z2', z3, r0, r1, r2, r3, kappa) and fills ``J`` (4, 4); kappa is NaN when not
-    rescaled; ok False where Python raises (make_arcs' checks) or the chain is not finite (Python's
-    numpy fallback then gives a non-finite residual)."""
+    Returns (ok, z0', z1', z2', z3, r0, r1, r2, r3, kappa, number of arcs) and fills ``J`` (4, 4); kappa is NaN
+    when not rescaled; ok False where Python raises (make_arcs' checks) or the chain is not finite (Python's
+    numpy fallback then gives a non-finite residual). The path of (z0, z1, z2, z3) before the projection is
+    left in ``A`` (a row per arc: stage, t_start, t_end, m_start, thrust, flow, A_x, A_z, the arc-start u, w,
+    h, X and the partials of u, w, h in (lambda_h, C_u, C_w)) and ``tfb`` (u, w, h, X at t_f and their
+    partials), for :meth:`fmus.guidance.zeroth_order.ZerothOrderPath._from_chain`."""
     nan = math.nan
     t0, h0, u0, w0, m0 = p[0], p[1], p[2], p[3], p[4]
     ts_, drop = p[6], p[7]
     g = p[12]
     tf = z3
     if not (math.isfinite(t0) and math.isfinite(m0) and math.isfinite(tf)):
-        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan
+        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
     if not tf > t0 or not m0 > 0.0:
-        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan
+        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
     # make_arcs
     st = int(p[5])
     m = m0
@@ -99,7 +102,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
             st = 2
             m = m - drop
         if not m > 0.0:
-            return False, z0, z1, z2, z3, nan, nan, nan, nan, nan
+            return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
         if nb == 0:
             axi, azi = 0.0, 0.0
         else:  # PulseSchedule.interval_at
@@ -107,6 +110,8 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
             k = min(max(k, 0), nb - 2)
             axi, azi = a1[k], a2[k]
         q = p[10] if st == 1 else p[11]
+        A[i, 0] = st
+        A[i, 2] = b
         t_start[i] = a
         m_start[i] = m
         thrust[i] = p[8] if st == 1 else p[9]
@@ -115,7 +120,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
         az[i] = azi
         m = m - q * (b - a)
     if not m > 0.0:
-        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan
+        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
     # ZerothOrderPath: the per-arc data and _chain_scalar
     lh, cu, cw = z0, z1, z2
     su = sw = sh = sx = 0.0
@@ -123,7 +128,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
     x0 = 0.0
     ok = True
     last = na - 1
-    u_f = w_f = h_f = 0.0
+    u_f = w_f = h_f = x_f = 0.0
     tu0 = tu1 = tu2 = tw0 = tw1 = tw2 = th0 = th1 = th2 = 0.0
     for i in range(na):
         ta = times[i + 1] - t_start[i]
@@ -133,12 +138,17 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
             m_end, m_start[i], thrust[i], flow[i], lh, cu, l0, g, ax[i], az[i])
         ui, wi, hi, xi = u0 + su, w0 + sw, h0 + sh, x0 + sx
         ok = ok and math.isfinite(ui) and math.isfinite(wi) and math.isfinite(hi) and math.isfinite(xi)
+        A[i, 1], A[i, 3], A[i, 4], A[i, 5], A[i, 6], A[i, 7] = t_start[i], m_start[i], thrust[i], flow[i], ax[i], az[i]
+        A[i, 8], A[i, 9], A[i, 10], A[i, 11] = ui, wi, hi, xi
+        A[i, 12], A[i, 13], A[i, 14] = pu0, pu1, pu2
+        A[i, 15], A[i, 16], A[i, 17] = pw0, pw1, pw2
+        A[i, 18], A[i, 19], A[i, 20] = ph0, ph1, ph2
         dt = t_start[i] - t0
         gu0, gw0, gh0 = d_u[0] + dt * d_u[2], d_w[0] + dt * d_w[2], d_h[0] + dt * d_h[2]
         if i == last:
             tu0, tu1, tu2 = pu0 + gu0, pu1 + d_u[1], pu2 + d_u[2]
             tw0, tw1, tw2 = pw0 + gw0, pw1 + d_w[1], pw2 + d_w[2]
-            u_f, w_f, h_f = ui + du, wi + dw, hi + dh - wi * ta
+            u_f, w_f, h_f, x_f = ui + du, wi + dw, hi + dh - wi * ta, xi + dx + ui * ta
             th0, th1, th2 = ph0 + gh0 - ta * pw0, ph1 + d_h[1] - ta * pw1, ph2 + d_h[2] - ta * pw2
             break
         su, sw = su + du, sw + dw
@@ -149,7 +159,10 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
     if not (ok and math.isfinite(tu0) and math.isfinite(tu1) and math.isfinite(tu2) and math.isfinite(tw0)
             and math.isfinite(tw1) and math.isfinite(tw2) and math.isfinite(u_f) and math.isfinite(w_f)
             and math.isfinite(h_f) and math.isfinite(th0) and math.isfinite(th1) and math.isfinite(th2)):
-        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan
+        return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
+    tfb[0], tfb[1], tfb[2], tfb[3] = u_f, w_f, h_f, x_f
+    tfb[4], tfb[5], tfb[6], tfb[7], tfb[8], tfb[9] = tu0, tu1, tu2, tw0, tw1, tw2
+    tfb[10], tfb[11], tfb[12] = th0, th1, th2
     # terminal_terms
     T, q, axl, azl = thrust[last], flow[last], ax[last], az[last]
     lw = cw + lh * (tf - t0)
@@ -174,7 +187,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
     # _project_scale_lazy with w_f = r[2] + w_target
     H = r3 - 1.0
     if not (math.isfinite(H) and H < 0.0):
-        return True, z0, z1, z2, z3, r0, r1, r2, r3, nan
+        return True, z0, z1, z2, z3, r0, r1, r2, r3, nan, na
     kappa = -1.0 / H
     w = r2 + p[15]
     klh, kcu, kcw = kappa * lh, kappa * cu, kappa * cw
@@ -186,7 +199,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J):
         J[i, 1] = J[i, 1] / kappa
         J[i, 2] = J[i, 2] / kappa
     J[3, 3] = J[3, 3] * kappa
-    return True, klh, kcu, kcw, z3, r0, r1, r2, r3, kappa
+    return True, klh, kcu, kcw, z3, r0, r1, r2, r3, kappa, na
 
 
 def _solve4(A, b0, b1, b2, b3, x):
@@ -258,9 +271,10 @@ def _from_angles_M(s, a, b, tf, t0, M):
     M[3, 0], M[3, 1], M[3, 2], M[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
-def _newton_loop(z0, p, edges, a1, a2, max_iter, out):
-    """:func:`fmus.guidance.bvp._newton_lazy` (its happy path) into ``out`` (32 floats): code, iterations, nfev,
-    z (4), the z the final path is built from before the scale projection (4), kappa (NaN: none), r (4), J (16).
+def _newton_loop(z0, p, edges, a1, a2, max_iter, out, A, tf):
+    """:func:`fmus.guidance.bvp._newton_lazy` (its happy path) into ``out`` (33 floats): code, iterations, nfev,
+    z (4), the z the final path is built from before the scale projection (4), kappa (NaN: none), r (4), J (16),
+    the number of arcs; the final path's arcs and terminal values in ``A`` and ``tf`` (:func:`_evaluate`).
 
     ``p``: (t0, h0, u0, w0, m0, stage, t_stage, drop mass, T1, T2, q1, q2, g, h_target, u_target, w_target,
     tol h, tol v, tol H, t_max, speed scale), floats."""
@@ -274,7 +288,8 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out):
     x = np.empty(4)
     out[0] = NEWTON_OTHER
     nfev = 1
-    ok, z_0, z_1, z_2, z_3, r0, r1, r2, r3, kappa = _evaluate(z0[0], z0[1], z0[2], z0[3], p, edges, a1, a2, J)
+    ok, z_0, z_1, z_2, z_3, r0, r1, r2, r3, kappa, na = _evaluate(z0[0], z0[1], z0[2], z0[3], p, edges, a1, a2, J,
+                                                                   A, tf)
     zp0, zp1, zp2, zp3 = z0[0], z0[1], z0[2], z0[3]
     if not ok:
         return
@@ -325,6 +340,7 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out):
         phi0 = 0.5 * (rs0 * rs0 + rs1 * rs1 + rs2 * rs2 + rs3 * rs3)
         accepted = False
         e0 = e1 = e2 = t_0 = t_1 = t_2 = t_3 = q0 = q1 = q2 = q3 = kt = y0 = y1 = y2 = y3 = math.nan
+        nat = 0
         for _ in range(40):
             # _z_of_angles
             zs0, zs1, zs2, zs3 = zeta0 + lam * s0, zeta1 + lam * s1, zeta2 + lam * s2, zeta3 + lam * s3
@@ -336,7 +352,7 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out):
                 lam *= 0.5
                 continue
             nfev += 1
-            okt, t_0, t_1, t_2, t_3, q0, q1, q2, q3, kt = _evaluate(y0, y1, y2, y3, p, edges, a1, a2, Jt)
+            okt, t_0, t_1, t_2, t_3, q0, q1, q2, q3, kt, nat = _evaluate(y0, y1, y2, y3, p, edges, a1, a2, Jt, A, tf)
             if not okt:
                 lam *= 0.5
                 continue
@@ -363,7 +379,7 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out):
         zeta0, zeta1, zeta2, zeta3 = e0, e1, e2, t_3
         z_0, z_1, z_2, z_3 = t_0, t_1, t_2, t_3
         zp0, zp1, zp2, zp3 = y0, y1, y2, y3
-        r0, r1, r2, r3, kappa = q0, q1, q2, q3, kt
+        r0, r1, r2, r3, kappa, na = q0, q1, q2, q3, kt, nat
         for i in range(4):
             for j in range(4):
                 J[i, j] = Jt[i, j]
@@ -378,6 +394,7 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out):
     for i in range(4):
         for j in range(4):
             out[16 + 4 * i + j] = J[i, j]
+    out[32] = na
 
 
 def _h_alpha3(a, lV, lg, h, V, gam, m, n, data):
@@ -481,14 +498,18 @@ def _pulse_arrays(pulses):
 
 def newton(z0, p, pulses, max_iter: int):
     """Run the compiled Newton: ``z0`` 4 floats, ``p`` the 21 floats of :func:`_newton_loop`, ``pulses`` a
-    local-frame PulseSchedule or None. Returns the 32 floats of :func:`_newton_loop` as a list."""
+    local-frame PulseSchedule or None. Returns the 33 floats of :func:`_newton_loop`, the final path's rows and
+    terminal values (:func:`_evaluate`), as lists."""
     if pulses is None:
         edges = a1 = a2 = _NO_EDGES
     else:
         edges, a1, a2 = _pulse_arrays(pulses)
-    out = np.empty(32)
-    _compiled()["newton"](z0, p, edges, a1, a2, int(max_iter), out)
-    return out.tolist()
+    out = np.empty(33)
+    A = np.empty((3 + edges.shape[0], 21))
+    tf = np.empty(13)
+    _compiled()["newton"](z0, p, edges, a1, a2, int(max_iter), out, A, tf)
+    out = out.tolist()
+    return out, A[:int(out[32])].tolist(), tf.tolist()
 
 
 def minimize(lV, lg, h, V, gam, m, n, alpha, max_step, max_exc, tol, max_iterations, data):

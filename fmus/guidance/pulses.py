@@ -201,13 +201,16 @@ def _average_along(sol, edges, data: VehicleData, frame: str, n_nodes: int, weig
     time weighting (6.6) by the compiled kernel when available (:mod:`fmus.guidance.kernels`, the same
     averages to round-off), else (or if it gives a non-finite force) numpy."""
     if weighting == "time" and kernels.available():
-        rules = [gauss_legendre(a, b, n_nodes) for a, b in zip(edges[:-1], edges[1:])]
-        r = kernels.call(kernels.average_pulses_along, sol.path, edges, np.concatenate([t for t, _ in rules]),
-                         np.concatenate([w for _, w in rules]), len(rules[0][0]), data, frame)
-        a1, a2 = (None, None) if r is None else r
-        if r is not None and np.all(np.isfinite(a1)) and np.all(np.isfinite(a2)):
-            return PulseSchedule(frame, tuple(float(t) for t in edges), tuple(float(v) for v in a1),
-                                 tuple(float(v) for v in a2))
+        # gauss_legendre on every interval, concatenated (the same element operations, as arc_nodes)
+        x, w = reference_rule(n_nodes)
+        e = np.array(edges, dtype=float)
+        a, half = e[:-1], 0.5 * (e[1:] - e[:-1])
+        r = kernels.call(kernels.average_pulses_along, sol.path, e, (a[:, None] + half[:, None] * (x + 1.0)).ravel(),
+                         (half[:, None] * w).ravel(), len(x), data, frame)
+        if r is not None:
+            a1, a2 = r[0].tolist(), r[1].tolist()
+            if all(map(math.isfinite, a1)) and all(map(math.isfinite, a2)):
+                return PulseSchedule(frame, tuple(e.tolist()), tuple(a1), tuple(a2))
     return average_pulses(vacuum_path_sampler(sol), edges, data, frame, n_nodes, weighting)
 
 

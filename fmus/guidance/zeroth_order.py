@@ -755,6 +755,35 @@ class ZerothOrderPath:
         except _ARITH_ERRORS:
             self._chain()
 
+    @classmethod
+    def _from_chain(cls, rows, tf, u0_ft_s: float, w0_ft_s: float, h0_ft: float, lambda_h: float, c_u: float,
+                    c_w: float, g_s_ft_s2: float) -> "ZerothOrderPath":
+        """The path whose arcs and chained arc-start states were computed elsewhere: the compiled Newton of
+        :mod:`fmus.guidance.kernels_law` (the same operations as :meth:`__init__` and :meth:`_chain_scalar`,
+        to round-off), without evaluating the arcs again. ``rows``: per arc (stage, t_start, t_end, m_start,
+        thrust, flow, A_x, A_z, u, w, h, X at the start, d(u, w, h)/d(lambda_h, C_u, C_w) at the start);
+        ``tf``: u, w, h, X at t_f and their partials (13 floats). x0_ft is 0."""
+        self = object.__new__(cls)
+        d = self.__dict__
+        arcs = tuple(BurnArc(int(r[0]), r[1], r[2], r[3], r[4], r[5], r[6], r[7]) for r in rows)
+        lh, cw = float(lambda_h), float(c_w)
+        t0 = rows[0][1]
+        d.update(arcs=arcs, t0_s=t0, t_f_s=rows[-1][2], u0_ft_s=float(u0_ft_s), w0_ft_s=float(w0_ft_s),
+                 h0_ft=float(h0_ft), x0_ft=0.0, lambda_h=lh, c_u=float(c_u), c_w=cw, g_s_ft_s2=float(g_s_ft_s2))
+        tau = [r[2] - r[1] for r in rows]
+        m_end = [r[3] - r[5] * ta for r, ta in zip(rows, tau)]
+        d["_lists"] = {"_t_start": [r[1] for r in rows], "_t_end": [r[2] for r in rows],
+                       "_m_start": [r[3] for r in rows], "_thrust": [r[4] for r in rows],
+                       "_flow": [r[5] for r in rows], "_ax": [r[6] for r in rows], "_az": [r[7] for r in rows],
+                       "_tau": tau, "_m_end": m_end, "_l0": [cw + lh * (r[1] - t0) for r in rows],  # (4.45)
+                       "_u_s": [r[8] for r in rows], "_w_s": [r[9] for r in rows], "_h_s": [r[10] for r in rows],
+                       "_x_s": [r[11] for r in rows], "_pu_s": [(r[12], r[13], r[14]) for r in rows],
+                       "_pw_s": [(r[15], r[16], r[17]) for r in rows], "_ph_s": [(r[18], r[19], r[20]) for r in rows]}
+        d["_m_f"] = m_end[-1]
+        d["_tf"] = (tf[0], tf[1], tf[2], tf[3], (tf[4], tf[5], tf[6]), (tf[7], tf[8], tf[9]), (tf[10], tf[11], tf[12]))
+        d["n_arcs"] = len(arcs)
+        return self
+
     # ------------------------------------------------------------------
     def _chain_scalar(self, m_end, m_start, flow, tau, l0) -> None:
         """:meth:`_chain` in plain floats (:func:`_arc_increment_scalar`), the same sums in the same order."""
