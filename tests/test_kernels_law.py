@@ -147,3 +147,28 @@ def test_float_sensitivities_equal_numpy(vacuum_bvp_states, where):
     ref = fo.constant_sensitivities(sol)
     got = fo._sensitivities_floats(sol)
     assert np.all(np.abs(got - ref) <= 1e-11 * np.abs(ref).max(axis=0))
+
+
+@needs_numba
+@pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
+def test_compiled_body_newton_equals_numpy(monkeypatch, vacuum_bvp_states, where):
+    """pulses.solve_body_bvp (body-axes pulses, effective force T~, no scale projection) compiled against numpy:
+    the same iterations and message, the unknowns, Jacobian and path to round-off."""
+    sol = vacuum_bvp_states[where]
+    st = sol.state
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref, sched = pu.solve_with_body_pulses(st, TARGETS, D, sol)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    codes = []
+    body = kernels_law.body_newton
+    monkeypatch.setattr(kernels_law, "body_newton", lambda *a: codes.append(1) or body(*a))
+    got = pu.solve_body_bvp(st, TARGETS, D, sched, sol)
+    assert codes and ref.converged and got.converged
+    assert (got.message, got.iterations, got.nfev) == (ref.message, ref.iterations, ref.nfev)
+    _close([got.lambda_h, got.c_u, got.c_w, got.t_f_s, got.weight_f_lb],
+           [ref.lambda_h, ref.c_u, ref.c_w, ref.t_f_s, ref.weight_f_lb])
+    _close(got.jacobian, ref.jacobian, abs_=1e-12 * np.max(np.abs(ref.jacobian)))
+    assert [a.thrust_lbf for a in got.path.arcs] == pytest.approx([a.thrust_lbf for a in ref.path.arcs], rel=1e-14)
+    t = np.linspace(st.t0_s, ref.t_f_s, 5)
+    _close(got.evaluate(t).h_ft, ref.evaluate(t).h_ft)
+    _close(got.sensitivity(), ref.sensitivity(), abs_=1e-12 * np.max(np.abs(ref.sensitivity())))

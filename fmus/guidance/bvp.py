@@ -562,6 +562,21 @@ def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, p
 
     if pulses is not None and pulses.frame != "local":
         return None
+    kp = _kernel_params(z0, state, targets, data, tol, False)
+    if kp is None:
+        return None
+    zz, p = kp
+    res = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)
+    if res is None or res[0][0] != kernels_law.NEWTON_CONVERGED:
+        return None
+    z, r, J, path, it, nfev = _kernel_answer(res, state, p, data)
+    counters["nfev"] += nfev
+    return z, r, J, path, True, f"converged in {it} iterations", it
+
+
+def _kernel_params(z0, state: BVPState, targets: Targets, data: VehicleData, tol: Tolerances, body: bool):
+    """(z0 as 4 floats, the 22 floats ``p`` of :func:`fmus.guidance.kernels_law._newton_loop`), or None if the
+    problem is not one the kernel takes (then the Python iteration runs and says what is wrong)."""
     try:
         zz = z0 if type(z0) is tuple and len(z0) == 4 else tuple(np.asarray(z0, dtype=float).ravel().tolist())
         if len(zz) != 4:
@@ -576,24 +591,24 @@ def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, p
              + _vehicle_floats(data)
              + (float(targets.h_f_ft), float(speeds[2]), float(speeds[3]), float(tol.h_ft),
                 float(tol.v_ft_s), float(tol.hamiltonian), float(_t_max(state, data)),
-                float(_speed_scale(state, targets, speeds))))
+                float(_speed_scale(state, targets, speeds)), 1.0 if body else 0.0))
     except (ValueError, TypeError, ZeroDivisionError, OverflowError):
         return None
-    res = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)
-    if res is None or res[0][0] != kernels_law.NEWTON_CONVERGED:
-        return None
+    return zz, p
+
+
+def _kernel_answer(res, state: BVPState, p: tuple, data: VehicleData):
+    """(z, r, J as arrays, the path, iterations, nfev) of a converged kernel Newton's output ``res``: the path
+    of its last evaluation (its arcs and chain, :meth:`ZerothOrderPath._from_chain`), rescaled as
+    :func:`_project_scale_lazy` left it."""
     out, rows, tf = res
-    it, nfev = int(out[1]), int(out[2])
     zp, kappa = out[7:11], out[11]
-    # the path of the last evaluation (the kernel's arcs and chain), rescaled as _project_scale_lazy left it
-    path = ZerothOrderPath._from_chain(rows, tf, speeds[0], speeds[1], state.h0_ft, zp[0], zp[1], zp[2],
-                                       data.g_s_ft_s2)
-    if kappa == kappa:  # not NaN: rescaled (_project_scale_lazy)
+    path = ZerothOrderPath._from_chain(rows, tf, p[2], p[3], state.h0_ft, zp[0], zp[1], zp[2], data.g_s_ft_s2)
+    if kappa == kappa:  # not NaN: rescaled
         path = path.rescaled(kappa)
-    counters["nfev"] += nfev
     J = out[16:32]
-    return (np.array(out[3:7]), np.array(out[12:16]), np.array([J[0:4], J[4:8], J[8:12], J[12:16]]), path, True,
-            f"converged in {it} iterations", it)
+    return (np.array(out[3:7]), np.array(out[12:16]), np.array([J[0:4], J[4:8], J[8:12], J[12:16]]), path,
+            int(out[1]), int(out[2]))
 
 
 def _newton_lazy(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData,

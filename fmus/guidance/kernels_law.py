@@ -64,6 +64,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J, A, tfb):
     t0, h0, u0, w0, m0 = p[0], p[1], p[2], p[3], p[4]
     ts_, drop = p[6], p[7]
     g = p[12]
+    body = p[21] != 0.0
     tf = z3
     if not (math.isfinite(t0) and math.isfinite(m0) and math.isfinite(tf)):
         return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
@@ -114,10 +115,18 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J, A, tfb):
         A[i, 2] = b
         t_start[i] = a
         m_start[i] = m
-        thrust[i] = p[8] if st == 1 else p[9]
+        T_st = p[8] if st == 1 else p[9]
         flow[i] = q
-        ax[i] = axi
-        az[i] = azi
+        if body:  # pulses.body_arcs: the effective force T~ of body-axes pulses (A_A, A_N), Eq. (6.17)
+            if not T_st + axi > 0.0:
+                return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
+            thrust[i] = math.hypot(T_st + axi, azi)
+            ax[i] = 0.0
+            az[i] = 0.0
+        else:
+            thrust[i] = T_st
+            ax[i] = axi
+            az[i] = azi
         m = m - q * (b - a)
     if not m > 0.0:
         return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
@@ -184,9 +193,9 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J, A, tfb):
     J[3, 1] = -lh * tw1 + dH_dcu  # (5.33)
     J[3, 2] = -lh * tw2 + dH_dlw  # (5.34)
     J[3, 3] = H_dot
-    # _project_scale_lazy with w_f = r[2] + w_target
+    # _project_scale_lazy with w_f = r[2] + w_target (not in the body-axes Newton of pulses.solve_body_bvp)
     H = r3 - 1.0
-    if not (math.isfinite(H) and H < 0.0):
+    if body or not (math.isfinite(H) and H < 0.0):
         return True, z0, z1, z2, z3, r0, r1, r2, r3, nan, na
     kappa = -1.0 / H
     w = r2 + p[15]
@@ -277,7 +286,7 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out, A, tf):
     the number of arcs; the final path's arcs and terminal values in ``A`` and ``tf`` (:func:`_evaluate`).
 
     ``p``: (t0, h0, u0, w0, m0, stage, t_stage, drop mass, T1, T2, q1, q2, g, h_target, u_target, w_target,
-    tol h, tol v, tol H, t_max, speed scale), floats."""
+    tol h, tol v, tol H, t_max, speed scale, 0.0), floats (:func:`fmus.guidance.bvp._kernel_params`)."""
     t0 = p[0]
     tl0, tl1, tl3 = p[16], p[17], p[18]
     t_max, v_s = p[19], p[20]
@@ -397,6 +406,83 @@ def _newton_loop(z0, p, edges, a1, a2, max_iter, out, A, tf):
     out[32] = na
 
 
+def _body_newton_loop(z0, p, edges, a1, a2, max_iter, out, A, tfb):
+    """The damped Newton of :func:`fmus.guidance.pulses.solve_body_bvp` (its happy path) on the body-axes arcs
+    (``p[21]`` = 1; ``a1``, ``a2``: A_A, A_N per interval of ``edges``), into ``out``, ``A``, ``tfb`` as
+    :func:`_newton_loop` (z before projection = z, kappa NaN)."""
+    t0 = p[0]
+    tl0, tl1, tl3 = p[16], p[17], p[18]
+    v_s = p[20]
+    J = np.empty((4, 4))
+    Jt = np.empty((4, 4))
+    Js = np.empty((4, 4))
+    x = np.empty(4)
+    out[0] = NEWTON_OTHER
+    nfev = 1
+    ok, z_0, z_1, z_2, z_3, r0, r1, r2, r3, _, na = _evaluate(z0[0], z0[1], z0[2], z0[3], p, edges, a1, a2, J, A,
+                                                              tfb)
+    if not ok:
+        return
+    it = 0
+    while True:
+        if abs(r0) < tl0 and abs(r1) < tl1 and abs(r2) < tl1 and abs(r3) < tl3:
+            break
+        if it >= max_iter or not (math.isfinite(r0) and math.isfinite(r1) and math.isfinite(r2)
+                                  and math.isfinite(r3)):
+            return
+        ttg = max(z_3 - t0, 1e-6)
+        rho = math.hypot(z_1, z_2)
+        d0, d1, d2, d3 = rho / ttg, rho, rho, ttg
+        w0_, w1_, w2_, w3_ = 1.0 / (0.5 * v_s * ttg + 1.0), 1.0 / v_s, 1.0 / v_s, 1.0
+        for i in range(4):
+            wi = w0_ if i == 0 else (w1_ if i == 1 else (w2_ if i == 2 else w3_))
+            Js[i, 0], Js[i, 1] = (wi * J[i, 0]) * d0, (wi * J[i, 1]) * d1
+            Js[i, 2], Js[i, 3] = (wi * J[i, 2]) * d2, (wi * J[i, 3]) * d3
+        if not _solve4(Js, -(w0_ * r0), -(w1_ * r1), -(w2_ * r2), -(w3_ * r3), x):
+            return
+        mx = max(max(abs(x[0]), abs(x[1])), max(abs(x[2]), abs(x[3])))
+        if not math.isfinite(mx):
+            return
+        lam = min(1.0, 1.0 / max(mx, 1e-300))
+        s0, s1, s2, s3 = d0 * x[0], d1 * x[1], d2 * x[2], d3 * x[3]
+        if s3 < 0.0:
+            lam = min(lam, 0.5 * ttg / -s3)
+        phi0 = (w0_ * r0) ** 2 + (w1_ * r1) ** 2 + (w2_ * r2) ** 2 + (w3_ * r3) ** 2
+        it += 1
+        accepted = False
+        y0 = y1 = y2 = y3 = q0 = q1 = q2 = q3 = math.nan
+        nat = 0
+        for _ in range(30):
+            y0, y1, y2, y3 = z_0 + lam * s0, z_1 + lam * s1, z_2 + lam * s2, z_3 + lam * s3
+            nfev += 1
+            okt, _a, _b, _c, _d, q0, q1, q2, q3, _k, nat = _evaluate(y0, y1, y2, y3, p, edges, a1, a2, Jt, A, tfb)
+            if okt and math.isfinite(q0) and math.isfinite(q1) and math.isfinite(q2) and math.isfinite(q3):
+                phit = (w0_ * q0) ** 2 + (w1_ * q1) ** 2 + (w2_ * q2) ** 2 + (w3_ * q3) ** 2
+                if phit <= (1 - 1e-4 * lam) * phi0 or (abs(q0) < tl0 and abs(q1) < tl1 and abs(q2) < tl1
+                                                        and abs(q3) < tl3):
+                    accepted = True
+                    break
+            lam *= 0.5
+        if not accepted:
+            return
+        z_0, z_1, z_2, z_3 = y0, y1, y2, y3
+        r0, r1, r2, r3, na = q0, q1, q2, q3, nat
+        for i in range(4):
+            for j in range(4):
+                J[i, j] = Jt[i, j]
+    out[0] = NEWTON_CONVERGED
+    out[1] = it
+    out[2] = nfev
+    out[3], out[4], out[5], out[6] = z_0, z_1, z_2, z_3
+    out[7], out[8], out[9], out[10] = z_0, z_1, z_2, z_3
+    out[11] = math.nan
+    out[12], out[13], out[14], out[15] = r0, r1, r2, r3
+    for i in range(4):
+        for j in range(4):
+            out[16 + 4 * i + j] = J[i, j]
+    out[32] = na
+
+
 def _h_alpha3(a, lV, lg, h, V, gam, m, n, data):
     """hamiltonian_control's h_alpha3: H_alpha at a (complex step) and H_alpha_alpha (central difference)."""
     d0 = d1 = d2 = 0.0
@@ -476,7 +562,7 @@ def _compiled():
     except OSError:
         pass
     loops = {}
-    for name, fn in (("newton", _newton_loop), ("minimize", _minimize_loop)):
+    for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("minimize", _minimize_loop)):
         loop = numba.njit(**opts)(fn)
         if directory is not None:
             cache = kernels._content_cache(loop.py_func, directory)
@@ -494,6 +580,25 @@ def _pulse_arrays(pulses):
     """(t_edges_s, A1, A2) of a local-frame PulseSchedule as arrays (memoised: the schedule is frozen)."""
     return (np.array(pulses.t_edges_s, dtype=float), np.array(pulses.A1_lbf, dtype=float),
             np.array(pulses.A2_lbf, dtype=float))
+
+
+@functools.lru_cache(maxsize=64)
+def _body_arrays(schedule):
+    """(t_edges_s, A_A, A_N) of a body-frame PulseSchedule as arrays (memoised: the schedule is frozen)."""
+    return (np.array(schedule.t_edges_s, dtype=float), np.array(schedule.A1_lbf, dtype=float),
+            np.array(schedule.A2_lbf, dtype=float))
+
+
+def body_newton(z0, p, schedule, max_iter: int):
+    """Run the compiled body-axes Newton (``p`` with ``p[21]`` = 1, ``schedule`` a body-frame PulseSchedule);
+    returns what :func:`newton` returns."""
+    edges, a1, a2 = _body_arrays(schedule)
+    out = np.empty(33)
+    A = np.empty((3 + edges.shape[0], 21))
+    tf = np.empty(13)
+    _compiled()["body_newton"](z0, p, edges, a1, a2, int(max_iter), out, A, tf)
+    out = out.tolist()
+    return out, A[:int(out[32])].tolist(), tf.tolist()
 
 
 def newton(z0, p, pulses, max_iter: int):

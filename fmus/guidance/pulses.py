@@ -345,6 +345,10 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
     tolv = (tol or bvp.Tolerances()).vector()
     g = guess.unknowns() if isinstance(guess, bvp.BVPResult) else guess
     z = g.at(state.t0_s).vector()
+    if kernels.available() and schedule.frame == "body":  # the same Newton compiled (fmus.guidance.kernels_law)
+        sol = _solve_body_compiled(state, targets, data, schedule, z, tol or bvp.Tolerances(), max_iter, wall0)
+        if sol is not None:
+            return sol
     nfev, it, msg, ok = 0, 0, "", False
     try:
         r, J, path = _body_residual(z, state, targets, data, schedule)
@@ -394,6 +398,31 @@ def solve_body_bvp(state, targets, data: VehicleData, schedule: PulseSchedule, g
                          residual_norm=float(np.max(np.abs(r) / tolv)), nfev=nfev,
                          wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, path=path, jacobian=J,
                          state=state)
+
+
+def _solve_body_compiled(state, targets, data: VehicleData, schedule: PulseSchedule, z, tol, max_iter: int,
+                         wall0: float):
+    """:func:`solve_body_bvp` from ``z`` by the compiled Newton (:func:`fmus.guidance.kernels_law.body_newton`):
+    its converged result, else None (the numpy iteration then runs from the same start)."""
+    from fmus.guidance import kernels_law
+
+    kp = bvp._kernel_params(z, state, targets, data, tol, True)
+    if kp is None:
+        return None
+    zz, p = kp
+    res = kernels.call(kernels_law.body_newton, zz, p, schedule, max_iter)
+    if res is None or res[0][0] != kernels_law.NEWTON_CONVERGED:
+        return None
+    z, r, J, path, it, nfev = bvp._kernel_answer(res, state, p, data)
+    m_f = path.m_f_slug
+    r0, r1, r2, r3 = r.tolist()
+    tv = tol.vector().tolist()
+    return bvp._new_result(lambda_h=float(z[0]), c_u=float(z[1]), c_w=float(z[2]), t_f_s=float(z[3]), m_f_slug=m_f,
+                           weight_f_lb=float(weight_lb(m_f, data)), status="converged",
+                           message=f"body-axes BVP converged in {it} iterations", iterations=it, residual=r,
+                           residual_norm=max(abs(r0) / tv[0], abs(r1) / tv[1], abs(r2) / tv[2], abs(r3) / tv[3]),
+                           nfev=nfev, wall_time_s=time.perf_counter() - wall0, t0_s=state.t0_s, cold_start=False,
+                           path=path, jacobian=J, state=state)
 
 
 def solve_with_body_pulses(state, targets, data: VehicleData, vacuum, *, pulses_per_stage: int = 1,
