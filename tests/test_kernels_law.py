@@ -172,3 +172,22 @@ def test_compiled_body_newton_equals_numpy(monkeypatch, vacuum_bvp_states, where
     t = np.linspace(st.t0_s, ref.t_f_s, 5)
     _close(got.evaluate(t).h_ft, ref.evaluate(t).h_ft)
     _close(got.sensitivity(), ref.sensitivity(), abs_=1e-12 * np.max(np.abs(ref.sensitivity())))
+
+
+@needs_numba
+@pytest.mark.parametrize("where", ["stage1", "stage2"])
+def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states, where):
+    """experimental._nodes_P1x (eps P1x from points of the path, first_pulse_plus's nested corrections) compiled
+    in one call against the numpy path (its residual_and_jacobian, numpy solve and first_order_P1x_batch)."""
+    from fmus.guidance import experimental as ex
+
+    sol, sched = pu.solve_with_pulses(vacuum_bvp_states[where].state, TARGETS, D, vacuum_bvp_states[where])
+    t, _ = pu.arc_nodes(sol.path.arcs, 4)
+    ev = sol.evaluate(t)
+    ats = [(float(ev.h_ft[k]), float(ev.V_ft_s[k]), float(ev.gamma_rad[k]), float(ev.m_slug[k])) for k in range(t.size)]
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref = ex._nodes_P1x(sol, t, ats, TARGETS, D, sched, 6)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    assert ex._nodes_P1x_compiled(sol, t, ats, TARGETS, D, sched, 6) is not None  # the kernel answered
+    got = ex._nodes_P1x(sol, t, ats, TARGETS, D, sched, 6)
+    _close(got, ref, abs_=1e-12 * np.max(np.abs(ref)))

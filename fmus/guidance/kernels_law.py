@@ -64,7 +64,8 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J, A, tfb):
     t0, h0, u0, w0, m0 = p[0], p[1], p[2], p[3], p[4]
     ts_, drop = p[6], p[7]
     g = p[12]
-    body = p[21] != 0.0
+    body = p[21] == 1.0  # 1: body-axes arcs (no projection); 2: local pulses, no projection; 0: the BVP's
+    project = p[21] == 0.0
     tf = z3
     if not (math.isfinite(t0) and math.isfinite(m0) and math.isfinite(tf)):
         return False, z0, z1, z2, z3, nan, nan, nan, nan, nan, 0
@@ -195,7 +196,7 @@ def _evaluate(z0, z1, z2, z3, p, edges, a1, a2, J, A, tfb):
     J[3, 3] = H_dot
     # _project_scale_lazy with w_f = r[2] + w_target (not in the body-axes Newton of pulses.solve_body_bvp)
     H = r3 - 1.0
-    if body or not (math.isfinite(H) and H < 0.0):
+    if not project or not (math.isfinite(H) and H < 0.0):
         return True, z0, z1, z2, z3, r0, r1, r2, r3, nan, na
     kappa = -1.0 / H
     w = r2 + p[15]
@@ -483,6 +484,89 @@ def _body_newton_loop(z0, p, edges, a1, a2, max_iter, out, A, tfb):
     out[32] = na
 
 
+def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, out):
+    """:func:`fmus.guidance.experimental._nodes_P1x` (the nested first-order corrections eps P1x at points of a
+    zeroth-order path): for each node k (``nodes[k]`` = t, h, V, gamma, m), the path from that point with the
+    solution's unknowns moved there (``z`` = lambda_h, C_u, C_w, t_f at ``t0s``), its Jacobian (5.29)-(5.35)
+    unprojected (``p[21]`` = 2), the sensitivities (5.31) by two 4 x 4 solves, (5.28), and the first-order sums
+    of :func:`fmus.guidance.kernels._first_order_sums` on the Gauss-Legendre rule ``x``, ``w`` per arc.
+    ``out`` (K, 2): eps P1x. Returns 0, or 1 where the numpy path must decide (a failed evaluation, a singular
+    Jacobian, a non-finite sum, u <= 0 or C_u >= 0)."""
+    K = nodes.shape[0]
+    nmax = 3 + edges.shape[0]
+    J = np.empty((4, 4))
+    A = np.empty((nmax, 21))
+    tfb = np.empty(13)
+    sa = np.empty(4)
+    sb = np.empty(4)
+    nx = x.shape[0]
+    lh, cu, cw_, tf = z[0], z[1], z[2], z[3]
+    for k in range(K):
+        tk, h, V, gam, m = nodes[k, 0], nodes[k, 1], nodes[k, 2], nodes[k, 3], nodes[k, 4]
+        st = 1.0 if tk < p[6] else 2.0
+        u0, w0 = V * math.cos(gam), -V * math.sin(gam)  # BVPState.u0_ft_s, w0_ft_s, Eq. (4.11)
+        cw = cw_ + lh * (tk - t0s)  # Unknowns.at
+        pk = (tk, h, u0, w0, m, st, p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16],
+              p[17], p[18], p[19], p[20], 2.0)
+        ok, _0, _1, _2, _3, _r0, _r1, _r2, _r3, _k, na = _evaluate(lh, cu, cw, tf, pk, edges, a1, a2, J, A, tfb)
+        if not ok:
+            return 1
+        # -J^-1 dr/du0 and -J^-1 dr/dw0 (BVPResult.sensitivity's columns 1, 2), then (5.28)
+        if not _solve4(J, 0.0, -1.0, 0.0, 0.0, sa) or not _solve4(J, tf - tk, 0.0, -1.0, lh, sb):
+            return 1
+        sg, cg = math.sin(gam), math.cos(gam)
+        dp = np.empty((4, 2))
+        for i in range(4):
+            dp[i, 0] = sa[i] * cg - sb[i] * sg
+            dp[i, 1] = sa[i] * (-V * sg) + sb[i] * (-V * cg)
+        dx0 = np.empty((2, 2))
+        dx0[0, 0], dx0[0, 1], dx0[1, 0], dx0[1, 1] = cg, -V * sg, -sg, -V * cg  # Eq. (5.28)
+        # the path's per-arc data (ZerothOrderPath's arrays) and the nodes (pulses.arc_nodes)
+        t_start = A[:na, 1].copy()
+        m_start = A[:na, 3].copy()
+        thrust = A[:na, 4].copy()
+        flow = A[:na, 5].copy()
+        ax = A[:na, 6].copy()
+        az = A[:na, 7].copy()
+        u_s = A[:na, 8].copy()
+        w_s = A[:na, 9].copy()
+        h_s = A[:na, 10].copy()
+        pu_s = A[:na, 12:15].copy()
+        pw_s = A[:na, 15:18].copy()
+        ph_s = A[:na, 18:21].copy()
+        l0 = np.empty(na)
+        nq = na * nx
+        t = np.empty(nq + 1)
+        wq = np.empty(nq)
+        b1 = np.empty(nq + 1)
+        b2 = np.empty(nq + 1)
+        for i in range(na):
+            l0[i] = cw + lh * (t_start[i] - tk)
+            half = 0.5 * (A[i, 2] - t_start[i])
+            for j in range(nx):
+                t[i * nx + j] = t_start[i] + half * (x[j] + 1.0)
+                wq[i * nx + j] = half * w[j]
+        t[nq] = A[na - 1, 2]
+        ne = edges.shape[0]
+        for j in range(nq + 1):  # PulseSchedule.values at the nodes and t_f
+            if ne == 0:
+                b1[j], b2[j] = 0.0, 0.0
+            else:
+                e = np.searchsorted(edges, t[j], side="right") - 1
+                e = min(max(e, 0), ne - 2)
+                b1[j], b2[j] = a1[e], a2[e]
+        frame = 0 if ne == 0 else 1
+        P1, I0, I1, Ff, u_min = kernels._first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s,
+                                                          h_s, ax, az, pu_s, pw_s, ph_s, tk, lh, cu, cw, p[12],
+                                                          dx0, dp, frame, b1, b2, data, zdata)
+        if not (math.isfinite(P1) and math.isfinite(I0) and math.isfinite(I1) and math.isfinite(Ff)
+                and math.isfinite(u_min)) or u_min <= 0.0 or cu >= 0.0:
+            return 1
+        out[k, 0] = I0 + Ff * dp[3, 0]  # Eqs. (2.39), (6.13)
+        out[k, 1] = I1 + Ff * dp[3, 1]
+    return 0
+
+
 def _h_alpha3(a, lV, lg, h, V, gam, m, n, data):
     """hamiltonian_control's h_alpha3: H_alpha at a (complex step) and H_alpha_alpha (central difference)."""
     d0 = d1 = d2 = 0.0
@@ -554,7 +638,7 @@ def _compiled():
 
     kernels._compiled()
     opts = dict(error_model="numpy")
-    for fn in (_evaluate, _solve4, _from_angles_M, _h_alpha3):
+    for fn in (_evaluate, _solve4, _from_angles_M, _h_alpha3, kernels._first_order_sums):
         register_jitable(**opts)(fn)
     directory = None
     try:
@@ -562,7 +646,8 @@ def _compiled():
     except OSError:
         pass
     loops = {}
-    for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("minimize", _minimize_loop)):
+    for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("nodes_P1x", _nodes_P1x_loop),
+                     ("minimize", _minimize_loop)):
         loop = numba.njit(**opts)(fn)
         if directory is not None:
             cache = kernels._content_cache(loop.py_func, directory)
@@ -599,6 +684,24 @@ def body_newton(z0, p, schedule, max_iter: int):
     _compiled()["body_newton"](z0, p, edges, a1, a2, int(max_iter), out, A, tf)
     out = out.tolist()
     return out, A[:int(out[32])].tolist(), tf.tolist()
+
+
+def nodes_P1x(z, t0_s, nodes, p, pulses, n_nodes: int, data):
+    """Run :func:`_nodes_P1x_loop`: ``z`` (lambda_h, C_u, C_w, t_f) at ``t0_s``, ``nodes`` (K, 5) rows (t, h, V,
+    gamma, m), ``p`` as :func:`_newton_loop`'s, ``pulses`` a local PulseSchedule or None, ``n_nodes`` per arc.
+    Returns eps P1x (K, 2), or None where the numpy path must decide."""
+    from fmus.guidance.pulses import reference_rule
+
+    if pulses is None:
+        edges = a1 = a2 = _NO_EDGES
+    else:
+        edges, a1, a2 = _pulse_arrays(pulses)
+    x, w = reference_rule(n_nodes)
+    full, zeroth = kernels._data_tuples(data)
+    out = np.empty((nodes.shape[0], 2))
+    code = _compiled()["nodes_P1x"](z, float(t0_s), nodes, p, edges, a1, a2, np.ascontiguousarray(x),
+                                    np.ascontiguousarray(w), full, zeroth, out)
+    return out if code == 0 else None
 
 
 def newton(z0, p, pulses, max_iter: int):
