@@ -75,11 +75,12 @@ def section_guidance(order: str, steps_per_stage: int) -> dict:
     s = integrate.initial_state(35.0, 9406.0, 660.0, math.radians(58.0), math.radians(-79.0),
                                 model.mass_from_weight_slug(3021107.44, data), data)
     ts, dt1 = data.t_stage_s, (data.t_stage_s - 35.0) / steps_per_stage
-    times, k, left, extra, cut = [], 0, steps_per_stage, 0, None
+    times, cpus, k, left, extra, cut = [], [], 0, steps_per_stage, 0, None
     while cut is None:
-        w = time.perf_counter()
+        w, c = time.perf_counter(), time.process_time()
         out = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
         times.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
         if s.stage == 1 and s.t_s < ts:
             k += 1
             dt = (35.0 + k * dt1 if k < steps_per_stage else ts) - s.t_s
@@ -100,9 +101,13 @@ def section_guidance(order: str, steps_per_stage: int) -> dict:
     ut = np.asarray(times)
     # The mean and the stage medians beside the median: an order whose stage-1 and stage-2 updates cost
     # differently (first_pulse_plus adds eps^2 P2x in stage 1 only) has a bimodal distribution whose median
-    # sits at the boundary of the two modes and jumps between them from run to run.
+    # sits at the boundary of the two modes and jumps between them from run to run. The mean leaves out the
+    # first update (the cold start: the first solve and, with the compiled kernels, numba's import and the
+    # kernels' loading, about 1 s once per process). The CPU-time median (time.process_time per update) is
+    # less sensitive than the wall time to a machine shared with other work.
     n1 = steps_per_stage  # the first steps_per_stage updates are stage 1's
-    return {"update_median_s": float(np.median(ut)), "update_mean_s": float(np.mean(ut)),
+    return {"update_median_s": float(np.median(ut)), "update_mean_s": float(np.mean(ut[1:])),
+            "update_cpu_median_s": float(np.median(cpus)),
             "update_median_stage1_s": float(np.median(ut[:n1])), "update_median_stage2_s": float(np.median(ut[n1:])),
             "update_p90_s": float(np.percentile(ut, 90)),
             "updates": len(times), "flight_wall_s": wall, "flight_cpu_s": cpu, "t_f_s": cut.t_s,

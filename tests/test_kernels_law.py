@@ -177,8 +177,9 @@ def test_compiled_body_newton_equals_numpy(monkeypatch, vacuum_bvp_states, where
 @needs_numba
 @pytest.mark.parametrize("where", ["stage1", "stage2"])
 def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states, where):
-    """experimental._nodes_P1x (eps P1x from points of the path, first_pulse_plus's nested corrections) compiled
-    in one call against the numpy path (its residual_and_jacobian, numpy solve and first_order_P1x_batch)."""
+    """experimental._nodes_P1x (eps P1x from points of the path, first_pulse_plus's nested corrections) and
+    second_order_P2 compiled, against the numpy path (residual_and_jacobian, numpy solve, first_order_P1x_batch,
+    perturbation_wind, first_order_integrand)."""
     from fmus.guidance import experimental as ex
 
     sol, sched = pu.solve_with_pulses(vacuum_bvp_states[where].state, TARGETS, D, vacuum_bvp_states[where])
@@ -191,3 +192,13 @@ def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states,
     assert ex._nodes_P1x_compiled(sol, t, ats, TARGETS, D, sched, 6) is not None  # the kernel answered
     got = ex._nodes_P1x(sol, t, ats, TARGETS, D, sched, 6)
     _close(got, ref, abs_=1e-12 * np.max(np.abs(ref)))
+    # the whole eps^2 P2 (outer nodes, eps g0, H0_aa, the complex-step P0 g_alpha, the sums) in one call
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, 6)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    assert ex._second_order_P2_compiled(sol, TARGETS, D, sched, 4, 6) is not None
+    got2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, 6)
+    assert (got2.status, got2.n_nodes, got2.message) == (ref2.status, ref2.n_nodes, ref2.message)
+    scale = abs(ref2.coupling_s) + abs(ref2.control_s)  # P2 is their near-cancelling sum
+    for a, b in ((got2.P2_s, ref2.P2_s), (got2.coupling_s, ref2.coupling_s), (got2.control_s, ref2.control_s)):
+        assert abs(a - b) <= 1e-12 * scale

@@ -142,6 +142,22 @@ def _nodes_P1x_compiled(sol: BVPResult, t_s, ats, targets: Targets, data: Vehicl
     return kernels.call(kernels_law.nodes_P1x, z, float(sol.t0_s), nodes, p, arc_p, int(n_nodes), data)
 
 
+def _second_order_P2_compiled(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
+                              n_nodes: int, inner_nodes: int):
+    """:func:`second_order_P2` by :func:`fmus.guidance.kernels_law.second_order_P2` (one compiled call); None where
+    it gives no answer (the numpy path then runs and decides)."""
+    from fmus.guidance import kernels_law
+
+    if schedule is not None and schedule.frame != "local":
+        return None
+    kp = bvp._kernel_params((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, targets, data, bvp.Tolerances(),
+                            False)
+    if kp is None or sol.state.t0_s != sol.t0_s:
+        return None
+    z, p = kp
+    return kernels.call(kernels_law.second_order_P2, z, p, schedule, int(n_nodes), int(inner_nodes), data)
+
+
 def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
                     n_nodes: int = 8, inner_nodes: int = 12) -> SecondOrderResult:
     """eps^2 P2 = int [P1x g0 - 1/2 H0_uu u1^2] dtau along sol's zeroth-order path (R2 from Eq. 2.11).
@@ -161,6 +177,14 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
     """
     wall = time.perf_counter()
     path = sol.path
+    if kernels.available():  # the same quadratures compiled (fmus.guidance.kernels_law), to round-off
+        r = _second_order_P2_compiled(sol, targets, data, schedule, n_nodes, inner_nodes)
+        if r is not None:
+            P2, coupling, control, hmin, N = r
+            N = int(N)
+            return SecondOrderResult(P2, coupling, control, N, "ok",
+                                     f"{len(path.arcs)} arcs x {n_nodes} nodes; min H0_aa = {hmin:.3e}", N,
+                                     time.perf_counter() - wall)
     t, wq = arc_nodes(path.arcs, n_nodes)
     s = sol.evaluate(t)
     h, V, g, m, a = (np.asarray(x, dtype=float) for x in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, s.alpha_rad))

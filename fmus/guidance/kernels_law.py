@@ -567,6 +567,113 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, out):
     return 0
 
 
+def _P2_loop(z, p, edges, a1, a2, xo, wo, xi, wi, data, zdata, out):
+    """:func:`fmus.guidance.experimental.second_order_P2` (eps^2 P2 along a solution's zeroth-order path) in one
+    compiled call: the path of ``z`` (lambda_h, C_u, C_w, t_f at ``p[0]``, re-evaluated unprojected), its outer
+    Gauss-Legendre nodes (rule ``xo``, ``wo`` per arc), the state, multipliers and alpha there
+    (ZerothOrderPath.evaluate), the nested eps P1x (:func:`_nodes_P1x_loop`, rule ``xi``, ``wi``), eps g0
+    (perturbation_wind with the local pulses), d f0/d alpha, H0_aa, the complex-step P0 g_alpha and the sums.
+    ``out``: (P2, coupling, control, min H0_aa, number of nodes). Returns 0, or 1 where the numpy path must
+    decide."""
+    dt = kernels.VehicleDataTuple(*data)
+    nmax = 3 + edges.shape[0]
+    J = np.empty((4, 4))
+    A = np.empty((nmax, 21))
+    tfb = np.empty(13)
+    t0 = p[0]
+    lh, cu, cw = z[0], z[1], z[2]
+    pk = (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15],
+          p[16], p[17], p[18], p[19], p[20], 2.0)
+    ok, _0, _1, _2, _3, _r0, _r1, _r2, _r3, _k, na = _evaluate(lh, cu, cw, z[3], pk, edges, a1, a2, J, A, tfb)
+    if not ok:
+        return 1
+    g = p[12]
+    t_start = A[:na, 1].copy()
+    m_start = A[:na, 3].copy()
+    thrust = A[:na, 4].copy()
+    flow = A[:na, 5].copy()
+    ax = A[:na, 6].copy()
+    az = A[:na, 7].copy()
+    u_s = A[:na, 8].copy()
+    w_s = A[:na, 9].copy()
+    h_s = A[:na, 10].copy()
+    l0 = np.empty(na)
+    for i in range(na):
+        l0[i] = cw + lh * (t_start[i] - t0)
+    nx = xo.shape[0]
+    N = na * nx
+    nodes = np.empty((N, 5))
+    wq = np.empty(N)
+    lVs = np.empty(N)
+    lgs = np.empty(N)
+    als = np.empty(N)
+    for i in range(na):  # pulses.arc_nodes
+        half = 0.5 * (A[i, 2] - t_start[i])
+        for j in range(nx):
+            tj = t_start[i] + half * (xo[j] + 1.0)
+            k = i * nx + j
+            wq[k] = half * wo[j]
+            _i, m, _tau, u, w, h, _du, _dw, _dh = kernels.path_point(tj, t_start, m_start, thrust, flow, l0, u_s, w_s,
+                                                                      h_s, ax, az, lh, cu, g)
+            V, gam = np.hypot(u, w), np.arctan2(-w, u)  # Eqs. (4.16), (4.17)
+            lw = cw + lh * (tj - t0)  # Eq. (4.28)
+            sg, cg = np.sin(gam), np.cos(gam)
+            lVs[k] = cu * cg - lw * sg  # Eq. (4.12)
+            lgs[k] = -V * (cu * sg + lw * cg)  # Eq. (4.13)
+            a = np.arctan2(lw, -cu) - gam  # Eq. (4.25), alpha = theta_p - gamma wrapped to [-pi, pi)
+            als[k] = (a + np.pi) % (2.0 * np.pi) - np.pi
+            nodes[k, 0], nodes[k, 1], nodes[k, 2], nodes[k, 3], nodes[k, 4] = tj, h, V, gam, m
+    P1x = np.empty((N, 2))
+    if _nodes_P1x_loop(z, t0, nodes, p, edges, a1, a2, xi, wi, data, zdata, P1x) != 0:
+        return 1
+    ne = edges.shape[0]
+    coupling = 0.0
+    control = 0.0
+    hmin = np.inf
+    allpos = True
+    c = 1j * _CS_STEP
+    for k in range(N):
+        tj, h, V, gam, m = nodes[k, 0], nodes[k, 1], nodes[k, 2], nodes[k, 3], nodes[k, 4]
+        lV, lg, a = lVs[k], lgs[k], als[k]
+        n = dt.engines_stage1 if tj < dt.t_stage_s else dt.engines_stage2  # perturbation.engines_at
+        Ax = Az = 0.0
+        if ne > 0:  # PulseSchedule.kwargs
+            e = np.searchsorted(edges, tj, side="right") - 1
+            e = min(max(e, 0), ne - 2)
+            Ax, Az = a1[e], a2[e]
+        T = n * dt.thrust_vac_per_engine_lbf
+        sg, cg = np.sin(gam), np.cos(gam)
+        # perturbation_wind: the full model minus the vacuum, flat-Earth rates and the local pulses (6.12)
+        full = model.equations_of_motion(h, V, gam, m, a, n, dt)
+        sa, ca = np.sin(a), np.cos(a)
+        z0 = (T * ca) / m - g * sg  # Eq. (3.25)
+        z1 = (T * sa) / (m * V) - (g / V) * cg  # Eq. (3.26)
+        pV = (Ax * cg - Az * sg) / m  # Eq. (6.2)
+        pg = -(Ax * sg + Az * cg) / (m * V)
+        gV = full[1] - z0 - pV
+        gg = full[2] - z1 - pg
+        fa0, fa1 = -T * np.sin(a) / m, T * np.cos(a) / (m * V)  # d f0/d alpha (vacuum)
+        H0aa = -(lV * T * np.cos(a) / m + lg * T * np.sin(a) / (m * V))  # P0x f0_alpha_alpha
+        # P0 g_alpha by complex step of first_order_integrand in alpha
+        ac = a + c
+        fc = model.equations_of_motion(h + 0j, V + 0j, gam + 0j, m + 0j, ac, n, dt)
+        sac, cac = np.sin(ac), np.cos(ac)
+        zc0 = (T * cac) / m - g * sg
+        zc1 = (T * sac) / (m * V) - (g / V) * cg
+        Fc = lV * (fc[1] - zc0 - pV) + lg * (fc[2] - zc1 - pg)
+        P0g_a = Fc.imag / _CS_STEP
+        u1 = -((P1x[k, 0] * fa0 + P1x[k, 1] * fa1) + P0g_a) / H0aa  # eps^1 part of Eq. (2.28)
+        coupling += wq[k] * (P1x[k, 0] * gV + P1x[k, 1] * gg)  # Eq. (2.26)
+        control += -(wq[k] * 0.5 * H0aa * u1 ** 2)
+        hmin = min(hmin, H0aa)
+        allpos = allpos and H0aa > 0.0
+    P2 = coupling + control
+    out[0], out[1], out[2], out[3], out[4] = P2, coupling, control, hmin, N
+    if not (math.isfinite(P2) and allpos):
+        return 1
+    return 0
+
+
 def _h_alpha3(a, lV, lg, h, V, gam, m, n, data):
     """hamiltonian_control's h_alpha3: H_alpha at a (complex step) and H_alpha_alpha (central difference)."""
     d0 = d1 = d2 = 0.0
@@ -638,7 +745,7 @@ def _compiled():
 
     kernels._compiled()
     opts = dict(error_model="numpy")
-    for fn in (_evaluate, _solve4, _from_angles_M, _h_alpha3, kernels._first_order_sums):
+    for fn in (_evaluate, _solve4, _from_angles_M, _h_alpha3, kernels._first_order_sums, _nodes_P1x_loop):
         register_jitable(**opts)(fn)
     directory = None
     try:
@@ -647,7 +754,7 @@ def _compiled():
         pass
     loops = {}
     for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("nodes_P1x", _nodes_P1x_loop),
-                     ("minimize", _minimize_loop)):
+                     ("P2", _P2_loop), ("minimize", _minimize_loop)):
         loop = numba.njit(**opts)(fn)
         if directory is not None:
             cache = kernels._content_cache(loop.py_func, directory)
@@ -702,6 +809,24 @@ def nodes_P1x(z, t0_s, nodes, p, pulses, n_nodes: int, data):
     code = _compiled()["nodes_P1x"](z, float(t0_s), nodes, p, edges, a1, a2, np.ascontiguousarray(x),
                                     np.ascontiguousarray(w), full, zeroth, out)
     return out if code == 0 else None
+
+
+def second_order_P2(z, p, pulses, n_nodes: int, inner_nodes: int, data):
+    """Run :func:`_P2_loop`: ``z`` the solution's unknowns at ``p[0]``; returns (P2, coupling, control, min H0_aa,
+    nodes) or None where the numpy path must decide."""
+    from fmus.guidance.pulses import reference_rule
+
+    if pulses is None:
+        edges = a1 = a2 = _NO_EDGES
+    else:
+        edges, a1, a2 = _pulse_arrays(pulses)
+    xo, wo = reference_rule(n_nodes)
+    xi, wi = reference_rule(inner_nodes)
+    full, zeroth = kernels._data_tuples(data)
+    out = np.empty(5)
+    code = _compiled()["P2"](z, p, edges, a1, a2, np.ascontiguousarray(xo), np.ascontiguousarray(wo),
+                             np.ascontiguousarray(xi), np.ascontiguousarray(wi), full, zeroth, out)
+    return tuple(out.tolist()) if code == 0 else None
 
 
 def newton(z0, p, pulses, max_iter: int):
