@@ -177,21 +177,13 @@ def test_compiled_body_newton_equals_numpy(monkeypatch, vacuum_bvp_states, where
 @needs_numba
 @pytest.mark.parametrize("where", ["stage1", "stage2"])
 def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states, where):
-    """experimental._nodes_P1x (eps P1x from points of the path, first_pulse_plus's nested corrections) and
-    second_order_P2 compiled, against the numpy path (residual_and_jacobian, numpy solve, first_order_P1x_batch,
-    perturbation_wind, first_order_integrand)."""
+    """experimental.second_order_P2 (first_pulse_plus's eps^2 P2 with its nested corrections eps P1x from the
+    points of the path) compiled in one call, against the numpy path (residual_and_jacobian, numpy solve,
+    first_order_P1x_batch, perturbation_wind, first_order_integrand): coupling and control (which carry the
+    nested P1x) and their near-cancelling sum to 1e-12 of their size."""
     from fmus.guidance import experimental as ex
 
     sol, sched = pu.solve_with_pulses(vacuum_bvp_states[where].state, TARGETS, D, vacuum_bvp_states[where])
-    t, _ = pu.arc_nodes(sol.path.arcs, 4)
-    ev = sol.evaluate(t)
-    ats = [(float(ev.h_ft[k]), float(ev.V_ft_s[k]), float(ev.gamma_rad[k]), float(ev.m_slug[k])) for k in range(t.size)]
-    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
-    ref = ex._nodes_P1x(sol, t, ats, TARGETS, D, sched, 6)
-    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
-    assert ex._nodes_P1x_compiled(sol, t, ats, TARGETS, D, sched, 6) is not None  # the kernel answered
-    got = ex._nodes_P1x(sol, t, ats, TARGETS, D, sched, 6)
-    _close(got, ref, abs_=1e-12 * np.max(np.abs(ref)))
     # the whole eps^2 P2 (outer nodes, eps g0, H0_aa, the complex-step P0 g_alpha, the sums) in one call
     monkeypatch.setenv(kernels.ENV_SWITCH, "0")
     ref2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, 6)

@@ -45,7 +45,7 @@ from fmus.guidance.bvp import BVPResult, BVPState, Targets
 from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, first_order_correction,
                                        first_order_P1x_batch, initial_state_partials)
 from fmus.guidance.perturbation import engines_at, first_order_integrand, perturbation_wind
-from fmus.guidance.pulses import PulseSchedule, arc_nodes, to_bvp_pulses
+from fmus.guidance.pulses import PulseSchedule, arc_nodes, reference_rule, to_bvp_pulses
 from fmus.vehicle.model import VehicleData
 
 _CS = 1e-30
@@ -107,10 +107,6 @@ def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: Veh
     corrections in one vectorised pass (:func:`fmus.guidance.first_order.first_order_P1x_batch`);
     (N, 2)."""
     arc_p = to_bvp_pulses(schedule) if schedule is not None else None
-    if kernels.available():  # the same corrections compiled (fmus.guidance.kernels_law), to round-off
-        out = _nodes_P1x_compiled(sol, t_s, ats, targets, data, arc_p, n_nodes)
-        if out is not None:
-            return out
     paths, dps, Vs, gs = [], [], [], []
     for tk, (h, V, g, m) in zip(t_s, ats):
         tk = float(tk)
@@ -125,27 +121,11 @@ def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: Veh
     return first_order_P1x_batch(paths, data, Vs, gs, dps, pulses=schedule, n_nodes=n_nodes)
 
 
-def _nodes_P1x_compiled(sol: BVPResult, t_s, ats, targets: Targets, data: VehicleData,
-                        arc_p: Optional[PulseSchedule], n_nodes: int) -> Optional[np.ndarray]:
-    """:func:`_nodes_P1x` by :func:`fmus.guidance.kernels_law.nodes_P1x` (one compiled call for every node);
-    None where it gives no answer (the numpy path then runs and decides)."""
-    from fmus.guidance import kernels_law
-
-    if arc_p is not None and arc_p.frame != "local":
-        return None
-    st = sol.state
-    kp = bvp._kernel_params((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), st, targets, data, bvp.Tolerances(), False)
-    if kp is None:
-        return None
-    z, p = kp
-    nodes = np.array([(float(tk), h, V, g, m) for tk, (h, V, g, m) in zip(t_s, ats)], dtype=float).reshape(-1, 5)
-    return kernels.call(kernels_law.nodes_P1x, z, float(sol.t0_s), nodes, p, arc_p, int(n_nodes), data)
-
-
 def _second_order_P2_compiled(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
                               n_nodes: int, inner_nodes: int):
-    """:func:`second_order_P2` by :func:`fmus.guidance.kernels_law.second_order_P2` (one compiled call); None where
-    it gives no answer (the numpy path then runs and decides)."""
+    """:func:`second_order_P2` by :func:`fmus.guidance.kernels_law.second_order_P2` (one compiled call, the nested
+    corrections of :func:`_nodes_P1x` included); None where it gives no answer (the numpy path then runs and
+    decides)."""
     from fmus.guidance import kernels_law
 
     if schedule is not None and schedule.frame != "local":
@@ -155,7 +135,8 @@ def _second_order_P2_compiled(sol: BVPResult, targets: Targets, data: VehicleDat
     if kp is None or sol.state.t0_s != sol.t0_s:
         return None
     z, p = kp
-    return kernels.call(kernels_law.second_order_P2, z, p, schedule, int(n_nodes), int(inner_nodes), data)
+    return kernels.call(kernels_law.second_order_P2, z, p, schedule, reference_rule(n_nodes),
+                        reference_rule(inner_nodes), data)
 
 
 def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],

@@ -597,7 +597,7 @@ class FirstOrderStrategy:
             lV, lg = res.lambda_V, res.lambda_gamma
         else:  # an older solution (fallback or frozen): hold the last correction
             lV, lg = lV0 + float(res.P1x[0]), lg0 + float(res.P1x[1])
-        n = int(engines_at(t_s, data))
+        n = data.engines_stage1 if t_s < data.t_stage_s else data.engines_stage2  # engines_at on one float
         r = minimize_hamiltonian(lV, lg, h_ft, V_ft_s, gamma_rad, m_slug, n, data, alpha_start_rad=self._alpha)
         if r.converged:
             alpha = r.alpha_rad

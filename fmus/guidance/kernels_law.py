@@ -753,8 +753,10 @@ def _compiled():
     except OSError:
         pass
     loops = {}
-    for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("nodes_P1x", _nodes_P1x_loop),
-                     ("P2", _P2_loop), ("minimize", _minimize_loop)):
+    # (_nodes_P1x_loop runs inside _P2_loop only: a compiled entry of its own would compile the heavy first-order
+    # sums once more, about 7 s of the cold compile)
+    for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("P2", _P2_loop),
+                     ("minimize", _minimize_loop)):
         loop = numba.njit(**opts)(fn)
         if directory is not None:
             cache = kernels._content_cache(loop.py_func, directory)
@@ -793,35 +795,17 @@ def body_newton(z0, p, schedule, max_iter: int):
     return out, A[:int(out[32])].tolist(), tf.tolist()
 
 
-def nodes_P1x(z, t0_s, nodes, p, pulses, n_nodes: int, data):
-    """Run :func:`_nodes_P1x_loop`: ``z`` (lambda_h, C_u, C_w, t_f) at ``t0_s``, ``nodes`` (K, 5) rows (t, h, V,
-    gamma, m), ``p`` as :func:`_newton_loop`'s, ``pulses`` a local PulseSchedule or None, ``n_nodes`` per arc.
-    Returns eps P1x (K, 2), or None where the numpy path must decide."""
-    from fmus.guidance.pulses import reference_rule
-
+def second_order_P2(z, p, pulses, outer_rule, inner_rule, data):
+    """Run :func:`_P2_loop`: ``z`` the solution's unknowns at ``p[0]``, ``pulses`` a local PulseSchedule or None,
+    the outer and inner Gauss-Legendre (nodes, weights) on [-1, 1] per arc
+    (:func:`fmus.guidance.pulses.reference_rule`); returns (P2, coupling, control, min H0_aa, nodes) or None where the numpy
+    path must decide."""
     if pulses is None:
         edges = a1 = a2 = _NO_EDGES
     else:
         edges, a1, a2 = _pulse_arrays(pulses)
-    x, w = reference_rule(n_nodes)
-    full, zeroth = kernels._data_tuples(data)
-    out = np.empty((nodes.shape[0], 2))
-    code = _compiled()["nodes_P1x"](z, float(t0_s), nodes, p, edges, a1, a2, np.ascontiguousarray(x),
-                                    np.ascontiguousarray(w), full, zeroth, out)
-    return out if code == 0 else None
-
-
-def second_order_P2(z, p, pulses, n_nodes: int, inner_nodes: int, data):
-    """Run :func:`_P2_loop`: ``z`` the solution's unknowns at ``p[0]``; returns (P2, coupling, control, min H0_aa,
-    nodes) or None where the numpy path must decide."""
-    from fmus.guidance.pulses import reference_rule
-
-    if pulses is None:
-        edges = a1 = a2 = _NO_EDGES
-    else:
-        edges, a1, a2 = _pulse_arrays(pulses)
-    xo, wo = reference_rule(n_nodes)
-    xi, wi = reference_rule(inner_nodes)
+    xo, wo = outer_rule
+    xi, wi = inner_rule
     full, zeroth = kernels._data_tuples(data)
     out = np.empty(5)
     code = _compiled()["P2"](z, p, edges, a1, a2, np.ascontiguousarray(xo), np.ascontiguousarray(wo),
