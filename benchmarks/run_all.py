@@ -11,6 +11,12 @@ subprocess so that the two code trees never share a process):
   plant of :mod:`fmus.vehicle.integrate`, the report's schedule: 400 steps per
   stage, stage-2 steps from the predicted cut-off, cut-off on velocity): median
   and 90th percentile of one ``GuidanceLaw.update``, the whole flight's wall time;
+  beside them (no goal changed) the mean update without the first (cold) one, the
+  median of each stage's updates and the CPU-time median. The goals are judged on the
+  median; for an order whose two stages cost differently (first_pulse_plus: eps^2 P2x
+  in stage 1 only) the median of a 400 + 401-update flight is the slowest stage-2
+  update, an extreme of the cheap mode, so the mean ratio is printed as well (the
+  integrator decides which statistic a goal uses);
 * ``plant``: one ``fmi2DoStep`` of Vehicle.fmu through fmpy (one ``setReal`` of
   alpha included) and one in-process ``advance()``, on the report's 800-step grid;
 * ``shooting``: the cold solve (zeroth-order start) and a warm re-solve from a
