@@ -11,6 +11,12 @@ subprocess so that the two code trees never share a process):
   plant of :mod:`fmus.vehicle.integrate`, the report's schedule: 400 steps per
   stage, stage-2 steps from the predicted cut-off, cut-off on velocity): median
   and 90th percentile of one ``GuidanceLaw.update``, the whole flight's wall time;
+  beside them (no goal changed) the mean update without the first (cold) one, the
+  median of each stage's updates and the CPU-time median. The goals are judged on the
+  median; for an order whose two stages cost differently (first_pulse_plus: eps^2 P2x
+  in stage 1 only) the median of a 400 + 401-update flight is the slowest stage-2
+  update, an extreme of the cheap mode, so the mean ratio is printed as well (the
+  integrator decides which statistic a goal uses);
 * ``plant``: one ``fmi2DoStep`` of Vehicle.fmu through fmpy (one ``setReal`` of
   alpha included) and one in-process ``advance()``, on the report's 800-step grid;
 * ``shooting``: the cold solve (zeroth-order start) and a warm re-solve from a
@@ -85,11 +91,12 @@ def section_guidance(order: str, steps_per_stage: int, first_solve_untimed: bool
     if not first_solve_untimed:
         law = GuidanceLaw(order=order, targets=targets, data=data)
     ts, dt1 = data.t_stage_s, (data.t_stage_s - 35.0) / steps_per_stage
-    times, k, left, extra, cut = [], 0, steps_per_stage, 0, None
+    times, cpus, k, left, extra, cut = [], [], 0, steps_per_stage, 0, None
     while cut is None:
-        w = time.perf_counter()
+        w, c = time.perf_counter(), time.process_time()
         out = law.update(s.t_s, s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, stage=s.stage)
         times.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
         if s.stage == 1 and s.t_s < ts:
             k += 1
             dt = (35.0 + k * dt1 if k < steps_per_stage else ts) - s.t_s
@@ -108,7 +115,17 @@ def section_guidance(order: str, steps_per_stage: int, first_solve_untimed: bool
         cut = r.cutoff_state
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     ut = np.asarray(times)
-    return {"update_median_s": float(np.median(ut)), "update_p90_s": float(np.percentile(ut, 90)),
+    # The mean and the stage medians beside the median: an order whose stage-1 and stage-2 updates cost
+    # differently (first_pulse_plus adds eps^2 P2x in stage 1 only) has a bimodal distribution whose median
+    # sits at the boundary of the two modes and jumps between them from run to run. The mean leaves out the
+    # first update (the cold start: the first solve and, with the compiled kernels, numba's import and the
+    # kernels' loading, about 1 s once per process). The CPU-time median (time.process_time per update) is
+    # less sensitive than the wall time to a machine shared with other work.
+    n1 = steps_per_stage  # the first steps_per_stage updates are stage 1's
+    return {"update_median_s": float(np.median(ut)), "update_mean_s": float(np.mean(ut[1:])),
+            "update_cpu_median_s": float(np.median(cpus)),
+            "update_median_stage1_s": float(np.median(ut[:n1])), "update_median_stage2_s": float(np.median(ut[n1:])),
+            "update_p90_s": float(np.percentile(ut, 90)),
             "updates": len(times), "flight_wall_s": wall, "flight_cpu_s": cpu, "t_f_s": cut.t_s,
             "weight_f_lb": float(model.weight_lb(cut.m_slug, data))}
 
@@ -569,6 +586,11 @@ def main(argv=None) -> int:
         if o in g and "first_pulse" in g:
             ratio(f"{o} / first_pulse update", g[o], g["first_pulse"], gb.get(o, math.nan),
                   gb.get("first_pulse", math.nan), "<= 1.5")
+    for o in ("first_pulse_plus",):  # beside the goal's median ratio, informative: the mean over the flight
+        if o in g and "first_pulse" in g:
+            mean = lambda tree, k: med(tree, f"guidance/{k}", "update_mean_s")  # noqa: E731
+            row(f"{o} / first_pulse update, mean over the flight (no goal)", mean("this", o) / mean("this", "first_pulse"),
+                mean(B, o) / mean(B, "first_pulse"))
     for o8, o5 in (("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")):
         if o8 in g and o5 in g:
             ratio(f"{o8} / {o5} update", g[o8], g[o5], gb.get(o8, math.nan), gb.get(o5, math.nan), "<= 3")

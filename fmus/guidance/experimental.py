@@ -40,12 +40,12 @@ from typing import Optional
 
 import numpy as np
 
-from fmus.guidance import bvp
+from fmus.guidance import bvp, kernels
 from fmus.guidance.bvp import BVPResult, BVPState, Targets
 from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, first_order_correction,
                                        first_order_P1x_batch, initial_state_partials)
 from fmus.guidance.perturbation import engines_at, first_order_integrand, perturbation_wind
-from fmus.guidance.pulses import PulseSchedule, arc_nodes, to_bvp_pulses
+from fmus.guidance.pulses import PulseSchedule, arc_nodes, reference_rule, to_bvp_pulses
 from fmus.vehicle.model import VehicleData
 
 _CS = 1e-30
@@ -121,6 +121,24 @@ def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: Veh
     return first_order_P1x_batch(paths, data, Vs, gs, dps, pulses=schedule, n_nodes=n_nodes)
 
 
+def _second_order_P2_compiled(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
+                              n_nodes: int, inner_nodes: int):
+    """:func:`second_order_P2` by :func:`fmus.guidance.kernels_law.second_order_P2` (one compiled call, the nested
+    corrections of :func:`_nodes_P1x` included); None where it gives no answer (the numpy path then runs and
+    decides)."""
+    from fmus.guidance import kernels_law
+
+    if schedule is not None and schedule.frame != "local":
+        return None
+    kp = bvp._kernel_params((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, targets, data, bvp.Tolerances(),
+                            False)
+    if kp is None or sol.state.t0_s != sol.t0_s:
+        return None
+    z, p = kp
+    return kernels.call(kernels_law.second_order_P2, z, p, schedule, reference_rule(n_nodes),
+                        reference_rule(inner_nodes), data)
+
+
 def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
                     n_nodes: int = 8, inner_nodes: int = 12) -> SecondOrderResult:
     """eps^2 P2 = int [P1x g0 - 1/2 H0_uu u1^2] dtau along sol's zeroth-order path (R2 from Eq. 2.11).
@@ -140,6 +158,14 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
     """
     wall = time.perf_counter()
     path = sol.path
+    if kernels.available():  # the same quadratures compiled (fmus.guidance.kernels_law), to round-off
+        r = _second_order_P2_compiled(sol, targets, data, schedule, n_nodes, inner_nodes)
+        if r is not None:
+            P2, coupling, control, hmin, N = r
+            N = int(N)
+            return SecondOrderResult(P2, coupling, control, N, "ok",
+                                     f"{len(path.arcs)} arcs x {n_nodes} nodes; min H0_aa = {hmin:.3e}", N,
+                                     time.perf_counter() - wall)
     t, wq = arc_nodes(path.arcs, n_nodes)
     s = sol.evaluate(t)
     h, V, g, m, a = (np.asarray(x, dtype=float) for x in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, s.alpha_rad))
