@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-from orchestrator.campaign.config import DEFAULT_DISPERSIONS, CampaignConfig
+from orchestrator.campaign.config import DEFAULT_DISPERSIONS, STORE_NAME, CampaignConfig
 from orchestrator.campaign.dispersions import load_dispersions
-from orchestrator.campaign.executor import run_campaign
+from orchestrator.campaign.executor import ClusterStart, run_campaign
 from orchestrator.campaign.runners import OPENLOOP, default_openloop_scenario, master_overrides, resolve_runner
 
 
@@ -130,9 +130,15 @@ def main(args: argparse.Namespace) -> int:
     ``verdicts``); options, the controllers, the scenarios and the store are checked before
     anything is dispatched (exit 2, one line).
     """
+    from orchestrator.campaign.timing import PhaseClock
+
+    clock = PhaseClock(startup=True)
+    cluster_start = None
     try:
         if args.runs < 1:
             raise ValueError(f"--runs = {args.runs}: expected >= 1")
+        if args.scheduler is None and args.workers < 1:
+            raise ValueError(f"--workers = {args.workers}: expected >= 1")
         if args.seed < 0:
             raise ValueError(f"--seed = {args.seed}: expected >= 0")
         from orchestrator.master.settings import MAX_STEPS_PER_STAGE
@@ -169,12 +175,20 @@ def main(args: argparse.Namespace) -> int:
         from orchestrator.master import runtemp
 
         runtemp.sweep_dead()
+        clock.mark("checks")
+        if not (Path(args.out) / STORE_NAME).exists():  # a new campaign: its workers start meanwhile the checks
+            cluster_start = ClusterStart(args.scheduler, args.workers)
         if args.runner == "master":
             preflight(config)  # the scenarios and the first draw's overrides, before anything is dispatched
-        result = run_campaign(config, runner, scheduler=args.scheduler, workers=args.workers)
+        clock.mark("preflight")
+        result = run_campaign(config, runner, scheduler=args.scheduler, workers=args.workers, clock=clock,
+                              cluster_start=cluster_start)
     except (ValueError, OSError, RuntimeError) as exc:
         print(f"campaign: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if cluster_start is not None:
+            cluster_start.close()  # a check failed before the runs: the cluster started for nothing
     print(f"campaign {result.status}: {result.message}; {result.stored} new runs in "
           f"{result.wall_time_s:.1f} s ({result.runs_per_minute:.1f} runs/min on {result.workers} workers); "
           f"summary {result.summary_path}")

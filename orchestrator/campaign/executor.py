@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -40,7 +41,7 @@ from typing import Mapping, Optional, TextIO
 from orchestrator.campaign.config import FAILED_STATUSES, STORE_NAME, CampaignConfig, CampaignResult, Runner
 from orchestrator.campaign.runners import ensure_prefixes, synthetic_run
 from orchestrator.campaign.store import RunStore, StoreLock
-from orchestrator.campaign.summary import _write_json_atomic, plot_campaign, summarize
+from orchestrator.campaign.summary import _write_json_atomic, import_pyplot, plot_campaign, summarize
 
 
 def execute_run(runner: Runner, spec: dict) -> dict:
@@ -91,28 +92,122 @@ def _progress_line(done: int, total: int, failed: int, t0: float, width: int = 3
             f"{rate:.1f} runs/min, eta {eta_s}")
 
 
+#: dask settings of the embedded LocalCluster: its diagnostics for a dashboard it does not serve, off or
+#: rarer. By default every worker samples its task's stack every 10 ms (the statistical profiler), and
+#: the scheduler, the nannies and the workers wake every 20 ms (event-loop tick), 100 ms (memory) and
+#: 500 ms (system monitor): about 5 % of a core in the parent and 3-12 % of a run's CPU time in its
+#: worker (benchmarks/bench_campaign.py --overhead), taken from the runs on a machine with as many
+#: cores as workers. Work stealing is off: the runs are queued on the scheduler (worker-saturation)
+#: and handed to a worker when it is free, so there is nothing to steal; a dead worker's runs are
+#: still given to the others.
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.admin.tick.interval": "2s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing": False,
+}
+
+
 def make_client(scheduler: Optional[str] = None, workers: int = 2):
     """A dask Client: on ``scheduler`` (an address), or on a new LocalCluster.
 
-    The LocalCluster has ``workers`` worker processes of one thread each, no dashboard.
+    The LocalCluster has ``workers`` worker processes of one thread each, no dashboard, and the
+    settings :data:`CLUSTER_CONFIG`; dask gives its workers ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``
+    and ``OPENBLAS_NUM_THREADS`` = 1 (``distributed.nanny.pre-spawn-environ``: one core per worker).
     Returns ``(client, cluster_or_None)``; close both when done.
     """
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler, timeout="30s"), None
     if workers < 1:
         raise ValueError(f"workers = {workers!r}: expected >= 1")
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", scheduler_kwargs={"dashboard": False},
-                           silence_logs=40)  # HTTP on a free port, no dashboard (bokeh would serve one)
+    with dask.config.set(CLUSTER_CONFIG):  # read by the scheduler, the nannies and (passed on) the workers
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", scheduler_kwargs={"dashboard": False},
+                               silence_logs=40)  # HTTP on a free port, no dashboard (bokeh would serve one)
     return Client(cluster), cluster
+
+
+def close_client(client, cluster) -> None:
+    """Close a client from :func:`make_client` and its LocalCluster (either may be None)."""
+    try:
+        if client is not None:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+class ClusterStart:
+    """:func:`make_client` on a helper thread, started at once.
+
+    The command line starts the embedded cluster this way before it checks the scenarios, so that
+    the worker processes spawn and import while the parent reads the scenarios, opens the store and
+    flies the prefixes: the campaign's start-up costs the longer of the two, not their sum.
+
+    :meth:`get` waits for the start and returns ``(client, cluster)`` (raising what the start raised);
+    the caller then owns them. :meth:`close` (idempotent) waits for the start and closes what it made,
+    unless :meth:`get` handed it over.
+    """
+
+    def __init__(self, scheduler: Optional[str] = None, workers: int = 2) -> None:
+        self.scheduler, self.workers = scheduler, workers
+        self._made: Optional[tuple] = None
+        self._error: Optional[BaseException] = None
+        self._taken = False
+        self._thread = threading.Thread(target=self._start, name="campaign-cluster-start", daemon=True)
+        self._thread.start()
+
+    def _start(self) -> None:
+        try:
+            self._made = make_client(self.scheduler, self.workers)
+        except BaseException as exc:  # noqa: BLE001 -- raised again by get()
+            self._error = exc
+
+    def get(self) -> tuple:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        self._taken = True
+        return self._made
+
+    def close(self) -> None:
+        self._thread.join()
+        if self._made is not None and not self._taken:
+            self._taken = True
+            close_client(*self._made)
+
+
+class _Closer:
+    """Closes a client and its cluster on a helper thread (the summary and plots are made meanwhile);
+    :meth:`join` waits for it and raises what the close raised."""
+
+    def __init__(self, client, cluster) -> None:
+        self._error: Optional[BaseException] = None
+        self._thread = threading.Thread(target=self._close, args=(client, cluster), name="campaign-close",
+                                        daemon=True)
+        self._thread.start()
+
+    def _close(self, client, cluster) -> None:
+        try:
+            close_client(client, cluster)
+        except BaseException as exc:  # noqa: BLE001 -- raised again by join()
+            self._error = exc
+
+    def join(self) -> None:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
 
 
 def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, client=None,
                  scheduler: Optional[str] = None, workers: int = 2,
                  stop_after: Optional[int] = None, progress: Optional[TextIO] = sys.stderr,
-                 plots: bool = True) -> CampaignResult:
+                 plots: bool = True, clock=None, cluster_start: Optional[ClusterStart] = None) -> CampaignResult:
     """Run (or resume) a campaign: submit the missing runs, store each as it completes.
 
     Parameters
@@ -132,34 +227,60 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
         Where the progress bar goes (None: silent).
     plots : bool, optional
         Write the PNG plots.
+    clock : orchestrator.campaign.timing.PhaseClock, optional
+        Where the phases of this invocation are timed (the command line's, with its start-up and
+        checks); else a new one. Its phases go to the summary (``this_invocation.phases``).
+    cluster_start : ClusterStart, optional
+        The cluster already being started (used instead of :func:`make_client` when ``client`` is
+        None; closed here in any case).
 
     Returns
     -------
     CampaignResult
     """
+    from orchestrator.campaign.timing import PhaseClock
+
     t_start = time.perf_counter()
+    clock = clock if clock is not None else PhaseClock()
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     lock = StoreLock(out).acquire()  # a second campaign on this folder: StoreError, one line
+    closer = None
     try:
-        store = RunStore(out / STORE_NAME, identity=config.identity())
-    except BaseException:
-        lock.release()
-        raise
-    try:
-        return _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after,
-                             progress, plots)
+        try:
+            store = RunStore(out / STORE_NAME, identity=config.identity())
+        except BaseException:
+            lock.release()
+            raise
+        try:
+            clock.mark("store")
+            result, closer = _run_campaign(config, runner, store, out, t_start, client, scheduler, workers,
+                                           stop_after, progress, cluster_start, clock, plots)
+            _finish(result, store, config, out, clock, plots)
+        finally:
+            store.close()
+            lock.release()
+            if closer is not None:
+                closer.join()
+                clock.mark("close")
+        result.wall_time_s = time.perf_counter() - t_start  # the close included
+        result.summary["this_invocation"]["wall_time_s"] = result.wall_time_s
+        _write_json_atomic(result.summary_path, result.summary)  # with the last phases' times
+        return result
     finally:
-        store.close()
-        lock.release()
+        if cluster_start is not None:
+            cluster_start.close()  # not handed over (nothing to run, or an error before): closed now
 
 
 def _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after, progress,
-                  plots) -> CampaignResult:
+                  cluster_start, clock, plots) -> tuple[CampaignResult, Optional[_Closer]]:
+    """Dispatch and store the runs; return the result (its summary not made yet) and the closer of
+    the client and cluster made here (None: nothing to close, or closed already)."""
     from distributed import as_completed
 
     own_client = client is None
     cluster = None
+    closer = None
     run_ids = range(config.runs)
     todo = store.missing(run_ids, config.controllers)
     requested = config.runs * len(config.controllers)
@@ -173,9 +294,11 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
             flown = {c: m.get("flown_now", False) for c, m in ensure_prefixes(config, progress).items()}
         else:
             flown = {}
+        clock.mark("prefixes")
         if todo:
             if own_client:
-                client, cluster = make_client(scheduler, workers)
+                client, cluster = cluster_start.get() if cluster_start is not None else make_client(scheduler, workers)
+            clock.mark("cluster")
             n_workers = len(client.scheduler_info().get("workers", {}))
             token = config.dispersions.digest[:12]
             specs = {(r, c): config.spec(r, c) for r, c in todo}
@@ -184,6 +307,8 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
                                      key=f"campaign-{token}-s{config.seed}-{c}-{r:05d}-{time.time_ns()}")
                        for (r, c), spec in specs.items()]
             keys = {f.key: rc for f, rc in zip(futures, specs)}
+            if plots:  # imported while the runs fly (this process waits), not when the user waits for the plots
+                threading.Thread(target=import_pyplot, name="campaign-import-pyplot", daemon=True).start()
             seq = as_completed(futures)
             try:
                 for fut in seq:
@@ -222,11 +347,12 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
                     progress.write("\n")
         else:
             message = "every run is already stored"
+        clock.mark("runs")
+        if own_client and client is not None:  # closed meanwhile the summary and plots are made
+            closer, client, cluster = _Closer(client, cluster), None, None
     finally:
-        if own_client and client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        if own_client:
+            close_client(client, cluster)  # an error or an interruption: closed now
     run_time = max(t_last - t_run0, 0.0)
     if status == "complete":
         left = store.missing(run_ids, config.controllers)
@@ -239,10 +365,17 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
                             wall_time_s=time.perf_counter() - t_start, run_time_s=run_time,
                             runs_per_minute=stored / run_time * 60.0 if run_time > 0 else math.nan,
                             workers=n_workers, prefix_flown=flown)
+    return result, closer
+
+
+def _finish(result: CampaignResult, store: RunStore, config: CampaignConfig, out: Path, clock, plots: bool) -> None:
+    """The summary (written at once) and the plots, while the cluster closes."""
     summary = summarize(store, config, result)
     result.summary = summary
     result.summary_path = out / "summary.json"
+    summary["this_invocation"]["phases"] = clock.phases
     _write_json_atomic(result.summary_path, summary)
+    clock.mark("summary")
     if plots:
         result.plot_paths = plot_campaign(store, config.controllers, out)
-    return result
+        clock.mark("plots")

@@ -153,6 +153,15 @@ def _to_variable_unit(value: float, unit: str, to_unit: str, name: str, componen
 #: the orchestrator in a campaign worker, never of the FMUs. Used by runs whose spec has ``reuse``.
 WORKER_POOL = WorkerPool()
 
+def _process_age_now() -> tuple[float, float]:
+    from orchestrator.campaign.timing import process_age_s
+
+    return time.perf_counter(), process_age_s()
+
+
+#: (perf_counter, process age) when this module was imported: a worker's start time, for its runs' timing.
+_PROCESS_AGE_AT_IMPORT = _process_age_now()
+
 #: Failure kinds after which no FMI function may be called on the run's instances (FMI 2.0).
 _NO_FMI_KINDS = ("fmi2Fatal",)
 
@@ -206,7 +215,7 @@ def master_run(spec: dict) -> dict:
     from orchestrator.master import runtemp
     from orchestrator.master.stopping import RunLimits
 
-    t_begin = time.perf_counter()
+    t_begin, c_begin, u_begin = time.perf_counter(), time.process_time(), time.time()
     scenario = scenario_of(spec)
     reuse = bool(spec.get("reuse"))
     work = runtemp.make_temp_dir("campaign_run_")  # swept by a later start if this worker is killed
@@ -261,7 +270,12 @@ def master_run(spec: dict) -> dict:
     summary.setdefault("reason", summary.get("message", ""))
     run_s = time.perf_counter() - t_begin
     loop_s = float(summary.get("loop_time_s") or 0.0)
+    loop_cpu_s = summary.get("loop_cpu_time_s")
     summary["campaign_timing"] = {"run_s": run_s, "loop_s": loop_s, "fixed_s": run_s - loop_s,
+                                  "cpu_s": time.process_time() - c_begin,
+                                  "loop_cpu_s": float(loop_cpu_s) if isinstance(loop_cpu_s, (int, float)) else None,
+                                  "started_at": u_begin, "process_started_at": u_begin - _PROCESS_AGE_AT_IMPORT[1]
+                                  - (t_begin - _PROCESS_AGE_AT_IMPORT[0]),
                                   "reused": reused, "pid": os.getpid(), "peak_rss_mib": _peak_rss_mib()}
     return summary
 

@@ -149,11 +149,30 @@ def _write_json_atomic(path: Path, obj: Any) -> None:
     os.replace(tmp, path)
 
 
-def plot_campaign(store: RunStore, controllers: Sequence[str], out_dir: Path) -> list[Path]:
-    """Write ``final_weight.png`` and ``terminal_errors.png``; return their paths."""
+def import_pyplot():
+    """matplotlib's pyplot on the Agg backend (no display); the campaign imports it on a helper thread
+    while the runs fly, so that the plots at the end do not wait for the import."""
     import matplotlib
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
+    return plt
+
+
+def _plain_ticks(axis) -> None:
+    """Tick labels as plain numbers (``0.001``, ``-10``): the symlog axis' default, mathtext powers of
+    ten, costs most of the plot's drawing time."""
+    from matplotlib.ticker import FuncFormatter
+
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+
+
+def plot_campaign(store: RunStore, controllers: Sequence[str], out_dir: Path) -> list[Path]:
+    """Write ``final_weight.png`` and ``terminal_errors.png``; return their paths.
+
+    Fixed margins instead of ``tight_layout`` and plain tick labels: the plots are made while the
+    user waits at the end of a campaign, in a fraction of the time these cost.
+    """
+    plt = import_pyplot()
 
     data = {c: [r for r in store.rows(c) if r.status == "ok"] for c in controllers}
     paths = []
@@ -166,8 +185,9 @@ def plot_campaign(store: RunStore, controllers: Sequence[str], out_dir: Path) ->
     ax.set_xlabel("final weight, lb")
     ax.set_ylabel("runs")
     ax.set_title("Final weight at engine cut-off, dispersed runs")
-    ax.legend()
-    fig.tight_layout()
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.13, top=0.91)
     p = Path(out_dir) / "final_weight.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
@@ -185,10 +205,11 @@ def plot_campaign(store: RunStore, controllers: Sequence[str], out_dir: Path) ->
         ax.set_xticks(range(len(controllers)))
         ax.set_xticklabels(controllers, rotation=20)
         ax.set_yscale("symlog", linthresh=TOLERANCES[k])
+        _plain_ticks(ax.yaxis)
         ax.set_title(label)
     axes[0].legend()
     fig.suptitle("Terminal errors at cut-off, per controller (same draws)")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.17, top=0.86, wspace=0.3)
     p = Path(out_dir) / "terminal_errors.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
