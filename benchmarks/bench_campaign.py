@@ -149,50 +149,178 @@ def throughput(args) -> int:
           f"later {again:.3f} s ({100 * again / flight:.1f} %); with reuse: {reused:.3f} s "
           f"({100 * reused / flight:.1f} %)  [goal <= 10 %]")
     res["campaigns"] = {}
-    for workers in (1, 2):
-        for reuse in (True, False):
+    variants = [(w, True) for w in (1, 2)] + ([(w, False) for w in (1, 2)] if args.with_no_reuse else [])
+    for rep in range(args.repeats):  # 1 and 2 workers alternating, side by side
+        for workers, reuse in variants:
             key = f"{workers}w/{'reuse' if reuse else 'no-reuse'}"
-            with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
-                load0 = _uptime()
-                t = time.perf_counter()
-                p = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", scenario, "--runs",
-                                    str(args.runs), "--seed", "1", "--workers", str(workers), "--controllers",
-                                    "first_pulse", "--steps-per-stage", str(steps), "--out", tmp,
-                                    *([] if reuse else ["--no-reuse"])], cwd=str(REPO), capture_output=True,
-                                   text=True)
-                wall = time.perf_counter() - t
-                sj = Path(tmp) / "summary.json"
-                s = json.loads(sj.read_text()) if sj.exists() else {}
-            inv = s.get("this_invocation", {})
-            cost = s.get("per_controller", {}).get("first_pulse", {}).get("run_cost", {})
-            mem = s.get("workers_memory", {})
-            r = {"status": s.get("status", f"failed (exit {p.returncode})"), "process_wall_s": wall,
-                 "runs_per_min": inv.get("runs_per_minute"), "runs_per_min_with_start": 60.0 * args.runs / wall,
-                 "fixed_s_median": cost.get("fixed_s", {}).get("median"),
-                 "loop_s_median": cost.get("loop_s", {}).get("median"),
-                 "fixed_over_loop": cost.get("fixed_over_loop"),
-                 "peak_rss_mib": mem.get("peak_rss_mib", {}), "load_before_after": [load0, _uptime()]}
-            res["campaigns"][key] = r
-            print(f"campaign {key:12s}: {r['status']}, {_f(r['runs_per_min'])} runs/min "
-                  f"({_f(r['runs_per_min_with_start'])} with the cluster start), fixed cost per run "
-                  f"{_f(r['fixed_s_median'], 3)} s = {_f(100 * (r['fixed_over_loop'] or math.nan))} % of the flight "
-                  f"({_f(r['loop_s_median'])} s), worker peak RSS "
+            r = _campaign_run(scenario, args.runs, workers, steps, reuse)
+            res["campaigns"].setdefault(key, []).append(r)
+            print(f"campaign {key:12s} #{rep + 1}: {r['status']}, {_f(r['runs_per_min_command'])} runs/min over the "
+                  f"command's wall time ({_f(r['command_wall_s'])} s; {_f(r['runs_per_min'])} in-campaign), "
+                  f"CPU of all processes {_f(r['cpu_all_s'])} s; per run in its worker (reused instances): wall "
+                  f"{_f(r['run_wall_median_s'], 3)} s, CPU {_f(r['run_cpu_median_s'], 3)} s, flight "
+                  f"{_f(r['loop_median_s'], 3)} s (CPU {_f(r['loop_cpu_median_s'], 3)} s); fixed cost per run "
+                  f"{_f(r['fixed_s_median'], 3)} s = {_f(100 * (r['fixed_over_loop'] or math.nan))} % of the flight; "
+                  f"worker start to its first run {', '.join(_f(x, 2) for x in r['worker_start_to_first_run_s'])} s, "
+                  f"first run's fixed part {', '.join(_f(x, 2) for x in r['first_run_fixed_s'])} s; worker peak RSS "
                   + ", ".join(f"{v:.0f}" for v in r["peak_rss_mib"].values()) + " MiB; load "
                   + f"{r['load_before_after'][0]} -> {r['load_before_after'][1]}", flush=True)
-    c = res["campaigns"]
+            print("    phases (wall / CPU of the parent, s): " + ", ".join(
+                f"{ph['phase']} {ph['wall_s']:.2f}/{ph['cpu_s']:.2f}" for ph in r["phases"]), flush=True)
+    c = {k: _medians(v) for k, v in res["campaigns"].items()}
+    res["medians"] = c
     for reuse in ("reuse", "no-reuse"):
-        a, b = c[f"1w/{reuse}"]["runs_per_min"], c[f"2w/{reuse}"]["runs_per_min"]
+        if f"1w/{reuse}" not in c:
+            continue
+        for fig, label in (("runs_per_min_command", "over the command's wall time"),
+                           ("runs_per_min", "in-campaign, first submission to last result")):
+            a, b = c[f"1w/{reuse}"].get(fig), c[f"2w/{reuse}"].get(fig)
+            if a and b:
+                print(f"2 workers / 1 worker ({reuse}, {label}, medians of {args.repeats}): {b:.1f} / {a:.1f} = "
+                      f"{b / a:.2f}x  [goal >= 1.8]")
+                res[f"scaling_{reuse}_{fig}"] = b / a
+        a, b = c[f"1w/{reuse}"].get("run_wall_median_s"), c[f"2w/{reuse}"].get("run_wall_median_s")
+        ac, bc = c[f"1w/{reuse}"].get("run_cpu_median_s"), c[f"2w/{reuse}"].get("run_cpu_median_s")
+        if a and b and ac and bc:
+            print(f"per run in its worker ({reuse}), 2 workers / 1 worker: wall {b / a:.2f}x, CPU {bc / ac:.2f}x "
+                  f"(wall / CPU: {a / ac:.2f} on 1 worker, {b / bc:.2f} on 2: contention shows as wall > CPU)")
+    if args.with_no_reuse:
+        a, b = c["2w/no-reuse"].get("runs_per_min"), c["2w/reuse"].get("runs_per_min")
         if a and b:
-            print(f"2 workers / 1 worker ({reuse}): {b / a:.2f}x  [goal >= 1.8]")
-            res[f"scaling_{reuse}"] = b / a
-    a, b = c["2w/no-reuse"]["runs_per_min"], c["2w/reuse"]["runs_per_min"]
-    if a and b:
-        print(f"2 workers, reuse / no reuse: {b / a:.2f}x")
+            print(f"2 workers, reuse / no reuse: {b / a:.2f}x")
     print(f"machine: {os.cpu_count()} CPUs, shared; load averages (1, 5, 15 min) are printed beside each figure")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2, default=str) + "\n")
         print(f"written {args.json}")
     return 0
+
+
+def _children_cpu_s() -> float:
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _campaign_run(scenario: str, runs: int, workers: int, steps: int, reuse: bool) -> dict:
+    """One ``python -m orchestrator campaign`` (first_pulse, seed 1) under ``nice -n 10``: the command's wall
+    time and the CPU time of all its processes (the workers included), its phases (summary.json), and per
+    run in the workers (the store's ``campaign_timing``)."""
+    import sqlite3
+    import statistics
+    import subprocess
+    import tempfile
+
+    def med(xs):
+        xs = [x for x in xs if isinstance(x, (int, float)) and math.isfinite(x)]
+        return statistics.median(xs) if xs else math.nan
+
+    with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
+        load0 = _uptime()
+        cpu0 = _children_cpu_s()
+        t = time.perf_counter()
+        p = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "orchestrator", "campaign", scenario, "--runs",
+                            str(runs), "--seed", "1", "--workers", str(workers), "--controllers",
+                            "first_pulse", "--steps-per-stage", str(steps), "--out", tmp,
+                            *([] if reuse else ["--no-reuse"])], cwd=str(REPO), capture_output=True,
+                           text=True)
+        wall = time.perf_counter() - t
+        cpu_all = _children_cpu_s() - cpu0
+        sj = Path(tmp) / "summary.json"
+        s = json.loads(sj.read_text()) if sj.exists() else {}
+        timing = []
+        if (Path(tmp) / "campaign.sqlite").exists():
+            con = sqlite3.connect(str(Path(tmp) / "campaign.sqlite"))
+            timing = [json.loads(o).get("campaign_timing") or {} for o, in con.execute("SELECT outputs FROM runs")]
+            con.close()
+    inv = s.get("this_invocation", {})
+    cost = s.get("per_controller", {}).get("first_pulse", {}).get("run_cost", {})
+    mem = s.get("workers_memory", {})
+    done = s.get("status") == "complete" and s.get("per_controller", {}).get("first_pulse", {}).get("ok") == runs
+    reused = [r for r in timing if r.get("reused") or not reuse]
+    first = [r for r in timing if not r.get("reused")]
+    return {"status": s.get("status", f"failed (exit {p.returncode}: {p.stderr.strip()[-200:]})"),
+            "command_wall_s": wall, "cpu_all_s": cpu_all,
+            "runs_per_min_command": 60.0 * runs / wall if done else math.nan,
+            "runs_per_min": inv.get("runs_per_minute") if done else math.nan,
+            "phases": inv.get("phases") or [],
+            "run_wall_median_s": med([r.get("run_s") for r in reused]),
+            "run_cpu_median_s": med([r.get("cpu_s") for r in reused]),
+            "loop_median_s": med([r.get("loop_s") for r in reused]),
+            "loop_cpu_median_s": med([r.get("loop_cpu_s") for r in reused]),
+            "worker_start_to_first_run_s": [r["started_at"] - r["process_started_at"] for r in first
+                                            if "started_at" in r and "process_started_at" in r] if reuse else [],
+            "first_run_fixed_s": [r.get("fixed_s") for r in first] if reuse else [],
+            "fixed_s_median": cost.get("fixed_s", {}).get("median"),
+            "fixed_over_loop": cost.get("fixed_over_loop"),
+            "peak_rss_mib": mem.get("peak_rss_mib", {}), "load_before_after": [load0, _uptime()]}
+
+
+def _medians(rows: list) -> dict:
+    """Per figure, the median over repeated campaigns (numbers only; the phases by name)."""
+    import statistics
+
+    out: dict = {}
+    for k in rows[0]:
+        xs = [r[k] for r in rows if isinstance(r.get(k), (int, float)) and math.isfinite(r[k])]
+        if xs:
+            out[k] = statistics.median(xs)
+    names = [ph["phase"] for ph in rows[0].get("phases", [])]
+    out["phases"] = {n: {f: statistics.median([ph[f] for r in rows for ph in r.get("phases", []) if ph["phase"] == n])
+                         for f in ("wall_s", "cpu_s")} for n in names}
+    return out
+
+
+def _cpu_task(n: int) -> tuple:
+    """A CPU-bound task: its wall time, its process's CPU time and its thread's CPU time, s."""
+    t, c, th = time.perf_counter(), time.process_time(), time.thread_time()
+    x = 0
+    for i in range(n):
+        x += i * i % 7
+    return time.perf_counter() - t, time.process_time() - c, time.thread_time() - th
+
+
+def overhead(args) -> int:
+    """``--overhead``: what dask's diagnostics cost, default settings against the campaign's
+    (:data:`orchestrator.campaign.executor.CLUSTER_CONFIG`), on 1 and 2 workers, alternating: the parent's
+    CPU share while the workers compute, and a task's process CPU time over its own thread's (the
+    worker's other threads: profiler, monitors, heartbeats)."""
+    import statistics
+
+    from orchestrator.campaign.executor import make_client
+
+    res: dict = {}
+    for rep in range(args.repeats):
+        for workers in (1, 2):
+            for name in ("default", "campaign"):
+                client, cluster = _default_client(workers) if name == "default" else make_client(None, workers)
+                try:
+                    client.gather(client.map(_cpu_task, [1000] * (2 * workers), pure=False))
+                    c, t = time.process_time(), time.perf_counter()
+                    r = client.gather(client.map(_cpu_task, [4_000_000] * (4 * workers), pure=False))
+                    wall, cpu = time.perf_counter() - t, time.process_time() - c
+                finally:
+                    client.close()
+                    cluster.close()
+                row = {"parent_cpu_share": cpu / wall,
+                       "task_process_over_thread_cpu": statistics.median(x[1] / x[2] for x in r),
+                       "task_wall_over_thread_cpu": statistics.median(x[0] / x[2] for x in r)}
+                res.setdefault(f"{workers}w/{name}", []).append(row)
+                print(f"{workers} worker(s), {name:8s} settings: parent {100 * row['parent_cpu_share']:.1f} % of a "
+                      f"core; a task's process CPU / its thread's {row['task_process_over_thread_cpu']:.3f}, "
+                      f"wall / thread CPU {row['task_wall_over_thread_cpu']:.2f}; load {_uptime()}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+    return 0
+
+
+def _default_client(workers: int):
+    """A LocalCluster as the campaign makes it, but with dask's default diagnostics."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           scheduler_kwargs={"dashboard": False}, silence_logs=40)
+    return Client(cluster), cluster
 
 
 def _f(x, digits: int = 1) -> str:
@@ -215,7 +343,12 @@ def main(argv=None) -> int:
     p.add_argument("--fresh", action="store_true", help="delete an existing store first")
     p.add_argument("--throughput", action="store_true",
                    help="measure the fixed cost per run and the 1/2-worker throughput with and without reuse")
-    p.add_argument("--json", default=None, help="--throughput: also write the numbers here")
+    p.add_argument("--json", default=None, help="--throughput, --overhead: also write the numbers here")
+    p.add_argument("--repeats", type=int, default=2, help="--throughput, --overhead: rounds, 1 and 2 workers "
+                   "alternating (medians printed)")
+    p.add_argument("--with-no-reuse", action="store_true", help="--throughput: also campaigns with --no-reuse")
+    p.add_argument("--overhead", action="store_true",
+                   help="measure what dask's diagnostics cost (default settings against the campaign's)")
     p.add_argument("--section-fixed", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.section_fixed:
@@ -224,6 +357,8 @@ def main(argv=None) -> int:
         return 0
     if args.throughput:
         return throughput(args)
+    if args.overhead:
+        return overhead(args)
 
     from distributed import Client, LocalCluster
 

@@ -29,14 +29,35 @@ DEFAULT = REPO / "ssp" / "dispersions" / "default.json"
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
+    """The campaign's own embedded cluster (make_client: its dask settings), 2 workers."""
+    from orchestrator.campaign.executor import make_client
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           silence_logs=50)
-    c = Client(cluster)
+    c, cluster = make_client(None, 2)
     yield c
     c.close()
     cluster.close()
+
+
+def _worker_settings():
+    import os
+
+    import dask
+
+    return ({k: dask.config.get(k) for k in ("distributed.worker.profile.enabled", "distributed.admin.tick.interval",
+                                             "distributed.scheduler.work-stealing")},
+            {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")})
+
+
+def test_the_embedded_cluster_runs_without_dask_diagnostics_and_one_thread_per_worker(client):
+    """make_client's settings reach the worker processes (no statistical profiler, a 2 s tick, no
+    stealing, one BLAS/OpenMP thread) and stay out of this process's dask config."""
+    import dask
+
+    for settings, env in client.run(_worker_settings).values():
+        assert settings == {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "2s",
+                            "distributed.scheduler.work-stealing": False}
+        assert env == {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    assert dask.config.get("distributed.worker.profile.enabled") is True
 
 
 def _config(tmp_path: Path, runs: int, controllers=("zeroth",), **extra) -> CampaignConfig:
@@ -172,11 +193,35 @@ def test_cli_bad_arguments_exit_2_with_a_message(argv, capsys, tmp_path):
 
 
 def test_cli_synthetic_campaign_on_embedded_local_cluster(tmp_path, capsys):
-    rc = main(_args(["s.ssd", "--runs", "3", "--workers", "1", "--runner", "synthetic",
-                     "--out", str(tmp_path)]))
+    """The cluster started while the scenario is checked (an existing scenario file, a new folder), the
+    campaign's phases timed in its summary, in order."""
+    (tmp_path / "s.ssd").write_text("<unused by the synthetic runner/>")
+    out = tmp_path / "out"
+    rc = main(_args([str(tmp_path / "s.ssd"), "--runs", "3", "--workers", "1", "--runner", "synthetic",
+                     "--out", str(out)]))
     assert rc == 0
-    assert (tmp_path / "summary.json").is_file() and (tmp_path / "final_weight.png").is_file()
+    assert (out / "summary.json").is_file() and (out / "final_weight.png").is_file()
     assert "campaign complete" in capsys.readouterr().out
+    inv = json.loads((out / "summary.json").read_text())["this_invocation"]
+    assert [p["phase"] for p in inv["phases"]] == ["startup", "checks", "preflight", "store", "prefixes", "cluster",
+                                                   "runs", "summary", "plots", "close"]
+    assert all(p["wall_s"] >= 0.0 and p["cpu_s"] >= 0.0 for p in inv["phases"])
+    assert abs(inv["wall_time_s"] - sum(p["wall_s"] for p in inv["phases"][3:])) < 0.05  # from the store on
+
+
+def test_cli_error_after_the_cluster_started_closes_it(tmp_path, capsys):
+    """A scenario that cannot be read is refused (exit 2, one line naming it) after the cluster was
+    started for it: the cluster is closed, no worker process is left."""
+    import psutil
+
+    bad = tmp_path / "bad.ssd"
+    bad.write_text("this is no SSD")
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    assert main(_args([str(bad), "--runs", "2", "--workers", "1", "--out", str(tmp_path / "out")])) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("campaign: error:") and "bad.ssd" in err and len(err.splitlines()) == 1
+    left = [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
+    assert all(p.status() == psutil.STATUS_ZOMBIE for p in left if p.is_running()), left
 
 
 # ----------------------------------------------------------------------

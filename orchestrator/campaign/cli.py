@@ -176,8 +176,8 @@ def main(args: argparse.Namespace) -> int:
 
         runtemp.sweep_dead()
         clock.mark("checks")
-        if not (Path(args.out) / STORE_NAME).exists():  # a new campaign: its workers start meanwhile the checks
-            cluster_start = ClusterStart(args.scheduler, args.workers)
+        if Path(args.scenario).is_file() and not (Path(args.out) / STORE_NAME).exists():
+            cluster_start = ClusterStart(args.scheduler, args.workers)  # a new campaign: workers start meanwhile
         if args.runner == "master":
             preflight(config)  # the scenarios and the first draw's overrides, before anything is dispatched
         clock.mark("preflight")
