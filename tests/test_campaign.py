@@ -209,6 +209,44 @@ def test_cli_synthetic_campaign_on_embedded_local_cluster(tmp_path, capsys):
     assert abs(inv["wall_time_s"] - sum(p["wall_s"] for p in inv["phases"][3:])) < 0.05  # from the store on
 
 
+def _fake_pool_entry() -> tuple[str, int]:
+    """In a worker: a reused-instances folder in the worker's pool, as a run on the FMUs leaves one."""
+    from types import SimpleNamespace
+
+    from orchestrator.campaign import runners
+    from orchestrator.master import runtemp
+
+    folder = runtemp.make_temp_dir("campaign_run_")
+    (folder / "instances").mkdir()
+    runners.WORKER_POOL.entries[("test",)] = SimpleNamespace(workdir=folder)
+    return str(folder), os.getpid()
+
+
+def test_a_closed_campaign_worker_removes_its_unpacked_files_and_its_process_ends():
+    """QuickWorkerExit: closing the campaign's cluster removes each worker's reused-instance folders and
+    ends the worker processes (at once, without the interpreter's teardown)."""
+    import psutil
+
+    from orchestrator.campaign.executor import close_client, make_client
+
+    c, cluster = make_client(None, 1)
+    try:
+        folder, pid = c.submit(_fake_pool_entry, pure=False).result()
+        assert Path(folder, "instances").is_dir()
+    finally:
+        close_client(c, cluster)
+    assert not Path(folder).exists()
+    assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    assert not runners_closed_here()
+
+
+def runners_closed_here() -> bool:
+    """This process (no worker) never ends through end_worker_process."""
+    from orchestrator.campaign import runners
+
+    return runners.WORKER_CLOSED.is_set()
+
+
 def test_cli_error_after_the_cluster_started_closes_it(tmp_path, capsys):
     """A scenario that cannot be read is refused (exit 2, one line naming it) after the cluster was
     started for it: the cluster is closed, no worker process is left."""

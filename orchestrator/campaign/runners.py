@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from pathlib import Path
 from typing import Any, Mapping, Optional, TextIO
@@ -164,6 +165,29 @@ _PROCESS_AGE_AT_IMPORT = _process_age_now()
 
 #: Failure kinds after which no FMI function may be called on the run's instances (FMI 2.0).
 _NO_FMI_KINDS = ("fmi2Fatal",)
+
+
+#: Set by the campaign cluster's worker plugin (executor.QuickWorkerExit) when its worker is closed.
+WORKER_CLOSED = threading.Event()
+
+
+def end_worker_process() -> None:
+    """At the exit of a closed campaign worker: remove its reused instances' unpacked files and end the
+    process at once (``os._exit(0)``, no interpreter teardown; executor.QuickWorkerExit). A no-op in
+    a process whose worker was not closed by its nanny."""
+    import shutil
+    import sys
+
+    if not WORKER_CLOSED.is_set():
+        return
+    for entry in list(WORKER_POOL.entries.values()):
+        shutil.rmtree(entry.workdir, ignore_errors=True)  # no FMI call: a run may still be in its thread
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+    os._exit(0)
 
 
 def clear_worker_pool() -> None:
