@@ -156,6 +156,10 @@ def main(args: argparse.Namespace) -> int:
         controllers, scenario_for = parse_controllers(args.controllers)
         if args.runner == "master":
             check_controller_labels(controllers, scenario_for)
+        if Path(args.scenario).is_file() and not (Path(args.out) / STORE_NAME).exists():
+            # A new campaign: its workers spawn and import while this process reads the dispersions and
+            # the scenarios and opens the store (a resumed one may have nothing left to run).
+            cluster_start = ClusterStart(args.scheduler, args.workers)
         extra: dict[str, Any] = {}
         if scenario_for:
             extra["scenario_for"] = scenario_for
@@ -176,8 +180,6 @@ def main(args: argparse.Namespace) -> int:
 
         runtemp.sweep_dead()
         clock.mark("checks")
-        if Path(args.scenario).is_file() and not (Path(args.out) / STORE_NAME).exists():
-            cluster_start = ClusterStart(args.scheduler, args.workers)  # a new campaign: workers start meanwhile
         if args.runner == "master":
             preflight(config)  # the scenarios and the first draw's overrides, before anything is dispatched
         clock.mark("preflight")
