@@ -10,6 +10,8 @@ Modules
 ``executor``     :func:`run_campaign` on a dask cluster, every finished run stored at once
 ``store``        :class:`RunStore`, the SQLite store of runs (resume, no duplicates)
 ``summary``      the campaign's summary.json and plots
+``timing``       the invocation's phases (wall and CPU time), in summary.json
+``worker_exit``  the plugin that ends a closed worker of the campaign's cluster at once
 ``cli``          the command line
 """
 from orchestrator.campaign.cli import _cli, add_arguments, main, parse_controllers

@@ -129,6 +129,8 @@ def make_client(scheduler: Optional[str] = None, workers: int = 2):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=":0", scheduler_kwargs={"dashboard": False},
                                silence_logs=40)  # HTTP on a free port, no dashboard (bokeh would serve one)
+    from orchestrator.campaign.worker_exit import QuickWorkerExit
+
     client = Client(cluster)
     try:
         client.register_plugin(QuickWorkerExit())
@@ -136,39 +138,6 @@ def make_client(scheduler: Optional[str] = None, workers: int = 2):
         close_client(client, cluster)
         raise
     return client, cluster
-
-
-try:
-    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
-except ImportError:  # pragma: no cover -- dask is a dependency of campaigns only
-    _WorkerPlugin = object
-
-
-class QuickWorkerExit(_WorkerPlugin):
-    """On the workers of the campaign's own LocalCluster: once a worker is closed, its process ends at once.
-
-    A worker that flew runs holds FMU instances and compiled kernels; the interpreter's teardown of
-    them after the worker has closed took 2-3.5 s per worker (measured: from the worker's exit
-    handlers to the process's end; 0.1 s without), which the user waits for at the end of every
-    campaign. At exit, after the exit handlers registered since the worker started, the worker
-    removes the unpacked files of its reused instances (:func:`~orchestrator.campaign.runners.end_worker_process`)
-    and ends with ``os._exit(0)``: nothing is lost, the results are stored by the parent. Only a worker
-    closed by its nanny (this plugin's teardown) ends so; not registered on a cluster of ``--scheduler``.
-    """
-
-    name = "orchestrator-campaign-quick-exit"
-
-    def setup(self, worker) -> None:
-        import atexit
-
-        from orchestrator.campaign import runners
-
-        atexit.register(runners.end_worker_process)
-
-    def teardown(self, worker) -> None:
-        from orchestrator.campaign import runners
-
-        runners.WORKER_CLOSED.set()
 
 
 def close_client(client, cluster) -> None:
