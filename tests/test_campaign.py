@@ -358,3 +358,13 @@ def test_cli_scheduler_option_uses_the_existing_cluster(tmp_path, client):
     workers = set(client.scheduler_info()["workers"])
     rows = list(RunStore(tmp_path / "campaign.sqlite").rows())
     assert len(rows) == 4 and {r.worker for r in rows} <= workers
+
+
+def test_store_lock_probe_sees_a_held_folder_and_creates_nothing(tmp_path):
+    """StoreLock.in_use: the command line's check before it starts a cluster for a folder in use."""
+    from orchestrator.campaign.store import LOCK_NAME, StoreLock
+
+    assert not StoreLock.in_use(tmp_path / "none") and not (tmp_path / "none").exists()
+    with StoreLock(tmp_path):
+        assert StoreLock.in_use(tmp_path)
+    assert not StoreLock.in_use(tmp_path) and (tmp_path / LOCK_NAME).is_file()

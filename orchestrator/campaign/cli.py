@@ -10,6 +10,7 @@ from typing import Any, Mapping, Optional, Sequence
 from orchestrator.campaign.config import DEFAULT_DISPERSIONS, STORE_NAME, CampaignConfig
 from orchestrator.campaign.dispersions import load_dispersions
 from orchestrator.campaign.executor import ClusterStart, run_campaign
+from orchestrator.campaign.store import StoreLock
 from orchestrator.campaign.runners import OPENLOOP, default_openloop_scenario, master_overrides, resolve_runner
 
 
@@ -156,7 +157,8 @@ def main(args: argparse.Namespace) -> int:
         controllers, scenario_for = parse_controllers(args.controllers)
         if args.runner == "master":
             check_controller_labels(controllers, scenario_for)
-        if Path(args.scenario).is_file() and not (Path(args.out) / STORE_NAME).exists():
+        if Path(args.scenario).is_file() and not (Path(args.out) / STORE_NAME).exists() \
+                and not StoreLock.in_use(args.out):
             # A new campaign: its workers spawn and import while this process reads the dispersions and
             # the scenarios and opens the store (a resumed one may have nothing left to run).
             cluster_start = ClusterStart(args.scheduler, args.workers)

@@ -93,6 +93,24 @@ class StoreLock:
         self._fd = fd
         return self
 
+    @staticmethod
+    def in_use(folder: Path | str) -> bool:
+        """True if another open lock holds ``folder`` now (a probe: nothing is created or kept)."""
+        path = Path(folder) / LOCK_NAME
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except OSError:
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        else:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return False
+        finally:
+            os.close(fd)
+
     def release(self) -> None:
         if self._fd is not None:
             fd, self._fd = self._fd, None
