@@ -10,8 +10,8 @@ from typing import Any, Mapping, Optional, Sequence
 from orchestrator.campaign.config import DEFAULT_DISPERSIONS, STORE_NAME, CampaignConfig
 from orchestrator.campaign.dispersions import load_dispersions
 from orchestrator.campaign.executor import ClusterStart, run_campaign
-from orchestrator.campaign.store import StoreLock
 from orchestrator.campaign.runners import OPENLOOP, default_openloop_scenario, master_overrides, resolve_runner
+from orchestrator.campaign.store import StoreLock
 
 
 def parse_controllers(text: str) -> tuple[tuple[str, ...], dict[str, str]]:

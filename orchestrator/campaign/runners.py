@@ -154,6 +154,7 @@ def _to_variable_unit(value: float, unit: str, to_unit: str, name: str, componen
 #: the orchestrator in a campaign worker, never of the FMUs. Used by runs whose spec has ``reuse``.
 WORKER_POOL = WorkerPool()
 
+
 def _process_age_now() -> tuple[float, float]:
     from orchestrator.campaign.timing import process_age_s
 
@@ -228,7 +229,9 @@ def master_run(spec: dict) -> dict:
     dict
         The master's summary (``status`` ``ok``/``missed_target``/``timeout``/``failed``, ``final_time_s``,
         ``final_weight_lb``, ``terminal_error``, ...) and ``campaign_timing`` (``run_s``, the flight
-        ``loop_s``, ``fixed_s`` = the rest, ``reused`` instances, this worker's ``peak_rss_mib``).
+        ``loop_s``, ``fixed_s`` = the rest, the run's CPU time ``cpu_s`` and its flight's ``loop_cpu_s``,
+        ``started_at`` and its worker's ``process_started_at`` (UNIX time, s), ``reused`` instances,
+        this worker's ``peak_rss_mib``).
         Raises only if the run cannot start (bad scenario or overrides), which
         :func:`execute_run` records as a failed run.
     """
