@@ -22,10 +22,19 @@ Exit code 0 when every check holds. Not part of the test run (it takes minutes).
 1. the fixed cost of one run against its flight, in a fresh interpreter: imports, scenario read and
    unpack, FMU load and instantiation (the first in the process, then again), initialization (the
    guidance's first solve included), a reset of the three instances, the flight;
-2. campaigns of ``--runs`` runs on 1 and on 2 workers, with and without instance reuse
-   (``--no-reuse``), side by side in one run: runs per minute (from the first submission, and
-   including the cluster start), the median fixed cost per run and its ratio to the flight, every
-   worker's peak RSS, and the machine's load (``uptime``) before and after each.
+2. campaigns of ``--runs`` runs on 1 and on 2 workers alternating, ``--repeats`` times (with
+   ``--with-no-reuse`` also without instance reuse), each under ``nice -n 10``: runs per minute over
+   the command's wall time and in-campaign (from the first submission), the CPU time of all its
+   processes, the campaign's phases (wall and CPU time of the parent, from summary.json), the median
+   wall and CPU time of a run and of its flight in the worker (contention shows as wall > CPU), each
+   worker's start and first run, the median fixed cost per run and its ratio to the flight, every
+   worker's peak RSS, and the machine's load (``uptime``) before and after each; medians and the
+   2-to-1-worker ratios at the end.
+
+``--overhead`` measures what dask's diagnostics cost (profiler, ticks, monitors): a CPU-bound task on
+clusters of 1 and 2 workers with dask's default settings and with the campaign's
+(``orchestrator.campaign.executor.CLUSTER_CONFIG``): the parent's CPU share while the workers compute,
+and a task's process CPU time over its own thread's.
 
 Numbers go to stdout and, with ``--json``, to a file.
 """
