@@ -504,3 +504,71 @@ def vacuum_bvp_states():
         assert r.converged, r.message
         out[name] = r
     return out
+
+
+# ----------------------------------------------------------------------
+# Parallel runs: pytest-xdist (the README's and .ci/run's ``python -m pytest -q -n 2``)
+#
+# A worker is a process of its own, with its own session fixtures and its own basetemp (every fixture
+# above writes under tmp_path_factory), so each file runs whole in one worker: its module fixtures and
+# the session fixtures it alone uses (test_compare's real_compare, test_host_isolation's installed
+# python, test_shooting3d's 3-D optimum) are made once, as in a serial run. Files that share an
+# expensive session fixture go to the same worker (one group); the longest files are sent first.
+# Every test runs, unchanged, whatever the order; ``python -m pytest -q`` (no -n) runs them serially.
+
+#: Test files run by one worker because they share an expensive session fixture.
+XDIST_GROUPS = {
+    "test_first_order.py": "closed_loop_flights",  # the 400-step first / first_pulse flights
+    "test_chapter8_law.py": "closed_loop_flights",
+    "test_law_3d.py": "due_east_zeroth_3d",  # the 3-D zeroth-order flight
+    "test_guidance_fmu3d.py": "due_east_zeroth_3d",
+    "test_constrained.py": "touch",  # the q-limited optimum (about 4 s of CPU)
+    "test_qlimit.py": "touch",
+    "test_compare_qlimit.py": "touch",
+    "test_campaign_prefix.py": "touch",
+}
+
+#: Rough cost of the longest files (or groups), s: the sums of their --durations in a run with -n 2 on the
+#: shared 2-core machine (about twice a quiet machine's). The files are handed to the workers in this order,
+#: longest first, so that no long file starts last while the other worker idles; a file not listed counts 0
+#: (then pytest's order). Only the order depends on these numbers, never what runs.
+XDIST_COST_S = {
+    "test_fmi3.py": 209, "test_host_isolation.py": 150, "touch": 115, "test_kernels_ch8.py": 70,
+    "due_east_zeroth_3d": 72, "test_faults.py": 66, "test_shooting3d.py": 62, "test_kernels.py": 60,
+    "test_direct.py": 57, "test_compare.py": 49, "test_fmu_state.py": 49, "test_campaign_reuse.py": 42,
+    "closed_loop_flights": 38, "test_build.py": 37, "test_campaign.py": 37, "test_table_7_1_3d.py": 35,
+    "test_openloop_fmu.py": 23, "test_chapter8.py": 21, "test_cli.py": 18, "test_openloop_fmu3d.py": 16,
+}
+
+
+def xdist_scope(nodeid: str) -> str:
+    """The unit of work of a parallel run that a test belongs to: its file's group, or its file."""
+    path = nodeid.split("::", 1)[0]
+    return XDIST_GROUPS.get(Path(path).name, path)
+
+
+def _xdist_cost(scope: str) -> float:
+    return XDIST_COST_S.get(Path(scope).name, 0.0)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list) -> None:
+    """In an xdist worker: the items by unit of work, the longest units first (every worker sorts the same
+    collection the same way, as xdist requires). A serial run keeps pytest's order."""
+    if hasattr(config, "workerinput"):
+        items.sort(key=lambda item: -_xdist_cost(xdist_scope(item.nodeid)))  # stable: files keep their order
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config: pytest.Config, log):
+    """``-n N`` (``--dist load``, the default) or ``--dist loadfile``: whole files (and the groups above) per
+    worker, in the order of :func:`pytest_collection_modifyitems`; the other ``--dist`` modes are xdist's."""
+    if config.getvalue("dist") not in ("load", "loadfile"):
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class FileGroupScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return xdist_scope(nodeid)
+
+    config.option.loadscopereorder = False  # keep the longest-first order (xdist would sort by test count)
+    return FileGroupScheduling(config, log)
