@@ -529,9 +529,9 @@ XDIST_GROUPS = {
 }
 
 #: Rough cost of the longest files (or groups), s: the sums of their --durations in a run with -n 2 on the
-#: shared 2-core machine (about twice a quiet machine's). The files are handed to the workers in this order,
-#: longest first, so that no long file starts last while the other worker idles; a file not listed counts 0
-#: (then pytest's order). Only the order depends on these numbers, never what runs.
+#: 2-core machine shared with other work (so inflated; only the ratios matter). The files are handed to the
+#: workers in this order, longest first, so that no long file starts last while the other worker idles; a
+#: file not listed counts 0 (then pytest's order). Only the order depends on these numbers, never what runs.
 XDIST_COST_S = {
     "test_fmi3.py": 209, "test_host_isolation.py": 150, "touch": 115, "test_kernels_ch8.py": 70,
     "due_east_zeroth_3d": 72, "test_faults.py": 66, "test_shooting3d.py": 62, "test_kernels.py": 60,
