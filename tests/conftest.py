@@ -535,7 +535,7 @@ XDIST_GROUPS = {
 XDIST_COST_S = {
     "test_fmi3.py": 209, "test_host_isolation.py": 150, "touch": 115, "test_kernels_ch8.py": 70,
     "due_east_zeroth_3d": 72, "test_faults.py": 66, "test_shooting3d.py": 62, "test_kernels.py": 60,
-    "test_direct.py": 57, "test_compare.py": 49, "test_fmu_state.py": 49, "test_campaign_reuse.py": 42,
+    "test_direct.py": 57, "test_kernels_law.py": 50, "test_compare.py": 49, "test_fmu_state.py": 49, "test_campaign_reuse.py": 42,
     "closed_loop_flights": 38, "test_build.py": 37, "test_campaign.py": 37, "test_table_7_1_3d.py": 35,
     "test_openloop_fmu.py": 23, "test_chapter8.py": 21, "test_cli.py": 18, "test_openloop_fmu3d.py": 16,
 }
