@@ -125,9 +125,14 @@ def test_compiled_kernel_is_found_again_from_a_copy_of_the_sources_elsewhere(tmp
         pytest.skip(f"compiled-kernel cache {cache} not writable")
     copy = tmp_path / "elsewhere"
     shutil.copytree(REPO / "fmus", copy / "fmus", ignore=shutil.ignore_patterns("__pycache__", "*.fmu"))
-    code = ("import math, fmus.guidance.kernels as k, fmus.guidance.bvp as b, fmus.guidance.first_order as fo;"
+    # The BVP solved on the numpy path (the switch is read per call): with the kernels on it would run
+    # kernels_law's compiled Newton, which this test's process did not compile (tests/test_kernels_law.py
+    # checks that one); the claim here is about the first-order kernel this process compiled or loaded.
+    code = ("import math, os, fmus.guidance.kernels as k, fmus.guidance.bvp as b, fmus.guidance.first_order as fo;"
             "from fmus.vehicle.model import VehicleData as V;"
+            "os.environ[k.ENV_SWITCH] = '0';"
             "r = b.solve(b.BVPState(35.0, 9406.0, 660.0, math.radians(58.0), 3021107.44 / 32.174), b.Targets(), V());"
+            "os.environ[k.ENV_SWITCH] = '1';"
             "s = r.state; assert k.__file__.startswith(%r), k.__file__;"
             "f = fo.first_order_correction(r.path, V(), s.V0_ft_s, s.gamma0_rad, fo.constant_sensitivities(r));"
             "assert f.message.endswith('(compiled)'); print(repr(f.P1x[0]))" % str(copy))
