@@ -194,3 +194,26 @@ def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states,
     scale = abs(ref2.coupling_s) + abs(ref2.control_s)  # P2 is their near-cancelling sum
     for a, b in ((got2.P2_s, ref2.P2_s), (got2.coupling_s, ref2.coupling_s), (got2.control_s, ref2.control_s)):
         assert abs(a - b) <= 1e-12 * scale
+
+
+def test_one_off_solve_keeps_to_the_python_newton(monkeypatch):
+    """``bvp.solve(..., compiled=False)`` and the shooting's zeroth-order start (one solve in a process that
+    may never fly the law) do not reach the compiled Newton, and so never import numba for it; with the
+    kernels on and ``compiled`` left at None the same solve does reach it (what makes this test able to fail)."""
+    from fmus.openloop import shooting
+
+    calls = []
+
+    def sentinel(*args):
+        calls.append(args)
+        return None  # "not converged": the Python iteration runs, as after a kernel failure
+
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    monkeypatch.setattr(kernels, "_numba_installed", lambda: True)
+    monkeypatch.setattr(bvp, "_newton_compiled", sentinel)
+    problem = shooting.ShootingProblem()
+    r = shooting.zeroth_order_solution(problem)
+    assert r.status == "converged" and calls == []
+    again = bvp.solve(r.state, bvp.Targets(problem.h_f_ft, problem.V_f_ft_s, problem.gamma_f_rad), problem.data)
+    assert calls, "with compiled=None and the kernels on, the solve should have tried the compiled Newton"
+    assert again.status == "converged" and float(again.t_f_s) == float(r.t_f_s)

@@ -536,8 +536,9 @@ def _newton(z0: np.ndarray, state: BVPState, targets: Targets, data: VehicleData
 
     With the compiled kernels on (:func:`fmus.guidance.kernels.available`) the iteration runs compiled
     (:mod:`fmus.guidance.kernels_law`, the same iteration); if it does not converge, the Python iteration
-    runs from the same start (its messages and failure handling)."""
-    if kernels.available():
+    runs from the same start (its messages and failure handling); ``counters["compiled"]`` False: the Python
+    iteration only (:func:`solve`'s ``compiled``)."""
+    if counters["compiled"]:
         res = _newton_compiled(z0, state, targets, data, pulses, tol, max_iter, counters)
         if res is not None:
             return res
@@ -910,7 +911,7 @@ def cold_guess(state: BVPState, targets: Targets, data: VehicleData,
 def solve(state: BVPState, targets: Targets = Targets(), data: VehicleData = VehicleData(), *,
           guess: Union[None, Unknowns, BVPResult, Sequence[Union[Unknowns, BVPResult]]] = None,
           pulses: Optional[PulseSchedule] = None, tol: Tolerances = Tolerances(), max_iter: int = 30,
-          cold_fallback: bool = True) -> BVPResult:
+          cold_fallback: bool = True, compiled: Optional[bool] = None) -> BVPResult:
     """Solve the zeroth-order boundary-value problem from ``state``.
 
     Parameters
@@ -931,6 +932,12 @@ def solve(state: BVPState, targets: Targets = Targets(), data: VehicleData = Veh
         Newton iterations per attempt.
     cold_fallback : bool, optional
         If the warm start fails, try the cold start.
+    compiled : bool, optional
+        Whether the Newton iteration may run compiled (:mod:`fmus.guidance.kernels_law`, the same
+        iteration). None (default): where the kernels are available (:func:`fmus.guidance.kernels.available`).
+        False: the Python iteration, for a one-off solve in a process that does not fly the law (e.g. the
+        shooting's start), which would pay numba's import and the kernels' load (about 0.6-1 s) to save
+        about a millisecond.
 
     Returns
     -------
@@ -939,7 +946,7 @@ def solve(state: BVPState, targets: Targets = Targets(), data: VehicleData = Veh
         and ``message``.
     """
     wall0 = time.perf_counter()
-    counters = {"nfev": 0}
+    counters = {"nfev": 0, "compiled": kernels.available() and (compiled is None or bool(compiled))}
     problem = state.problem()
     if problem is not None:
         return _failed(state, f"invalid state: {problem}", 0, counters, wall0)

@@ -454,7 +454,9 @@ def zeroth_order_solution(problem: ShootingProblem):
     m0 = float(model.mass_from_weight_slug(problem.weight0_lb, problem.data))
     state = bvp.BVPState(problem.t0_s, problem.h0_ft, problem.V0_ft_s, problem.gamma0_rad, m0)
     targets = bvp.Targets(problem.h_f_ft, problem.V_f_ft_s, problem.gamma_f_rad)
-    return bvp.solve(state, targets, problem.data)
+    # One solve: the Python Newton (the compiled one would make this process import numba and load the
+    # kernels, about 0.6-1 s of a 0.6 s cold start, to save about a millisecond).
+    return bvp.solve(state, targets, problem.data, compiled=False)
 
 
 def zeroth_order_guess(problem: ShootingProblem) -> tuple[Optional[ShootingGuess], str]:
