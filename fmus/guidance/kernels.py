@@ -312,13 +312,28 @@ def _compiled():
                model.equations_of_motion, perturbation._pulse_accelerations, zeroth_order._log_n_scalar,
                zeroth_order._arc_increment_scalar, pulse_forces, path_point, _integrand_point):
         register_jitable(**opts)(fn)
+    return jit_loops((("first_order", _first_order_sums), ("average", _average_sums)), cache_dir)
+
+
+def jit_loops(entries, directory_of, helpers=()) -> dict:
+    """The compiled loops by name: ``numba.njit`` (numpy's error model: a division by zero gives inf/nan, then the
+    numpy path, not an exception) of each ``(name, function)`` of ``entries``, after ``helpers`` are registered
+    as jitable (what the loops call), each with the content-keyed disk cache (:func:`_content_cache`) in the
+    directory ``directory_of()`` returns where there is one (None, or an OSError: no cache). Each loop is
+    compiled, or loaded from the cache, on its first call."""
+    import numba
+    from numba.extending import register_jitable
+
+    opts = dict(error_model="numpy")
+    for fn in helpers:
+        register_jitable(**opts)(fn)
     directory = None
     try:
-        directory = cache_dir()
+        directory = directory_of()
     except OSError:
         pass
     loops = {}
-    for name, fn in (("first_order", _first_order_sums), ("average", _average_sums)):
+    for name, fn in entries:
         loop = numba.njit(**opts)(fn)
         if directory is not None:
             cache = _content_cache(loop.py_func, directory)
@@ -326,6 +341,16 @@ def _compiled():
                 loop._cache = cache
         loops[name] = loop
     return loops
+
+
+def module_cache_dir(source_file: str | Path) -> Optional[Path]:
+    """:func:`cache_dir` / a key of the content of ``source_file`` (a kernel module of its own: its loops' cache
+    changes with its source), or None (caching off)."""
+    base = cache_dir()
+    if base is None:
+        return None
+    key = hashlib.sha256(base.name.encode() + Path(source_file).read_bytes()).hexdigest()[:24]
+    return base / key
 
 
 def _elementary_overload(impl):

@@ -33,8 +33,6 @@ mutable state (the memo of compiled code is a cache of code).
 from __future__ import annotations
 
 import functools
-import hashlib
-from pathlib import Path
 
 import numpy as np
 
@@ -286,41 +284,15 @@ def _terminal_loop(zf, m, n, T, frame, b1, b2, data, zdata, out):
 # ----------------------------------------------------------------------
 # Compilation (lazy, memoised, cached on disk by content: kernels.py's helpers)
 
-def _cache_directory():
-    """kernels.cache_dir() / a key of this file's content (None: caching off)."""
-    base = kernels.cache_dir()
-    if base is None:
-        return None
-    key = hashlib.sha256(base.name.encode() + Path(__file__).read_bytes()).hexdigest()[:24]
-    return base / key
-
-
 @functools.lru_cache(maxsize=None)
 def _compiled():
     """The jitted loops by name (memoised; each compiled, or loaded from the cache, on its first call). Registers the model's functions through
     :func:`fmus.guidance.kernels._compiled` first."""
-    import numba
-    from numba.extending import register_jitable
-
     kernels._compiled()  # registers model.*, perturbation._pulse_accelerations and the elementary overloads
-    opts = dict(error_model="numpy")
-    for fn in (_wind, _rates, _cartesian_point, _pitch, _node, _solve_in_place):
-        register_jitable(**opts)(fn)
-    directory = None
-    try:
-        directory = _cache_directory()
-    except OSError:
-        pass
-    loops = {}
-    for name, fn in (("coefficients", _coefficients_loop), ("collocation", _collocation_loop),
-                     ("terminal", _terminal_loop), ("path_u", _path_u_loop)):
-        loop = numba.njit(**opts)(fn)
-        if directory is not None:
-            cache = kernels._content_cache(loop.py_func, directory)
-            if cache is not None:
-                loop._cache = cache
-        loops[name] = loop
-    return loops
+    entries = (("coefficients", _coefficients_loop), ("collocation", _collocation_loop),
+               ("terminal", _terminal_loop), ("path_u", _path_u_loop))
+    helpers = (_wind, _rates, _cartesian_point, _pitch, _node, _solve_in_place)
+    return kernels.jit_loops(entries, functools.partial(kernels.module_cache_dir, __file__), helpers)
 
 
 def coefficients(z, m, n, T, frame: str, a1, a2, data):

@@ -29,9 +29,7 @@ mutable state: :func:`_compiled` is a memo of code.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -727,43 +725,17 @@ def _minimize_loop(lV, lg, h, V, gam, m, n, alpha, max_step, max_exc, tol, max_i
 # ----------------------------------------------------------------------
 # Compilation (lazy, memoised, cached on disk by content: kernels.py's helpers)
 
-def _cache_directory():
-    """kernels.cache_dir() / a key of this file's content (None: caching off)."""
-    base = kernels.cache_dir()
-    if base is None:
-        return None
-    key = hashlib.sha256(base.name.encode() + Path(__file__).read_bytes()).hexdigest()[:24]
-    return base / key
-
-
 @functools.lru_cache(maxsize=None)
 def _compiled():
     """The jitted loops by name (memoised; each compiled, or loaded from the cache, on its first call).
     Registers the model's and the arcs' functions through :func:`fmus.guidance.kernels._compiled` first."""
-    import numba
-    from numba.extending import register_jitable
-
     kernels._compiled()
-    opts = dict(error_model="numpy")
-    for fn in (_evaluate, _solve4, _from_angles_M, _h_alpha3, kernels._first_order_sums, _nodes_P1x_loop):
-        register_jitable(**opts)(fn)
-    directory = None
-    try:
-        directory = _cache_directory()
-    except OSError:
-        pass
-    loops = {}
     # (_nodes_P1x_loop runs inside _P2_loop only: a compiled entry of its own would compile the heavy first-order
     # sums once more, about 7 s of the cold compile)
-    for name, fn in (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("P2", _P2_loop),
-                     ("minimize", _minimize_loop)):
-        loop = numba.njit(**opts)(fn)
-        if directory is not None:
-            cache = kernels._content_cache(loop.py_func, directory)
-            if cache is not None:
-                loop._cache = cache
-        loops[name] = loop
-    return loops
+    entries = (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("P2", _P2_loop),
+               ("minimize", _minimize_loop))
+    helpers = (_evaluate, _solve4, _from_angles_M, _h_alpha3, kernels._first_order_sums, _nodes_P1x_loop)
+    return kernels.jit_loops(entries, functools.partial(kernels.module_cache_dir, __file__), helpers)
 
 
 _NO_EDGES = np.zeros(0)
