@@ -103,6 +103,16 @@ def test_environment_versions_has_the_packages():
     assert v["fmpy"] == fmpy.__version__ and v["pythonfmu"] == "0.7.0"
 
 
+def test_environment_versions_is_a_new_dict_each_call():
+    """Looked up once per process (a memo), but each summary gets its own dict: editing one changes no other."""
+    a = rec.environment_versions()
+    a["numpy"] = "edited"
+    b = rec.environment_versions()
+    import numpy
+
+    assert b["numpy"] == numpy.__version__ and b is not a
+
+
 def test_plot_writes_a_png(tmp_path):
     t = np.linspace(35.0, 370.0, 50)
     p = rec.plot_trajectories(t, [("alpha [deg]", np.sin(t), True), ("h [ft]", t ** 2, False)],

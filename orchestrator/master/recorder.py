@@ -19,6 +19,7 @@ No module-level mutable state.
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import io
 import itertools
@@ -238,7 +239,15 @@ def sha256_file(path: Path) -> str:
 
 
 def environment_versions() -> dict[str, str]:
-    """Versions of python, numpy, scipy, fmpy, pythonfmu, lxml, matplotlib and the platform."""
+    """Versions of python, numpy, scipy, fmpy, pythonfmu, lxml, matplotlib and the platform (a new dict)."""
+    return dict(_environment_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _environment_versions() -> tuple[tuple[str, str], ...]:
+    """:func:`environment_versions` once per process: the metadata lookups and ``platform.platform()`` take
+    about 11 ms, which every run's summary paid (a sixth of a campaign run's fixed cost); the interpreter
+    and the packages a process has loaded do not change while it runs."""
     from importlib import metadata
 
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
@@ -247,7 +256,7 @@ def environment_versions() -> dict[str, str]:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = "not installed"
-    return out
+    return tuple(out.items())
 
 
 def plot_trajectories(time_s: np.ndarray, series: Sequence[tuple[str, np.ndarray, bool]],
