@@ -563,16 +563,29 @@ def _newton_compiled(z0, state: BVPState, targets: Targets, data: VehicleData, p
 
     if pulses is not None and pulses.frame != "local":
         return None
-    kp = _kernel_params(z0, state, targets, data, tol, False)
+    ans = _kernel_newton(kernels_law.newton, z0, state, targets, data, tol, False, pulses, max_iter)
+    if ans is None:
+        return None
+    z, r, J, path, it, nfev = ans
+    counters["nfev"] += nfev
+    return z, r, J, path, True, f"converged in {it} iterations", it
+
+
+def _kernel_newton(entry, z0, state: BVPState, targets: Targets, data: VehicleData, tol: Tolerances, body: bool,
+                   pulses: Optional[PulseSchedule], max_iter: int):
+    """One compiled Newton ``entry`` (:func:`fmus.guidance.kernels_law.newton` or ``body_newton``) from ``z0``:
+    (z, r, J, path, iterations, nfev) of :func:`_kernel_answer` if it converged, else None (the problem is not
+    one the kernel takes, the kernel failed, or it did not converge: the caller runs the Python iteration)."""
+    from fmus.guidance import kernels_law
+
+    kp = _kernel_params(z0, state, targets, data, tol, body)
     if kp is None:
         return None
     zz, p = kp
-    res = kernels.call(kernels_law.newton, zz, p, pulses, max_iter)
+    res = kernels.call(entry, zz, p, pulses, max_iter)
     if res is None or res[0][0] != kernels_law.NEWTON_CONVERGED:
         return None
-    z, r, J, path, it, nfev = _kernel_answer(res, state, p, data)
-    counters["nfev"] += nfev
-    return z, r, J, path, True, f"converged in {it} iterations", it
+    return _kernel_answer(res, state, p, data)
 
 
 def _kernel_params(z0, state: BVPState, targets: Targets, data: VehicleData, tol: Tolerances, body: bool):

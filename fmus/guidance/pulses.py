@@ -406,14 +406,10 @@ def _solve_body_compiled(state, targets, data: VehicleData, schedule: PulseSched
     its converged result, else None (the numpy iteration then runs from the same start)."""
     from fmus.guidance import kernels_law
 
-    kp = bvp._kernel_params(z, state, targets, data, tol, True)
-    if kp is None:
+    ans = bvp._kernel_newton(kernels_law.body_newton, z, state, targets, data, tol, True, schedule, max_iter)
+    if ans is None:
         return None
-    zz, p = kp
-    res = kernels.call(kernels_law.body_newton, zz, p, schedule, max_iter)
-    if res is None or res[0][0] != kernels_law.NEWTON_CONVERGED:
-        return None
-    z, r, J, path, it, nfev = bvp._kernel_answer(res, state, p, data)
+    z, r, J, path, it, nfev = ans
     m_f = path.m_f_slug
     r0, r1, r2, r3 = r.tolist()
     tv = tol.vector().tolist()
