@@ -163,53 +163,45 @@ class ClusterStart:
     """
 
     def __init__(self, scheduler: Optional[str] = None, workers: int = 2) -> None:
-        self.scheduler, self.workers = scheduler, workers
-        self._made: Optional[tuple] = None
-        self._error: Optional[BaseException] = None
+        self._job = _Background("campaign-cluster-start", make_client, scheduler, workers)
         self._taken = False
-        self._thread = threading.Thread(target=self._start, name="campaign-cluster-start", daemon=True)
-        self._thread.start()
-
-    def _start(self) -> None:
-        try:
-            self._made = make_client(self.scheduler, self.workers)
-        except BaseException as exc:  # noqa: BLE001 -- raised again by get()
-            self._error = exc
 
     def get(self) -> tuple:
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
+        made = self._job.result()
         self._taken = True
-        return self._made
+        return made
 
     def close(self) -> None:
-        self._thread.join()
-        if self._made is not None and not self._taken:
+        self._job.wait()
+        if self._job.value is not None and not self._taken:
             self._taken = True
-            close_client(*self._made)
+            close_client(*self._job.value)
 
 
-class _Closer:
-    """Closes a client and its cluster on a helper thread (the summary and plots are made meanwhile);
-    :meth:`join` waits for it and raises what the close raised."""
+class _Background:
+    """``fn(*args)`` on a daemon thread, started at once: :meth:`result` waits for it and returns its value
+    or raises what it raised; :meth:`wait` only waits (then ``value``, ``error``)."""
 
-    def __init__(self, client, cluster) -> None:
-        self._error: Optional[BaseException] = None
-        self._thread = threading.Thread(target=self._close, args=(client, cluster), name="campaign-close",
-                                        daemon=True)
+    def __init__(self, name: str, fn, *args) -> None:
+        self.value = None
+        self.error: Optional[BaseException] = None
+        self._thread = threading.Thread(target=self._run, args=(fn, args), name=name, daemon=True)
         self._thread.start()
 
-    def _close(self, client, cluster) -> None:
+    def _run(self, fn, args) -> None:
         try:
-            close_client(client, cluster)
-        except BaseException as exc:  # noqa: BLE001 -- raised again by join()
-            self._error = exc
+            self.value = fn(*args)
+        except BaseException as exc:  # noqa: BLE001 -- raised again by result()
+            self.error = exc
 
-    def join(self) -> None:
+    def wait(self) -> None:
         self._thread.join()
-        if self._error is not None:
-            raise self._error
+
+    def result(self):
+        self.wait()
+        if self.error is not None:
+            raise self.error
+        return self.value
 
 
 def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, client=None,
@@ -269,7 +261,7 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
             store.close()
             lock.release()
             if closer is not None:
-                closer.join()
+                closer.result()
                 clock.mark("close")
         result.wall_time_s = time.perf_counter() - t_start  # the close included
         result.summary["this_invocation"]["wall_time_s"] = result.wall_time_s
@@ -281,7 +273,7 @@ def run_campaign(config: CampaignConfig, runner: Runner = synthetic_run, *, clie
 
 
 def _run_campaign(config, runner, store, out, t_start, client, scheduler, workers, stop_after, progress,
-                  cluster_start, clock, plots) -> tuple[CampaignResult, Optional[_Closer]]:
+                  cluster_start, clock, plots) -> tuple[CampaignResult, Optional[_Background]]:
     """Dispatch and store the runs; return the result (its summary not made yet) and the closer of
     the client and cluster made here (None: nothing to close, or closed already)."""
     from distributed import as_completed
@@ -357,7 +349,7 @@ def _run_campaign(config, runner, store, out, t_start, client, scheduler, worker
             message = "every run is already stored"
         clock.mark("runs")
         if own_client and client is not None:  # closed meanwhile the summary and plots are made
-            closer, client, cluster = _Closer(client, cluster), None, None
+            closer, client, cluster = _Background("campaign-close", close_client, client, cluster), None, None
     finally:
         if own_client:
             close_client(client, cluster)  # an error or an interruption: closed now
