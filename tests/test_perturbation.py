@@ -157,3 +157,14 @@ def test_shared_trigonometry_gives_the_same_perturbation():
             got = pt.perturbation_wind(H, V, g, M, a, NE, D, trig=(np.sin(g), np.cos(g), np.sin(a), np.cos(a)), **kw)
             for r, x in zip(ref, got):
                 np.testing.assert_array_equal(x, r)
+
+
+def test_engines_at_a_float_equals_the_array_path():
+    """engines_at on a Python float (the per-update path, no numpy) gives the array path's count: 10 before
+    staging, 3 from staging on (a time exactly at staging is stage 2, ERRATA 7)."""
+    d = VehicleData()
+    ts = d.t_stage_s
+    times = [35.0, ts - 1e-9, ts, ts + 1e-9, 369.6]
+    got = [pt.engines_at(t, d) for t in times]
+    assert got == [int(n) for n in pt.engines_at(np.array(times), d)] == [10, 10, 3, 3, 3]
+    assert all(type(n) is int for n in got)

@@ -336,11 +336,9 @@ def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, 
     if r is None:
         return None
     P1, P1x, terminal = r
-    # the path at t0 in wind axes: cartesian_to_wind_state and _multipliers (4.12)-(4.17) on one point, in floats
-    u0, w0, cu, cw = path.u0_ft_s, path.w0_ft_s, path.c_u, path.c_w
-    V0, g0 = math.hypot(u0, w0), math.atan2(-w0, u0)
-    sg, cg = math.sin(g0), math.cos(g0)
-    lam0 = np.array([cu * cg - cw * sg, -V0 * (cu * sg + cw * cg)])
+    V0, g0 = cartesian_to_wind_state(path.u0_ft_s, path.w0_ft_s)  # the path at t0
+    lV0, lg0 = cartesian_to_wind_multipliers(path.c_u, path.c_w, V0, g0)
+    lam0 = np.array([float(lV0), float(lg0)])
     return FirstOrderResult(P1_s=P1, P1x=P1x, lambda0=lam0, lambda_corrected=lam0 + P1x,
                             terminal_term=terminal, dp_dx=dp_dx, t_f0_s=path.t_f_s, n_nodes=int(n_nodes),
                             status="ok", message=f"{len(path.arcs)} arcs x {n_nodes} nodes (compiled)",
@@ -597,7 +595,7 @@ class FirstOrderStrategy:
             lV, lg = res.lambda_V, res.lambda_gamma
         else:  # an older solution (fallback or frozen): hold the last correction
             lV, lg = lV0 + float(res.P1x[0]), lg0 + float(res.P1x[1])
-        n = data.engines_stage1 if t_s < data.t_stage_s else data.engines_stage2  # engines_at on one float
+        n = int(engines_at(t_s, data))
         r = minimize_hamiltonian(lV, lg, h_ft, V_ft_s, gamma_rad, m_slug, n, data, alpha_start_rad=self._alpha)
         if r.converged:
             alpha = r.alpha_rad

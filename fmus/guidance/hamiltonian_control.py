@@ -143,7 +143,7 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
     alpha_first = alpha
     thrust = float(model.thrust_lbf(h_ft, n_engines, data))
     scale = (abs(lambda_V) + abs(lambda_gamma) / V_ft_s) * thrust / m_slug
-    status, message, it = "max_iterations", f"no convergence in {max_iterations} iterations", 0
+    status, it = "max_iterations", 0
     g, haa_here = h_alpha3(alpha)
     haa = float("nan")
     for it in range(1, max_iterations + 1):
@@ -156,17 +156,13 @@ def minimize_hamiltonian(lambda_V: float, lambda_gamma: float, h_ft: float, V_ft
         alpha += step
         if abs(alpha - alpha_first) > max_excursion_rad:
             status = "no_local_minimum"
-            message = (f"alpha left the window |alpha - start| <= {max_excursion_rad:.4f} rad "
-                       f"(start {alpha_first:.6f} rad) after {it} iterations: no local minimum of H nearby")
             break
         g, haa_here = h_alpha3(alpha)
         if abs(g) <= tol * scale and abs(step) < 1e-6:
             haa = haa_here
-            if haa > 0.0:
-                status, message = "converged", f"|H_alpha| = {abs(g):.3e} after {it} iterations"
-            else:
-                status, message = "not_a_minimum", f"H_alpha_alpha = {haa:.3e} <= 0 at alpha = {alpha:.6f} rad"
+            status = "converged" if haa > 0.0 else "not_a_minimum"
             break
+    message = _message(status, it, g, haa, alpha, alpha_first, max_excursion_rad, max_iterations)
     return HamiltonianControlResult(alpha_rad=alpha, status=status, message=message, iterations=it,
                                     residual=abs(g), H_alpha_alpha=haa, nfev=nfev,
                                     wall_time_s=time.perf_counter() - t_start)
@@ -188,16 +184,23 @@ def _minimize_compiled(lambda_V, lambda_gamma, h_ft, V_ft_s, gamma_rad, m_slug, 
     if r is None:
         return None
     a, code, it, g, haa, nfev = r
-    if code == kernels_law.H_CONVERGED:
-        status, message = "converged", f"|H_alpha| = {abs(g):.3e} after {it} iterations"
-    elif code == kernels_law.H_NOT_A_MINIMUM:
-        status, message = "not_a_minimum", f"H_alpha_alpha = {haa:.3e} <= 0 at alpha = {a:.6f} rad"
-    elif code == kernels_law.H_NO_LOCAL_MINIMUM:
-        status = "no_local_minimum"
-        message = (f"alpha left the window |alpha - start| <= {max_excursion_rad:.4f} rad "
-                   f"(start {alpha:.6f} rad) after {it} iterations: no local minimum of H nearby")
-    else:
-        status, message = "max_iterations", f"no convergence in {max_iterations} iterations"
+    status = {kernels_law.H_CONVERGED: "converged", kernels_law.H_NOT_A_MINIMUM: "not_a_minimum",
+              kernels_law.H_NO_LOCAL_MINIMUM: "no_local_minimum"}.get(code, "max_iterations")
+    message = _message(status, it, g, haa, a, alpha, max_excursion_rad, max_iterations)
     return HamiltonianControlResult(alpha_rad=a, status=status, message=message, iterations=int(it),
                                     residual=abs(g), H_alpha_alpha=haa, nfev=int(nfev),
                                     wall_time_s=time.perf_counter() - t_start)
+
+
+def _message(status: str, it: int, g: float, haa: float, alpha: float, alpha_first: float,
+             max_excursion_rad: float, max_iterations: int) -> str:
+    """The message of a :class:`HamiltonianControlResult` with ``status`` (numpy and compiled iterations alike):
+    ``alpha`` (rad) where it stopped, ``alpha_first`` its start, ``g`` H_alpha and ``haa`` H_alpha_alpha there."""
+    if status == "converged":
+        return f"|H_alpha| = {abs(g):.3e} after {it} iterations"
+    if status == "not_a_minimum":
+        return f"H_alpha_alpha = {haa:.3e} <= 0 at alpha = {alpha:.6f} rad"
+    if status == "no_local_minimum":
+        return (f"alpha left the window |alpha - start| <= {max_excursion_rad:.4f} rad "
+                f"(start {alpha_first:.6f} rad) after {it} iterations: no local minimum of H nearby")
+    return f"no convergence in {max_iterations} iterations"

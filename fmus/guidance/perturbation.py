@@ -29,7 +29,7 @@ safe, like the vehicle model.
 """
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -39,12 +39,15 @@ from fmus.vehicle.model import VehicleData
 ArrayLike = Any
 
 
-def engines_at(t_s: ArrayLike, data: VehicleData) -> np.ndarray:
+def engines_at(t_s: ArrayLike, data: VehicleData) -> Union[np.ndarray, int]:
     """Number of burning engines at lift-off time ``t_s`` (10 before staging, 3 after).
 
     Staging is at ``data.t_stage_s`` (fixed, ERRATA.md item 7); a time exactly at
-    staging belongs to stage 2.
+    staging belongs to stage 2. A Python float gives an int (the per-update case, without numpy);
+    anything else an array.
     """
+    if type(t_s) is float:
+        return data.engines_stage1 if t_s < data.t_stage_s else data.engines_stage2
     t = np.real(np.asarray(t_s))
     return np.where(t < data.t_stage_s, data.engines_stage1, data.engines_stage2)
 

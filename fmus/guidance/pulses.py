@@ -92,9 +92,15 @@ def arc_nodes(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
     :class:`~fmus.guidance.zeroth_order.ZerothOrderPath`): the quadrature is split
     where the integrand is not smooth (staging, pulse edges).
     """
+    return interval_nodes([arc.t_start_s for arc in arcs], [arc.t_end_s for arc in arcs], n)
+
+
+def interval_nodes(starts_s, ends_s, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes (s) and weights of order ``n`` on every interval [starts_s[i], ends_s[i]],
+    concatenated (:func:`gauss_legendre` on each, in one vectorised pass)."""
     x, w = reference_rule(n)
-    a = np.array([arc.t_start_s for arc in arcs])
-    half = 0.5 * (np.array([arc.t_end_s for arc in arcs]) - a)
+    a = np.asarray(starts_s, dtype=float)
+    half = 0.5 * (np.asarray(ends_s, dtype=float) - a)
     return (a[:, None] + half[:, None] * (x + 1.0)[None, :]).ravel(), (half[:, None] * w[None, :]).ravel()
 
 
@@ -201,12 +207,9 @@ def _average_along(sol, edges, data: VehicleData, frame: str, n_nodes: int, weig
     time weighting (6.6) by the compiled kernel when available (:mod:`fmus.guidance.kernels`, the same
     averages to round-off), else (or if it gives a non-finite force) numpy."""
     if weighting == "time" and kernels.available():
-        # gauss_legendre on every interval, concatenated (the same element operations, as arc_nodes)
-        x, w = reference_rule(n_nodes)
         e = np.array(edges, dtype=float)
-        a, half = e[:-1], 0.5 * (e[1:] - e[:-1])
-        r = kernels.call(kernels.average_pulses_along, sol.path, e, (a[:, None] + half[:, None] * (x + 1.0)).ravel(),
-                         (half[:, None] * w).ravel(), len(x), data, frame)
+        t, wq = interval_nodes(e[:-1], e[1:], n_nodes)
+        r = kernels.call(kernels.average_pulses_along, sol.path, e, t, wq, int(n_nodes), data, frame)
         if r is not None:
             a1, a2 = r[0].tolist(), r[1].tolist()
             if all(map(math.isfinite, a1)) and all(map(math.isfinite, a2)):
