@@ -14,11 +14,12 @@ from typing import Optional
 
 
 def process_age_s() -> float:
-    """Seconds since this process started (Linux: /proc; else NaN)."""
+    """Seconds since this process started (Linux: its start in /proc/<pid>/stat, read by
+    :func:`orchestrator.master.runtemp._start_ticks`, against /proc/uptime; else NaN)."""
+    from orchestrator.master.runtemp import _start_ticks
+
     try:
-        with open(f"/proc/{os.getpid()}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        start_ticks = float(fields[19])  # field 22 of stat(5), counted after the comm field
+        start_ticks = float(_start_ticks(os.getpid()) or "nan")
         with open("/proc/uptime") as f:
             uptime = float(f.read().split()[0])
         return max(uptime - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
