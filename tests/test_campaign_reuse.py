@@ -223,3 +223,34 @@ def test_the_runner_drops_a_workers_entry_after_a_failed_run_and_reloads(built_f
         assert (again["final_time_s"], again["final_weight_lb"]) == (fresh["final_time_s"], fresh["final_weight_lb"])
     finally:
         clear_worker_pool()
+
+
+def test_a_scratch_run_writes_no_csv_and_reports_what_a_kept_run_does(built_fmus, tmp_path):
+    """master_run without out_dir (a campaign without --keep-runs) records no CSV (recorder.RowCounter):
+    its outputs equal those of the same draw run with out_dir, whose folder keeps the CSV; the peak
+    dynamic pressure of both is the kept CSV's column maximum."""
+    import numpy as np
+
+    from orchestrator.campaign import CampaignConfig
+    from orchestrator.campaign.dispersions import load_dispersions
+    from orchestrator.campaign.runners import clear_worker_pool, master_run
+    from orchestrator.master.recorder import read_csv
+
+    fmu_dir = Path(built_fmus["Vehicle"]).parent
+    cfg = CampaignConfig(scenario=str(SSP_DIR / "closed_loop.ssd"), runs=1, seed=4, controllers=("zeroth",),
+                         dispersions=load_dispersions(SSP_DIR / "dispersions" / "default.json"),
+                         out_dir=tmp_path, steps_per_stage=STEPS, extra={"fmu_dirs": [str(fmu_dir)]})
+    clear_worker_pool()
+    try:
+        scratch = master_run({**cfg.spec(0, "zeroth"), "out_dir": None})
+        kept = master_run({**cfg.spec(0, "zeroth"), "out_dir": str(tmp_path / "kept")})
+    finally:
+        clear_worker_pool()
+    assert scratch["status"] in ("ok", "missed_target")
+    assert "csv" not in scratch["files"] and Path(kept["files"]["csv"]).is_file()
+    for key in ("status", "final_time_s", "final_weight_lb", "terminal_error", "verdict", "steps", "rows",
+                "max_q_lbf_ft2", "max_q_time_s"):
+        assert scratch[key] == kept[key], key
+    header, data = read_csv(Path(kept["files"]["csv"]))
+    assert kept["max_q_lbf_ft2"] == float(np.max(data[:, header.index("vehicle.q_lbf_ft2 [lbf/ft2]")]))
+    assert kept["rows"] == data.shape[0]

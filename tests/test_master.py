@@ -274,3 +274,29 @@ def test_jacobi_closed_loop_zeroth_reaches_target_less_precisely(built_fmus, tmp
     np.testing.assert_allclose(np.diff(data[:, 0]), 0.5, rtol=0, atol=1e-9)
     print(f"\nJacobi 0.5 s zeroth: {r.final_time_s:.3f} s, {r.final_weight_lb:.0f} lb, "
           f"dgamma {r.terminal_error['gamma_deg']:.4f} deg, dh {r.terminal_error['h_ft']:.2f} ft")
+
+
+def test_a_run_without_csv_gives_the_summary_of_one_with(built_fmus, test_fmus, tmp_path):  # noqa: F811
+    """write_csv=False (a campaign's scratch run): the same outcome, rows and peak dynamic pressure as the
+    run that writes its CSV -- whose peak is the CSV's column read back (numpy.max, first time of it) --
+    and no CSV, no plot; a stale CSV in the folder is removed."""
+    fmus = _fmus(built_fmus, test_fmus)
+    ssd = make_scenario(tmp_path / "scenario", fmus,
+                        command_ssd(command_params={"alpha_command_deg": ALPHA_DEG, "t_f_pred_command_s": TF_EARLY_S}))
+    structure, mds = ssp.read_scenario(ssd, tmp_path / "work")
+    with_csv = master.run_gauss_seidel(structure, mds, tmp_path / "a", plot=False)
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "trajectory.csv").write_text("stale\n")
+    without = master.run_gauss_seidel(structure, mds, tmp_path / "b", plot=True, write_csv=False)
+    header, data = recorder.read_csv(tmp_path / "a" / "trajectory.csv")
+    q = data[:, header.index("vehicle.q_lbf_ft2 [lbf/ft2]")]
+    assert with_csv.status == "ok" and with_csv.max_q_lbf_ft2 == float(np.max(q)) > 0.0
+    assert with_csv.max_q_time_s == float(data[np.argmax(q), 0])
+    a, b = with_csv.summary(), without.summary()
+    for key in ("status", "message", "final_time_s", "final_weight_lb", "terminal_error", "terminal_state", "steps",
+                "rows", "max_q_lbf_ft2", "max_q_time_s", "verdict", "controller_status_counts"):
+        assert b[key] == a[key], key
+    assert a["rows"] == data.shape[0]
+    assert "csv" not in b["files"] and "plot" not in b["files"]
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["summary.json"]
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["max_q_lbf_ft2"] == a["max_q_lbf_ft2"]

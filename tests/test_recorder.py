@@ -118,3 +118,75 @@ def test_plot_writes_a_png(tmp_path):
     p = rec.plot_trajectories(t, [("alpha [deg]", np.sin(t), True), ("h [ft]", t ** 2, False)],
                               tmp_path / "p.png", title="x")
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# -- RowCounter and ColumnPeak: a run whose rows nobody keeps, and its peak without reading the CSV back
+
+def test_row_counter_counts_checks_and_writes_nothing(tmp_path):
+    c = rec.RowCounter(["a [ft]", "b [1]"])
+    assert c.path is None and c.columns == ["time [s]", "a [ft]", "b [1]"]
+    c.record(0.0, [1.0, 2])
+    c.record(1.0, [math.nan, True])
+    assert c.rows == 2
+    with pytest.raises(ValueError, match="1 values for 2 columns"):
+        c.record(2.0, [1.0])
+    c.close()
+    c.close()  # idempotent
+    with pytest.raises(rec.OutputError, match="closed"):
+        c.record(3.0, [1.0, 2])
+    assert c.rows == 2 and not any(tmp_path.iterdir())
+
+
+def _peak_of_csv(tmp_path, times, column, name="peak.csv"):
+    """What result.dynamic_pressure computed before ColumnPeak: the CSV read back, numpy.nanargmax."""
+    with rec.CsvRecorder(tmp_path / name, ["x [1]", "q [lbf/ft2]"]) as r:
+        for t, q in zip(times, column):
+            r.record(t, [0.5, q])
+    header, data = rec.read_csv(tmp_path / name)
+    q = data[:, header.index("q [lbf/ft2]")]
+    if not np.any(np.isfinite(q)):
+        return None
+    k = int(np.nanargmax(q))
+    return float(q[k]), float(data[k, 0])
+
+
+@pytest.mark.parametrize("column", [
+    [1.0, 3.0, 2.0, 3.0, 0.5],  # the first of two equal maxima
+    [math.nan, 2.0, math.nan, 7.25, 7.0],  # NaN skipped
+    [-math.inf, -math.inf, -1.0],
+    [1.0, math.inf, 2.0],  # an infinite maximum, after a finite value
+    [3, True, 2.5, 4],  # Integer and Boolean cells
+    ["text", 1.5, "more", 0.25],  # strings read back as NaN
+    [-0.0, 0.0, -0.0],
+])
+def test_column_peak_is_nanargmax_of_the_csv_read_back(tmp_path, column):
+    times = [35.0 + 0.3 * k for k in range(len(column))]
+    peak = rec.ColumnPeak(1)
+    for t, q in zip(times, column):
+        peak.add(t, [0.5, q])
+    want = _peak_of_csv(tmp_path, times, column)
+    assert peak.found and want is not None
+    assert (peak.value, peak.time_s) == want
+    assert math.copysign(1.0, peak.value) == math.copysign(1.0, want[0])
+
+
+@pytest.mark.parametrize("column", [[], [math.nan, math.nan], [math.inf, math.nan], ["a", "b"]])
+def test_column_peak_without_a_finite_value_gives_none(tmp_path, column):
+    peak = rec.ColumnPeak(1)
+    for k, q in enumerate(column):
+        peak.add(float(k), [0.5, q])
+    assert not peak.found
+    if column:
+        assert _peak_of_csv(tmp_path, [float(k) for k in range(len(column))], column) is None
+
+
+def test_column_peak_on_random_rows_matches_nanargmax(tmp_path):
+    rng = np.random.default_rng(12)
+    column = [float(round(x, int(d))) for x, d in zip(rng.normal(600.0, 150.0, 400), rng.integers(0, 2, 400))]
+    column[5] = column[200] = max(column)  # ties: the first is the peak
+    column[17] = math.nan
+    times = list(np.cumsum(rng.uniform(0.1, 0.4, 400)))
+    peak = rec.ColumnPeak(1)
+    for t, q in zip(times, column):
+        peak.add(t, [0.5, q])
+    assert (peak.value, peak.time_s) == _peak_of_csv(tmp_path, times, column)

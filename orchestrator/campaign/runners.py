@@ -216,7 +216,7 @@ def master_run(spec: dict) -> dict:
     :func:`default_openloop_scenario`); any other label is a guidance order, set on the
     scenario's controller component.
     ``spec["steps_per_stage"]`` (optional) sets both stages' step counts; ``spec["out_dir"]``
-    (optional) keeps the run's CSV and summary (else a scratch folder, removed).
+    (optional) keeps the run's CSV and summary (else a scratch folder, removed, and no CSV is written).
     ``spec["reuse"]`` (optional, campaigns: default on): take the loaded scenario and the FMU
     instances from this worker's :data:`WORKER_POOL` (reset, then this run's parameters and
     initialization) instead of loading and instantiating anew; the entry is dropped after a run
@@ -282,8 +282,10 @@ def master_run(spec: dict) -> dict:
                                          init_overrides=init, changes=overrides, limits=limits,
                                          components=components)
             else:
+                # a scratch run (no out_dir: its folder is removed below) writes no CSV (recorder.RowCounter)
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
-                                                 plot=False, limits=limits, components=components)
+                                                 plot=False, limits=limits, components=components,
+                                                 write_csv=bool(spec.get("out_dir")))
         except BaseException as exc:  # the run could not start (or was interrupted): its instances not reused
             if entry is not None:
                 WORKER_POOL.drop(entry, call_fmi=isinstance(exc, Exception))

@@ -7,6 +7,10 @@
   Columns: ``time [s]`` then ``component.variable [unit]`` for every output of
   every FMU (:func:`column_name`); Booleans are written 1/0, Reals with
   ``repr`` (round-trip precision), NaN as ``nan``.
+* :class:`RowCounter` counts the rows of a run whose CSV nobody keeps (a campaign's
+  scratch run) and writes nothing; :class:`ColumnPeak` keeps the running maximum of
+  one column as rows are recorded (the run's peak dynamic pressure, without reading
+  the CSV back).
 * :func:`write_summary` writes ``summary.json`` atomically (NaN/inf become
   null: strict JSON); a failure raises :class:`OutputError` naming the file.
 * :func:`plot_trajectories` draws alpha, h, V and gamma against time into a PNG
@@ -174,6 +178,94 @@ class CsvRecorder:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class RowCounter:
+    """The recorder of a run whose rows nobody keeps: it counts them and writes nothing.
+
+    A campaign's run without ``--keep-runs`` (orchestrator/campaign/runners.py) recorded its CSV
+    into a scratch folder that was removed after the run: formatting its rows (``repr`` of every
+    output, about 25 us per row with 46 outputs) was work that nobody read. Same interface as
+    :class:`CsvRecorder`; ``path`` is None.
+
+    Parameters
+    ----------
+    columns : sequence of str
+        Column names after ``time [s]`` (checked against each row's length, as the CSV is).
+    """
+
+    path = None
+
+    def __init__(self, columns: Sequence[str]) -> None:
+        self.columns = ["time [s]"] + list(columns)
+        self.rows = 0
+        self._n = len(self.columns) - 1
+        self._closed = False
+
+    def record(self, time_s: float, values: Sequence[Any]) -> None:
+        """Count one row (``values`` in column order, as for :meth:`CsvRecorder.record`)."""
+        if len(values) != self._n:
+            raise ValueError(f"{len(values)} values for {self._n} columns")
+        if self._closed:
+            raise OutputError(None, "the row counter is closed")
+        self.rows += 1
+
+    def close(self) -> None:
+        """Close (idempotent)."""
+        self._closed = True
+
+    def __enter__(self) -> "RowCounter":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class ColumnPeak:
+    """The running maximum of one recorded column and the time of its first occurrence.
+
+    What ``numpy.nanargmax`` gives on the column of the CSV read back (:func:`read_csv`), row by
+    row as the rows are recorded: NaN (and cells that are no number, which :func:`read_csv` reads
+    as NaN) skipped, the first row of the maximum; :attr:`found` only once a finite value was seen
+    (the column of a run that never had one gives no peak).
+
+    Parameters
+    ----------
+    index : int
+        The column's index in the recorded values (0: the first column after ``time [s]``).
+
+    Attributes
+    ----------
+    value : float
+        The maximum so far (NaN before any number).
+    time_s : float
+        The time of the row of the maximum, s (NaN before any number).
+    found : bool
+        A finite value was recorded.
+    """
+
+    __slots__ = ("index", "value", "time_s", "found", "_seen")
+
+    def __init__(self, index: int) -> None:
+        self.index = int(index)
+        self.value = math.nan
+        self.time_s = math.nan
+        self.found = False
+        self._seen = False
+
+    def add(self, time_s: float, values: Sequence[Any]) -> None:
+        """Take the column's value in one row (``values`` as given to the recorder)."""
+        v = values[self.index]
+        if type(v) is not float:
+            if not isinstance(v, (int, float, np.integer, np.floating, np.bool_)):
+                return  # a string: NaN in the CSV read back
+            v = float(v)
+        if v != v:  # NaN
+            return
+        if not self._seen or v > self.value:
+            self.value, self.time_s, self._seen = v, float(time_s), True
+        if not self.found and math.isfinite(v):
+            self.found = True
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:

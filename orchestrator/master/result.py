@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional
 
-import numpy as np
 
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
@@ -199,10 +198,13 @@ def finish_terminal(result: RunResult, session: Session, before: Mapping[str, An
 
 
 def dynamic_pressure(result: RunResult, session: Session) -> None:
-    """Fill ``max_q_lbf_ft2``/``max_q_time_s`` (from the CSV rows so far) and ``q_limit_lbf_ft2``.
+    """Fill ``max_q_lbf_ft2``/``max_q_time_s`` (over the rows recorded so far) and ``q_limit_lbf_ft2``.
 
     Generic: the plant output named by the role ``dynamic_pressure_output`` and the parameter
     named by ``q_limit_parameter`` (plant first, then the controller), each only if the FMU has it.
+    The maximum is the session's :attr:`~orchestrator.master.session.Session.peak_q`, followed row by
+    row as the recorder took them (until 2026-12 the CSV was read back for it: 13 ms per run of 800
+    rows, and a run whose CSV is not written has none).
     """
     s = session.settings
     for comp in (session.plant, session.controller):
@@ -211,18 +213,10 @@ def dynamic_pressure(result: RunResult, session: Session) -> None:
             q_lim = float(comp.get(s.q_limit_parameter))
             result.q_limit_lbf_ft2 = q_lim if math.isfinite(q_lim) and q_lim > 0.0 else None
             break
-    out = next((v for v in session.plant.outputs if v.name == s.dynamic_pressure_output), None)
-    if out is None or session.recorder is None:
+    peak = session.peak_q
+    if peak is None or session.recorder is None or not peak.found:
         return
-    header, data = rec.read_csv(session.recorder.path)
-    col = rec.column_name(session.plant.name, out.name, out.unit)
-    if col not in header or data.shape[0] == 0:
-        return
-    q = data[:, header.index(col)]
-    if not np.any(np.isfinite(q)):
-        return
-    k = int(np.nanargmax(q))
-    result.max_q_lbf_ft2, result.max_q_time_s = float(q[k]), float(data[k, 0])
+    result.max_q_lbf_ft2, result.max_q_time_s = peak.value, peak.time_s
 
 
 def judge(result: RunResult, session: "Session") -> None:

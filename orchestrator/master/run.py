@@ -80,7 +80,7 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
                      settings: Optional[MasterSettings] = None,
                      overrides: Mapping[str, Mapping[str, Any]] = {},  # noqa: B006
                      plot: bool = True, limits: Optional[RunLimits] = None,
-                     components: Optional[Mapping[str, Any]] = None) -> RunResult:
+                     components: Optional[Mapping[str, Any]] = None, write_csv: bool = True) -> RunResult:
     """Run a scenario with the fixed-step Gauss-Seidel master (module docstring).
 
     Parameters
@@ -101,6 +101,10 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         ``name -> FmuComponent``: instances the caller made or reset (a campaign worker's reused
         ones, :class:`~orchestrator.master.session.Session`); left allocated at the end. Staged
         schedule only (a fixed-schedule scenario makes its own).
+    write_csv : bool, optional
+        False: no ``trajectory.csv`` (and no plot): the rows are counted, the peak dynamic pressure
+        followed, nothing formatted or written but ``summary.json`` -- a run whose rows nobody keeps
+        (a campaign's scratch run). Staged schedule only.
 
     Returns
     -------
@@ -119,18 +123,19 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
         return run_fixed(structure, model_descriptions, out_dir, settings=settings, overrides=overrides, plot=plot,
                          limits=limits)
     return _run(structure, model_descriptions, out_dir, settings, overrides, plot,
-                "gauss-seidel", _gauss_seidel_loop, limits=limits, components=components)
+                "gauss-seidel", _gauss_seidel_loop, limits=limits, components=components, write_csv=write_csv)
 
 
 #: Failure kinds that make the status ``timeout`` (rows kept).
 TIMEOUT_KINDS = ("wall_timeout", "step_timeout")
 
 
-def _begin(out_dir: Path, result: RunResult) -> Path:
-    """Mark ``out_dir`` as holding a running run: the previous summary and plot removed, a ``running`` summary."""
+def _begin(out_dir: Path, result: RunResult, write_csv: bool = True) -> Path:
+    """Mark ``out_dir`` as holding a running run: the previous summary and plot removed (and the previous
+    CSV, for a run that writes none), a ``running`` summary."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        for stale in ("summary.json", "trajectories.png"):
+        for stale in ("summary.json", "trajectories.png") + (() if write_csv else ("trajectory.csv",)):
             (out_dir / stale).unlink(missing_ok=True)
     except OSError as exc:
         raise rec.OutputError(exc.errno, f"cannot use the output folder {out_dir}: {exc.strerror or exc}") from None
@@ -160,7 +165,7 @@ def _unlink(path: Path) -> None:
 
 def _run(structure, model_descriptions, out_dir, settings, overrides, plot, master_name, loop,
          fixed: Optional[Any] = None, limits: Optional[RunLimits] = None,
-         components: Optional[Mapping[str, Any]] = None) -> RunResult:
+         components: Optional[Mapping[str, Any]] = None, write_csv: bool = True) -> RunResult:
     """The run frame shared by every schedule: session, recorder, initialization, the ``loop``,
     failures, timings, plot and summary.json. ``fixed``: the :class:`~orchestrator.master.fixed.FixedPlan`
     of a fixed-schedule run (no roles; inputs propagated at initialization), None for the staged ones."""
@@ -170,7 +175,10 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     result = RunResult(master=master_name)
     result.scenario, result.fmus, result.versions = provenance(structure, settings)
     result.files = {"csv": str(out_dir / "trajectory.csv"), "summary": str(out_dir / "summary.json")}
-    _begin(out_dir, result)
+    if not write_csv:  # the rows counted only (run_gauss_seidel's write_csv)
+        del result.files["csv"]
+        plot = False
+    _begin(out_dir, result, write_csv)
     limits.start()
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     interrupted: Optional[BaseException] = None
@@ -191,7 +199,7 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
                                               "kind": "configuration", "message": f"{type(exc).__name__}: {exc}"})
                 raise
         try:
-            session.open_recorder()
+            session.open_recorder(write_csv=write_csv)
             if fixed is None:
                 session.initialize(start, overrides)
             else:

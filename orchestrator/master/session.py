@@ -50,7 +50,8 @@ class Session:
         self.caller = StepCaller()  # direct calls unless limits are set (the run: limits.caller())
         self.abandoned = False
         self.components: dict[str, FmuComponent] = {}
-        self.recorder: Optional[rec.CsvRecorder] = None
+        self.recorder: Optional[rec.CsvRecorder | rec.RowCounter] = None
+        self.peak_q: Optional[rec.ColumnPeak] = None  # the plant's dynamic pressure, from the recorder's rows
         self.applied: dict[str, dict[str, Any]] = {}
         self.log_sink: dict[str, list[tuple[int, str, str]]] = {}
         self.fatal = False
@@ -184,10 +185,16 @@ class Session:
                 raise StepFailure(comp.name, t, f"reading the outputs of {comp.name} failed: {exc}",
                                   kind="exception") from None
 
-    def open_recorder(self, csv_name: str = "trajectory.csv") -> None:
+    def open_recorder(self, csv_name: str = "trajectory.csv", write_csv: bool = True) -> None:
+        """Open the recorder of the rows from now on: ``out_dir/csv_name``, or (``write_csv`` False: a run
+        whose rows nobody keeps) a :class:`~orchestrator.master.recorder.RowCounter`. Either way the
+        plant's dynamic-pressure output (the role ``dynamic_pressure_output``), if it has one, is
+        followed by :attr:`peak_q` over the same rows (:func:`orchestrator.master.result.dynamic_pressure`)."""
         units = {n: {v.name: variable_unit(v) for v in comp.outputs} for n, comp in self.components.items()}
         cols = [rec.column_name(n, var, units[n][var]) for n, var in self.columns]
-        self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols)
+        self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols) if write_csv else rec.RowCounter(cols)
+        key = (self.plant.name, self.settings.dynamic_pressure_output) if self.plant is not None else None
+        self.peak_q = rec.ColumnPeak(self.columns.index(key)) if key in self.columns else None
 
     def record(self, t: float) -> None:
         """Record the row of ``t``; then stop (StepFailure) if a limit or a stop request says so."""
@@ -202,6 +209,8 @@ class Session:
         for comp, get in getters:
             row.extend(get(comp.values))  # comp.values read at each row: a branch may replace the dict
         self.recorder.record(t, row)
+        if self.peak_q is not None:
+            self.peak_q.add(t, row)
         why = self.limits.check() if self.limits is not None else None
         if why is not None:
             who = self.plant.name if self.plant is not None else "master"
