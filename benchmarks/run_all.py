@@ -33,7 +33,11 @@ subprocess so that the two code trees never share a process):
 * ``--campaign``: a first_pulse campaign (``--campaign-runs`` runs, default 50) on 1 and 2 workers,
   the trees side by side at each worker count; runs per minute over the command's wall time
   (cluster start included), the fixed cost per run against the flight and the workers' peak RSS
-  (from the campaign summary, where the tree reports them) and the machine's load.
+  (from the campaign summary, where the tree reports them) and the machine's load. This tree's
+  campaigns are repeated in ``--campaign-rounds`` rounds (default 3), 1 and 2 workers back to back in
+  alternating order, each round beside the machine's own 2-to-1 scaling (:func:`_machine_scaling`: the
+  same in-process flights in one process and in two at once); the 2-to-1 figure is the median of the
+  rounds' ratios.
 
 ``--baseline REV`` checks REV out into a temporary git worktree, builds its
 FMUs there and runs the same measurements on it, alternating with this tree
@@ -234,6 +238,8 @@ def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) 
                 kw["settings"] = dataclasses.replace(settings, steps_stage1=steps_per_stage,
                                                      steps_stage2=steps_per_stage)
             r = master.run_gauss_seidel(structure, mds, Path(tmp) / "out", overrides=typed, plot=False, **kw)
+            if k == int(pairs):
+                row_us = _csv_row_cost_us(Path(tmp) / "out" / "trajectory.csv")
         if k == 0:
             continue
         walls.append(g["flight_wall_s"])
@@ -246,11 +252,53 @@ def section_cosim_pair(root: str, order: str, steps_per_stage: int, pairs: int) 
             "overhead_cpu_us_per_step_median": st.median(1e6 * (b - a) / n for a, b, n in zip(cpus, loop_cpus, steps)),
             "ratio_median": st.median(b / a for a, b in zip(walls, loops)),
             "ratio_cpu_median": st.median(b / a for a, b in zip(cpus, loop_cpus)),
-            "loop_s_median": st.median(loops), "flight_wall_s_median": st.median(walls), "status": r.status}
+            "loop_s_median": st.median(loops), "flight_wall_s_median": st.median(walls), "status": r.status,
+            # what the goal <= 1.05 leaves per step, and what the CSV row alone costs of it (same process)
+            "budget_us_per_step": 0.05 * 1e6 * st.median(walls) / st.median(steps), "csv_row_us": row_us}
+
+
+def _csv_row_cost_us(csv_path: Path, rows: int = 2000) -> float:
+    """The master's CSV row (``recorder.CsvRecorder.record``: format and write) of the last row of a run's
+    ``trajectory.csv`` (its cells typed again: Integer and Boolean columns, ``[1]``, as int), in us per row:
+    the median of 5 batches of ``rows`` rows written to a scratch file."""
+    import csv
+    import statistics as st
+
+    from orchestrator.master import recorder
+
+    with open(csv_path, newline="") as f:
+        table = list(csv.reader(f))
+    header, last = table[0], table[-1]
+    values = [int(float(x)) if h.endswith("[1]") and float(x).is_integer() else float(x)
+              for h, x in zip(header[1:], last[1:])]
+    times = []
+    with tempfile.TemporaryDirectory(prefix="bench_row_") as tmp:
+        with recorder.CsvRecorder(Path(tmp) / "rows.csv", header[1:]) as rec:
+            for _ in range(5):
+                c = time.perf_counter()
+                for _ in range(rows):
+                    rec.record(1.0, values)
+                times.append((time.perf_counter() - c) / rows)
+    return 1e6 * st.median(times)
+
+
+def section_flights(order: str, steps_per_stage: int, flights: int, go_file: str) -> dict:
+    """``flights`` in-process flights of ``order`` (:func:`section_guidance`, no dask, no FMUs) after one untimed
+    flight (imports, the kernels' loading, first calls), started when ``go_file`` exists: the machine's own
+    scaling (:func:`_machine_scaling` starts one such process, or two at once). Writes ``go_file.ready.<pid>``
+    when warm."""
+    section_guidance(order, steps_per_stage, first_solve_untimed=True)
+    Path(f"{go_file}.ready.{os.getpid()}").write_text("")
+    while not Path(go_file).exists():
+        time.sleep(0.005)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for _ in range(int(flights)):
+        section_guidance(order, steps_per_stage, first_solve_untimed=True)
+    return {"flights": int(flights), "wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0}
 
 
 SECTIONS = {"guidance": section_guidance, "plant": section_plant, "shooting": section_shooting,
-            "cosim_pair": section_cosim_pair}
+            "cosim_pair": section_cosim_pair, "flights": section_flights}
 
 
 # ----------------------------------------------------------------------
@@ -277,6 +325,44 @@ def _section(root: Path, name: str, *args) -> dict:
         return r
     finally:
         out.unlink(missing_ok=True)
+
+
+def _machine_scaling(root: Path, steps: int, flights: int = 4, order: str = "first_pulse") -> dict:
+    """The machine's own 2-to-1 scaling: the same CPU-bound work (``flights`` in-process flights of ``order``,
+    :func:`section_flights`: no dask, no FMUs, no files) in one process, then in two processes started
+    together. ``ratio``: the two processes' summed flights per second over the one's. A campaign on 2
+    workers cannot scale better than this (the campaign adds its parent process and its fixed costs);
+    on a machine whose two CPUs slow each other down (a virtual machine whose vCPUs share a host core,
+    or a host under load) it is below 2, whatever the code."""
+    out: dict = {}
+    for n in (1, 2):
+        with tempfile.TemporaryDirectory(prefix="bench_machine_") as tmp:
+            go = Path(tmp) / "go"
+            procs = []
+            for k in range(n):
+                res_k = Path(tmp) / f"out{k}.json"
+                cmd = [sys.executable, str(Path(__file__).resolve()), "--section", "flights", "--section-out",
+                       str(res_k), "--code-root", str(root), order, str(steps), str(flights), str(go)]
+                procs.append((subprocess.Popen(cmd, cwd=str(root), env=_env(root), stdout=subprocess.DEVNULL,
+                                               stderr=subprocess.PIPE, text=True), res_k))
+            deadline = time.perf_counter() + 600.0
+            while len(list(Path(tmp).glob("go.ready.*"))) < n and time.perf_counter() < deadline \
+                    and all(p.poll() is None for p, _ in procs):
+                time.sleep(0.01)
+            go.write_text("")
+            rates, cpus = [], []
+            for p, res_k in procs:
+                _, err = p.communicate(timeout=1800)
+                if p.returncode != 0 or not res_k.exists():
+                    return {"status": "failed", "message": (err or "").strip().splitlines()[-1:]}
+                r = json.loads(res_k.read_text())
+                rates.append(r["flights"] / r["wall_s"])
+                cpus.append(r["cpu_s"] / r["flights"])
+        out[f"flights_per_s_{n}"] = sum(rates)
+        out[f"cpu_per_flight_s_{n}"] = statistics.median(cpus)
+    out["ratio"] = out["flights_per_s_2"] / out["flights_per_s_1"]
+    out["status"] = "ok"
+    return out
 
 
 def _cli(root: Path, *args, timeout: float = 3600.0) -> tuple[float, subprocess.CompletedProcess]:
@@ -449,6 +535,9 @@ def main(argv=None) -> int:
     ap.add_argument("--campaign", action="store_true", help="also time a first_pulse campaign on 1 and 2 workers")
     ap.add_argument("--campaign-runs", type=int, default=None,
                     help="runs of each --campaign campaign (default 50, --quick 10)")
+    ap.add_argument("--campaign-rounds", type=int, default=None,
+                    help="rounds of this tree's 1- and 2-worker campaigns, each beside the machine's own scaling "
+                         "(default 3, --quick 1; the baseline tree runs in the first round only)")
     ap.add_argument("--no-build", action="store_true", help="use the trees' existing build/ folders")
     ap.add_argument("--sections", default="guidance,plant,shooting,cosim",
                     help="which of guidance, plant, shooting, cosim to run (default all)")
@@ -474,6 +563,7 @@ def main(argv=None) -> int:
     steps = args.steps_per_stage or (100 if args.quick else 400)
     orders = [o for o in args.orders.split(",") if o]
     args.campaign_runs = args.campaign_runs or (10 if args.quick else 50)
+    args.campaign_rounds = max(1, args.campaign_rounds or (1 if args.quick else 3))
     t0 = time.perf_counter()
     trees = {"this": REPO}
     tmpdir = None
@@ -538,14 +628,31 @@ def main(argv=None) -> int:
             finally:
                 shutil.rmtree(cmp_tmp, ignore_errors=True)
         if args.campaign:
-            for workers in (1, 2):  # the trees side by side at each worker count
-                for name, root in trees.items():
-                    r = _campaign(root, workers, args.campaign_runs, steps)
-                    raw[name][f"campaign/{workers}"] = [r]
-                    print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} campaign {workers} worker(s): "
-                          f"{r['status']}, {_fmt(r['runs_per_min'])} runs/min ({_fmt(r['runs_per_min_in_campaign'])} "
-                          f"from the first submission), fixed cost per run {_fmt(r.get('fixed_s_median'))} s, "
-                          f"worker peak RSS {_fmt(r.get('peak_rss_mib_max'))} MiB, load {r['load']}", flush=True)
+            # Round 1: both trees at each worker count (the speed-up against the baseline). Every round: this
+            # tree's 1- and 2-worker campaigns back to back (in alternating order, so that a drift of the
+            # machine's speed does not favour one worker count) and the machine's own scaling beside them
+            # (_machine_scaling). The 2-to-1 figure is the median of the rounds' ratios.
+            for rnd in range(args.campaign_rounds):
+                m = _machine_scaling(REPO, steps)
+                raw["this"].setdefault("machine", []).append(m)
+                print(f"[{time.perf_counter() - t0:6.1f} s] machine: 2 processes / 1, the same in-process flights: "
+                      f"{_fmt(m.get('ratio'))} (CPU per flight {_fmt(m.get('cpu_per_flight_s_1'))} s alone, "
+                      f"{_fmt(m.get('cpu_per_flight_s_2'))} s two at once)", flush=True)
+                pair = {}
+                for workers in ((1, 2) if rnd % 2 == 0 else (2, 1)):
+                    for name, root in (trees.items() if rnd == 0 else [("this", REPO)]):
+                        r = _campaign(root, workers, args.campaign_runs, steps)
+                        raw[name].setdefault(f"campaign/{workers}", []).append(r)
+                        if name == "this":
+                            pair[workers] = r["runs_per_min"]
+                        print(f"[{time.perf_counter() - t0:6.1f} s] {name:8s} campaign {workers} worker(s), round "
+                              f"{rnd + 1}: {r['status']}, {_fmt(r['runs_per_min'])} runs/min "
+                              f"({_fmt(r['runs_per_min_in_campaign'])} from the first submission), fixed cost per "
+                              f"run {_fmt(r.get('fixed_s_median'))} s, worker peak RSS "
+                              f"{_fmt(r.get('peak_rss_mib_max'))} MiB, load {r['load']}", flush=True)
+                raw["this"].setdefault("campaign_ratio", []).append(
+                    {"ratio": pair[2] / pair[1], "machine_ratio": m.get("ratio", math.nan),
+                     "share_of_machine": pair[2] / pair[1] / m.get("ratio", math.nan)})
     finally:
         if tmpdir is not None:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(trees["baseline"])],
@@ -617,7 +724,9 @@ def main(argv=None) -> int:
                    med(B, "cosim_pair/first_pulse", "ratio_cpu_median"))
         row("  the same paired, in CPU time", pc, pcb, "<= 1.05", _goal(pc, "<= 1.05"))
         for key, label in (("overhead_us_per_step_median", "  overhead per step, paired (loop - flight) [us]"),
-                           ("overhead_cpu_us_per_step_median", "  the same in CPU time [us]")):
+                           ("overhead_cpu_us_per_step_median", "  the same in CPU time [us]"),
+                           ("budget_us_per_step", "  what <= 1.05 leaves per step (5 % of the flight per step) [us]"),
+                           ("csv_row_us", "  of it, the CSV row alone (format + write, every output) [us]")):
             row(label, med("this", "cosim_pair/first_pulse", key), med(B, "cosim_pair/first_pulse", key))
         row("first_pulse closed loop through the FMUs [s]", loop, loopb, "speed-up >= 5" if has_base else "",
             _goal(loopb / loop, ">= 5", True) if has_base else "")
@@ -630,7 +739,13 @@ def main(argv=None) -> int:
         row("campaign first_pulse, 2 workers [runs/min]", r2, med(B, "campaign/2", "runs_per_min"),
             "speed-up >= 4" if has_base else "",
             _goal(r2 / med(B, "campaign/2", "runs_per_min"), ">= 4", True) if has_base else "")
-        row("campaign 2 workers / 1 worker throughput", r2 / r1, math.nan, ">= 1.8", _goal(r2 / r1, ">= 1.8"))
+        cr = med("this", "campaign_ratio", "ratio")
+        row(f"campaign 2 workers / 1 worker throughput (median of {args.campaign_rounds} alternated rounds)", cr,
+            math.nan, ">= 1.8", _goal(cr, ">= 1.8"))
+        row("  the machine's own: 2 processes / 1, the same in-process flights (no dask, no FMUs)",
+            med("this", "campaign_ratio", "machine_ratio"))
+        row("  the campaign's ratio / the machine's (median of the rounds)",
+            med("this", "campaign_ratio", "share_of_machine"))
     print()
     print(f"| figure | this tree | baseline {args.baseline or '-'} | goal | |")
     print("|---|---:|---:|---|---|")
@@ -655,8 +770,7 @@ def main(argv=None) -> int:
     if args.campaign:  # what the table does not show: fixed cost, memory, load, per tree and worker count
         print("\ncampaigns (first_pulse, %d runs, %d steps per stage):" % (args.campaign_runs, steps))
         for name in trees:
-            for workers in (1, 2):
-                r = (res["raw"][name].get(f"campaign/{workers}") or [{}])[0]
+            for workers, r in [(w, r) for w in (1, 2) for r in res["raw"][name].get(f"campaign/{w}") or [{}]]:
                 print(f"  {name:8s} {workers} worker(s): {r.get('status')}, {_fmt(r.get('runs_per_min'))} runs/min "
                       f"({_fmt(r.get('runs_per_min_in_campaign'))} from the first submission); fixed cost per run "
                       f"{_fmt(r.get('fixed_s_median'))} s = {_fmt(100 * (r.get('fixed_over_loop') or math.nan))} % of "
