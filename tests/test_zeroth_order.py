@@ -392,3 +392,60 @@ def test_arc_helpers_fast_paths_equal_the_vectorised_reference_bit_for_bit():
     for m in (8.99e4, 5e4):  # 0-d
         np.testing.assert_array_equal(zo._log_ratio_and_l(np.array(9e4), np.array(m))[1],
                                       log_ratio_ref(np.array(9e4), np.array(m))[1])
+
+
+# -- u alone (the cold start's bisection): bit for bit the u of burn_arc
+
+def _u_both(m, m0, T, q, lh, cu, l1, ax):
+    full = zo.burn_arc(m, m0_slug=m0, thrust_lbf=T, mass_flow_slug_s=q, lambda_h=lh, c_u=cu, lambda_w0=l1,
+                       u0_ft_s=0.0, w0_ft_s=0.0, h0_ft=0.0, x0_ft=0.0, g_s_ft_s2=32.174, ax_lbf=ax, az_lbf=-3.0e4)
+    return zo._arc_u(m, m0, T, q, lh, cu, l1, 0.0, ax), full.u_ft_s
+
+
+def test_arc_u_is_burn_arcs_u_bit_for_bit_on_random_arcs():
+    """Random arcs, both signs of lambda_h and lambda_w0, multiplier vectors that turn by more than
+    90 deg on the arc (p_bar.p < 0: the fallback ln N2 - ln N1), zero-length arcs (tau = 0)."""
+    rng = np.random.default_rng(2026)
+    n = 20000
+    m0 = rng.uniform(2e4, 1e5, n)
+    q = rng.uniform(50.0, 400.0, n)
+    tau = rng.uniform(0.0, 200.0, n)
+    tau[:500] = 0.0
+    m = np.maximum(m0 - q * tau, 1e3)
+    lh = rng.normal(0.0, 1e-3, n)
+    cu = -rng.uniform(0.05, 2.0, n)
+    l1 = rng.normal(0.0, 1.0, n)
+    T = rng.uniform(1e6, 1e7, n)
+    ax = rng.normal(0.0, 5e4, n)
+    u, want = _u_both(m, m0, T, q, lh, cu, l1, ax)
+    turned = (cu * cu + (l1 + lh / q * m0) * l1 < 0.0) | (cu * cu + (l1 + lh / q * m0) * (l1 + lh * (m0 - m) / q) < 0.0)
+    assert turned.sum() > 100  # the fallback branch is exercised
+    assert np.array_equal(u, want, equal_nan=True)
+
+
+def test_arc_u_on_the_cold_grids_shapes_bit_for_bit():
+    """The broadcast of bvp._grid_candidates: (candidates, 1) multipliers against (1, arcs) arcs."""
+    from fmus.guidance.bvp import BVPState, _t_max
+    from fmus.vehicle.model import VehicleData
+
+    data = VehicleData()
+    st = BVPState(t0_s=35.0, h0_ft=9406.0, V0_ft_s=660.0, gamma0_rad=math.radians(58.0),
+                  m0_slug=model.mass_from_weight_slug(3021107.44, data), stage=1)
+    t_max = _t_max(st, data)
+    arcs = zo.make_arcs(st.t0_s, st.m0_slug, t_max, data, None, st.stage)
+    a_t0 = np.array([a.t_start_s for a in arcs])[None, :]
+    a_len = np.array([a.t_end_s - a.t_start_s for a in arcs])[None, :]
+    a_m = np.array([a.m_start_slug for a in arcs])[None, :]
+    a_q = np.array([a.mass_flow_slug_s for a in arcs])[None, :]
+    a_T = np.array([a.thrust_lbf for a in arcs])[None, :]
+    A, B = (x.ravel() for x in np.meshgrid(np.tan(np.radians(np.arange(-30.0, 85.1, 5.0))),
+                                           np.tan(np.radians(np.arange(-80.0, 85.1, 5.0))), indexing="ij"))
+    assert len(arcs) >= 2  # stage 1 and stage 2
+    for tf in (np.full(A.size, 200.0), np.linspace(st.t0_s + 1.0, t_max, A.size)):
+        lh = (B - A) / (tf - st.t0_s)
+        tau = np.clip(tf[:, None] - a_t0, 0.0, a_len)
+        l0 = A[:, None] + lh[:, None] * (a_t0 - st.t0_s)
+        with np.errstate(all="ignore"):
+            u, want = _u_both(a_m - a_q * tau, a_m, a_T, a_q, lh[:, None], -np.ones((A.size, 1)), l0, np.zeros((1, 1)))
+        assert u.shape == want.shape == (A.size, len(arcs))
+        assert np.array_equal(u, want, equal_nan=True)

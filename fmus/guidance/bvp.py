@@ -65,7 +65,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fmus.guidance import kernels
-from fmus.guidance.zeroth_order import (PathSample, PulseSchedule, ZerothOrderPath, burn_arc,
+from fmus.guidance.zeroth_order import (PathSample, PulseSchedule, ZerothOrderPath, _arc_u, burn_arc,
                                         make_arcs, stage_at)
 from fmus.vehicle.model import VehicleData, weight_lb
 
@@ -765,13 +765,21 @@ def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
         h_f = state.h0_ft + (s.h_ft - w_start * tau).sum(axis=1)
         return u_f, w_f, h_f, lh
 
+    def final_u(tf: np.ndarray) -> np.ndarray:  # final(tf)[0] bit for bit (zeroth_order._arc_u): u alone
+        lh = (B - A) / (tf - t0)
+        tau = np.clip(tf[:, None] - a_t0[None, :], 0.0, a_len[None, :])
+        l0 = A[:, None] + lh[:, None] * (a_t0[None, :] - t0)
+        u = _arc_u(a_m[None, :] - a_q[None, :] * tau, a_m[None, :], a_T[None, :], a_q[None, :], lh[:, None],
+                   cu[:, None], l0, 0.0, a_ax[None, :])
+        return state.u0_ft_s + u.sum(axis=1)
+
     with np.errstate(all="ignore"):
         lo = np.full(n, t0 + 1e-3 * (t_max - t0))
         hi = np.full(n, t_max)
-        ok = (final(lo)[0] < targets.u_f_ft_s) & (final(hi)[0] > targets.u_f_ft_s)
+        ok = (final_u(lo) < targets.u_f_ft_s) & (final_u(hi) > targets.u_f_ft_s)
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            up = final(mid)[0] > targets.u_f_ft_s
+            up = final_u(mid) > targets.u_f_ft_s
             hi = np.where(up, mid, hi)
             lo = np.where(up, lo, mid)
         tf = 0.5 * (lo + hi)

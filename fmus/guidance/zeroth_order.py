@@ -149,10 +149,15 @@ def _log_n(cu: np.ndarray, cbar: np.ndarray, rhob: np.ndarray, lam: np.ndarray, 
     return ln, (d_cu, d_cb, d_l)
 
 
+def _log_ratio(m0: np.ndarray, m: np.ndarray):
+    """e = (m0 - m)/m0 and ln(m0/m) = -ln(1 - e) (:func:`_log_ratio_and_l` without L)."""
+    e = (m0 - m) / m0
+    return e, -np.log1p(-e)
+
+
 def _log_ratio_and_l(m0: np.ndarray, m: np.ndarray):
     """ln(m0/m) and L = m ln(m/m0) + m0 - m, accurate for tiny arcs."""
-    e = (m0 - m) / m0
-    lnr = -np.log1p(-e)
+    e, lnr = _log_ratio(m0, m)
     small = np.abs(e) < 1e-2
     direct = (1.0 - e) * np.log1p(-np.where(small, 0.0, e)) + e
     if not small.any():
@@ -237,6 +242,52 @@ class ArcPartials:
     tau_s: np.ndarray
 
 
+def _arc_head(m, m0, q, lh, cu, l1):
+    """The first quantities of :func:`_arc` (what u needs and the rest builds on)."""
+    tau = (m0 - m) / q  # s, from m = m_a - q tau (4.22)
+    l2 = l1 + lh * tau  # Eq. (4.28)/(4.30)
+    cu2 = cu * cu
+    r1 = np.sqrt(cu2 + l1 * l1)
+    r2 = np.sqrt(cu2 + l2 * l2)  # Eq. (4.31): lambda_u^2 + lambda_w^2 = c m^2 + b m + a
+    k = lh / q
+    cbar = l1 + k * m0  # Eq. (4.35): lambda_w extrapolated to m = 0
+    rhob = np.sqrt(cu2 + cbar * cbar)  # sqrt(a), Eq. (4.34)
+    return tau, l2, cu2, r1, r2, k, cbar, rhob
+
+
+def _log_n_ratio(lh, tau, cu2, cbar, rhob, l1, l2, r1, r2, ln_pair):
+    """ln(N2/N1) (the second part of Lambda) without cancellation for short arcs: N2 - N1 = lambda_h tau
+    (rho_bar (l1 + l2)/(r1 + r2) + Cbar); where p_bar.p < 0 at either end, ln N2 - ln N1 of ``ln_pair()``
+    (:func:`_log_n` at both ends, called only then)."""
+    std = (cu2 + cbar * l1 >= 0.0) & (cu2 + cbar * l2 >= 0.0)
+    n1 = np.where(std, rhob * r1 + cu2 + cbar * l1, 1.0)
+    dln = np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1)
+    if not std.all():
+        ln1, ln2 = ln_pair()
+        dln = np.where(std, dln, ln2 - ln1)
+    return dln
+
+
+def _u_of(u0, T, cu, f1, ax, q, lnr):
+    """u at the arc's point from f1 = Lambda/(q rho_bar) and ln(m0/m)."""
+    return u0 - T * cu * f1 + (ax / q) * lnr  # Eqs. (4.41), (6.10) with A_x (ERRATA 10)
+
+
+def _arc_u(m, m0, T, q, lh, cu, l1, u0, ax):
+    """u of :func:`_arc` alone (``partials=False``), bit for bit: the same operations on the same values
+    (:func:`_arc_head`, :func:`_log_ratio`, :func:`_log_n_ratio`, :func:`_u_of`), without w, h, X (about
+    half the work). The cold start's bisection for t_f (:func:`fmus.guidance.bvp._grid_candidates`) needs
+    u alone."""
+    m, m0, T, q, lh, cu, l1, ax = (np.asarray(v, dtype=float) for v in (m, m0, T, q, lh, cu, l1, ax))
+    tau, l2, cu2, r1, r2, k, cbar, rhob = _arc_head(m, m0, q, lh, cu, l1)
+    _, lnr = _log_ratio(m0, m)
+    lam = lnr + _log_n_ratio(lh, tau, cu2, cbar, rhob, l1, l2, r1, r2,
+                             lambda: (_log_n(cu, cbar, rhob, l1, r1, False)[0],
+                                      _log_n(cu, cbar, rhob, l2, r2, False)[0]))
+    f1 = lam / (q * rhob)
+    return np.asarray(_u_of(u0, T, cu, f1, ax, q, lnr), dtype=float)
+
+
 def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0, u0_ft_s, w0_ft_s,
          h0_ft, x0_ft, g_s_ft_s2, ax_lbf, az_lbf, partials: bool):
     m = np.asarray(m_slug, dtype=float)
@@ -250,31 +301,18 @@ def _arc(m_slug, m0_slug, thrust_lbf, mass_flow_slug_s, lambda_h, c_u, lambda_w0
     az = np.asarray(az_lbf, dtype=float)
     g = float(g_s_ft_s2)
 
-    tau = (m0 - m) / q  # s, from m = m_a - q tau (4.22)
-    l2 = l1 + lh * tau  # Eq. (4.28)/(4.30)
-    cu2 = cu * cu
-    r1 = np.sqrt(cu2 + l1 * l1)
-    r2 = np.sqrt(cu2 + l2 * l2)  # Eq. (4.31): lambda_u^2 + lambda_w^2 = c m^2 + b m + a
-    k = lh / q
-    cbar = l1 + k * m0  # Eq. (4.35): lambda_w extrapolated to m = 0
-    rhob = np.sqrt(cu2 + cbar * cbar)  # sqrt(a), Eq. (4.34)
+    tau, l2, cu2, r1, r2, k, cbar, rhob = _arc_head(m, m0, q, lh, cu, l1)
     wn = _wn(l1, l2, cu2, r1, r2)
     g0 = tau * wn * _asinh_over(lh * tau * wn)  # int ds/rho
     g1 = tau * (l1 + l2) / (r1 + r2)  # int lambda_w/rho ds
     ln1, d1 = _log_n(cu, cbar, rhob, l1, r1, partials)
     ln2, d2 = _log_n(cu, cbar, rhob, l2, r2, partials)
     lnr, big_l = _log_ratio_and_l(m0, m)
-    # ln(N2/N1) without cancellation for short arcs: N2 - N1 = lambda_h tau (rho_bar (l1 + l2)/(r1 + r2) + Cbar).
-    std = (cu2 + cbar * l1 >= 0.0) & (cu2 + cbar * l2 >= 0.0)
-    n1 = np.where(std, rhob * r1 + cu2 + cbar * l1, 1.0)
-    dln = np.log1p(lh * tau * (rhob * (l1 + l2) / (r1 + r2) + cbar) / n1)
-    if not std.all():
-        dln = np.where(std, dln, ln2 - ln1)
-    lam = lnr + dln
+    lam = lnr + _log_n_ratio(lh, tau, cu2, cbar, rhob, l1, l2, r1, r2, lambda: (ln1, ln2))
     f1 = lam / (q * rhob)  # int ds/(m rho): the asinh S2 terms of (4.41)
     f2 = cbar * f1 - k * g0  # int lambda_w/(m rho) ds: (4.42)
 
-    u = u0_ft_s - T * cu * f1 + (ax / q) * lnr  # Eqs. (4.41), (6.10) with A_x (ERRATA 10)
+    u = _u_of(u0_ft_s, T, cu, f1, ax, q, lnr)
     w = w0_ft_s - T * f2 + (az / q) * lnr + g * tau  # Eqs. (4.42), (6.10)
     h = h0_ft - w0_ft_s * tau + (T / q) * (g1 - m * f2) - (az / (q * q)) * big_l - 0.5 * g * tau * tau  # (4.43), (6.10)
     x = x0_ft + u0_ft_s * tau - (T * cu / q) * (g0 - m * f1) + (ax / (q * q)) * big_l  # Eq. (4.43), X
