@@ -92,11 +92,17 @@ def settle(slave: object, resources: Optional[str]) -> None:
 
 
 def _extend_package_paths(resources: str, packages: list[str]) -> None:
-    """Item 1: put this unpack folder first on each loaded built package's ``__path__``."""
-    for name, mod in list(sys.modules.items()):
-        top = name.split(".")[0]
+    """Item 1: put this unpack folder first on each loaded built package's ``__path__``.
+
+    The modules of ``packages`` are picked out of ``sys.modules`` by one ``str.startswith`` each (a
+    host with numba and dask loaded has several thousand modules, and an instance's reset settles
+    again: splitting every name took about 5 ms per instantiation).
+    """
+    tops = set(packages)
+    prefixes = tuple(p + "." for p in packages)
+    for name, mod in [(n, m) for n, m in list(sys.modules.items()) if n in tops or n.startswith(prefixes)]:
         path = getattr(mod, "__path__", None)
-        if top not in packages or path is None or not isinstance(path, list):
+        if path is None or not isinstance(path, list):
             continue
         here = os.path.join(resources, *name.split("."))
         if not os.path.isdir(here):
