@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional
 
-
 from orchestrator.master import recorder as rec
 from orchestrator.master.settings import MasterSettings
 from orchestrator.ssp import SystemStructure
