@@ -60,7 +60,7 @@ def test_row_in_column_order_from_the_current_value_dicts():
     s = Session.__new__(Session)
     s.components = {"a": a, "b": b}
     s.columns = [("a", "q"), ("a", "p"), ("b", "r"), ("a", "p")]
-    s.recorder, s.limits = _Rows(), None
+    s.recorder, s.limits, s.peak_q = _Rows(), None, None
     s.record(1.0)
     a.values = {"p": -0.0, "q": math.nan}
     b.values["r"] = False
