@@ -25,6 +25,10 @@ subprocess so that the two code trees never share a process):
   guidance.order=X --no-plot`` (the master through the FMUs); its summary gives
   the loop's wall time and the final time and weight (the accuracy check: they
   must be the same in both trees to the printed digits);
+* ``order_pair`` (with ``guidance``, this tree): each goal between two orders (first_pulse_body and
+  first_pulse_plus over first_pulse, the chapter 8 orders over chapter 5's) also measured in pairs in ONE
+  process (:func:`section_order_pair`: the two orders' flights alternated ``max(--repeats, 3)`` times; the
+  median of the pairs' ratios), printed beside the ratio of the two orders' medians;
 * ``cosim_pair`` (with ``cosim``): the co-simulation overhead of first_pulse measured in pairs in
   ONE process (:func:`section_cosim_pair`: an untimed warm-up pair, then ``max(--repeats, 3)``
   pairs of the in-process flight and the same flight through the FMUs, back to back; the median of
@@ -282,6 +286,33 @@ def _csv_row_cost_us(csv_path: Path, rows: int = 2000) -> float:
     return 1e6 * st.median(times)
 
 
+#: The per-update goals between two orders (order, reference): also measured in pairs in one process.
+ORDER_PAIRS = (("first_pulse_body", "first_pulse"), ("first_pulse_plus", "first_pulse"), ("first_ch8", "first"),
+               ("first_pulse_ch8", "first_pulse"))
+
+
+def section_order_pair(order: str, reference: str, steps_per_stage: int, pairs: int) -> dict:
+    """The in-process flights of ``order`` and ``reference`` (:func:`section_guidance`) alternated ``pairs`` times
+    in ONE process, after one untimed flight of each: the per-update ratio of the two orders as the median of
+    the pairs' ratios (of the update medians, and of the means). Two flights of a pair are seconds apart, so a
+    change of the machine's speed between the repeats of the ``guidance`` section (each order in its own
+    process, minutes apart) does not enter the ratio; the order within a pair alternates, so a drift does not
+    favour one order."""
+    import statistics as st
+
+    for o in (order, reference):
+        section_guidance(o, steps_per_stage, first_solve_untimed=True)
+    med, mean = [], []
+    for k in range(int(pairs)):
+        first, second = (order, reference) if k % 2 == 0 else (reference, order)
+        r = {first: section_guidance(first, steps_per_stage, first_solve_untimed=True)}
+        r[second] = section_guidance(second, steps_per_stage, first_solve_untimed=True)
+        med.append(r[order]["update_median_s"] / r[reference]["update_median_s"])
+        mean.append(r[order]["update_mean_s"] / r[reference]["update_mean_s"])
+    return {"pairs": int(pairs), "ratios_median": med, "ratios_mean": mean, "ratio_median": st.median(med),
+            "ratio_mean": st.median(mean)}
+
+
 def section_flights(order: str, steps_per_stage: int, flights: int, go_file: str) -> dict:
     """``flights`` in-process flights of ``order`` (:func:`section_guidance`, no dask, no FMUs) after one untimed
     flight (imports, the kernels' loading, first calls), started when ``go_file`` exists: the machine's own
@@ -298,7 +329,7 @@ def section_flights(order: str, steps_per_stage: int, flights: int, go_file: str
 
 
 SECTIONS = {"guidance": section_guidance, "plant": section_plant, "shooting": section_shooting,
-            "cosim_pair": section_cosim_pair, "flights": section_flights}
+            "cosim_pair": section_cosim_pair, "flights": section_flights, "order_pair": section_order_pair}
 
 
 # ----------------------------------------------------------------------
@@ -609,6 +640,14 @@ def main(argv=None) -> int:
                 measure("plant", lambda root: _section(root, "plant", str(root / "build")))
             if "shooting" in sections:
                 measure("shooting", _section, "shooting")
+        if "guidance" in sections:  # the ratios between orders, paired in one process (this tree)
+            for o, ref in ORDER_PAIRS:
+                if o in orders and ref in orders:
+                    r = _section(REPO, "order_pair", o, ref, steps, max(repeats, 3))
+                    raw["this"][f"order_pair/{o}"] = [r]
+                    print(f"[{time.perf_counter() - t0:6.1f} s] this     order_pair/{o} / {ref}: "
+                          f"{_fmt(r.get('ratio_median'))} (pairs {', '.join(_fmt(x) for x in r.get('ratios_median', []))}"
+                          f"; means {_fmt(r.get('ratio_mean'))})", flush=True)
         if "cosim" in sections and "first_pulse" in orders:  # the overhead ratio, paired in one process
             measure("cosim_pair/first_pulse", lambda root: _section(root, "cosim_pair", str(root), "first_pulse",
                                                                     steps, max(repeats, 3)))
@@ -689,10 +728,16 @@ def main(argv=None) -> int:
               "<= 10")
     if "zeroth" in g:
         ratio("zeroth update / plant doStep", g["zeroth"], dos, gb.get("zeroth", math.nan), dosb, "<= 2")
+    def paired(o, goal):  # the same ratio measured in pairs in one process (this tree only)
+        pr = med("this", f"order_pair/{o}", "ratio_median")
+        if math.isfinite(pr):
+            row("  the same, paired in one process (median of the pairs' ratios)", pr, math.nan, goal, _goal(pr, goal))
+
     for o in ("first_pulse_body", "first_pulse_plus"):
         if o in g and "first_pulse" in g:
             ratio(f"{o} / first_pulse update", g[o], g["first_pulse"], gb.get(o, math.nan),
                   gb.get("first_pulse", math.nan), "<= 1.5")
+            paired(o, "<= 1.5")
     for o in ("first_pulse_plus",):  # beside the goal's median ratio, informative: the mean over the flight
         if o in g and "first_pulse" in g:
             mean = lambda tree, k: med(tree, f"guidance/{k}", "update_mean_s")  # noqa: E731
@@ -701,6 +746,7 @@ def main(argv=None) -> int:
     for o8, o5 in (("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")):
         if o8 in g and o5 in g:
             ratio(f"{o8} / {o5} update", g[o8], g[o5], gb.get(o8, math.nan), gb.get(o5, math.nan), "<= 3")
+            paired(o8, "<= 3")
     warm, warmb = med("this", "shooting", "warm_s"), med(B, "shooting", "warm_s")
     if "first_pulse" in g:
         row("first_pulse update / warm shooting re-solve", g["first_pulse"] / warm, gb.get("first_pulse", math.nan) / warmb)
