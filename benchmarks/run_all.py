@@ -28,7 +28,8 @@ subprocess so that the two code trees never share a process):
 * ``order_pair`` (with ``guidance``, this tree): each goal between two orders (first_pulse_body and
   first_pulse_plus over first_pulse, the chapter 8 orders over chapter 5's) also measured in pairs in ONE
   process (:func:`section_order_pair`: the two orders' flights alternated ``max(--repeats, 3)`` times; the
-  median of the pairs' ratios), printed beside the ratio of the two orders' medians;
+  median of the pairs' ratios), printed beside the ratio of the two orders' medians; likewise (with
+  ``guidance`` and ``plant``) the first_pulse and zeroth updates over the plant's doStep (``plant_pair``);
 * ``cosim_pair`` (with ``cosim``): the co-simulation overhead of first_pulse measured in pairs in
   ONE process (:func:`section_cosim_pair`: an untimed warm-up pair, then ``max(--repeats, 3)``
   pairs of the in-process flight and the same flight through the FMUs, back to back; the median of
@@ -313,6 +314,35 @@ def section_order_pair(order: str, reference: str, steps_per_stage: int, pairs: 
             "ratio_mean": st.median(mean)}
 
 
+#: The goals of an update against the plant's doStep: also measured in pairs in one process.
+PLANT_PAIRS = ("first_pulse", "zeroth")
+
+
+def section_plant_pair(build_dir: str, orders: str, steps_per_stage: int, pairs: int) -> dict:
+    """The plant's doStep through fmpy (:func:`section_plant`) and the in-process flights of ``orders``
+    (comma-separated, :func:`section_guidance`) alternated ``pairs`` times in ONE process, after one untimed
+    round: per order the median of the pairs' ratios update median / doStep (as :func:`section_order_pair`)."""
+    import statistics as st
+
+    names = [o for o in orders.split(",") if o]
+    section_plant(build_dir)
+    for o in names:
+        section_guidance(o, steps_per_stage, first_solve_untimed=True)
+    ratios: dict = {o: [] for o in names}
+    for k in range(int(pairs)):
+        upd = {}
+        if k % 2 == 0:
+            dos = section_plant(build_dir)["doStep_fmu_s"]
+        for o in names:
+            upd[o] = section_guidance(o, steps_per_stage, first_solve_untimed=True)["update_median_s"]
+        if k % 2 == 1:
+            dos = section_plant(build_dir)["doStep_fmu_s"]
+        for o in names:
+            ratios[o].append(upd[o] / dos)
+    return {"pairs": int(pairs), **{f"ratios/{o}": r for o, r in ratios.items()},
+            **{f"ratio/{o}": st.median(r) for o, r in ratios.items()}}
+
+
 def section_flights(order: str, steps_per_stage: int, flights: int, go_file: str) -> dict:
     """``flights`` in-process flights of ``order`` (:func:`section_guidance`, no dask, no FMUs) after one untimed
     flight (imports, the kernels' loading, first calls), started when ``go_file`` exists: the machine's own
@@ -329,7 +359,8 @@ def section_flights(order: str, steps_per_stage: int, flights: int, go_file: str
 
 
 SECTIONS = {"guidance": section_guidance, "plant": section_plant, "shooting": section_shooting,
-            "cosim_pair": section_cosim_pair, "flights": section_flights, "order_pair": section_order_pair}
+            "cosim_pair": section_cosim_pair, "flights": section_flights, "order_pair": section_order_pair,
+            "plant_pair": section_plant_pair}
 
 
 # ----------------------------------------------------------------------
@@ -648,6 +679,14 @@ def main(argv=None) -> int:
                     print(f"[{time.perf_counter() - t0:6.1f} s] this     order_pair/{o} / {ref}: "
                           f"{_fmt(r.get('ratio_median'))} (pairs {', '.join(_fmt(x) for x in r.get('ratios_median', []))}"
                           f"; means {_fmt(r.get('ratio_mean'))})", flush=True)
+        if "guidance" in sections and "plant" in sections:  # update / doStep, paired in one process (this tree)
+            po = [o for o in PLANT_PAIRS if o in orders]
+            if po:
+                r = _section(REPO, "plant_pair", str(REPO / "build"), ",".join(po), steps, max(repeats, 3))
+                raw["this"]["plant_pair"] = [r]
+                print(f"[{time.perf_counter() - t0:6.1f} s] this     plant_pair: " + "; ".join(
+                    f"{o} / doStep {_fmt(r.get(f'ratio/{o}'))} (pairs "
+                    + ", ".join(_fmt(x) for x in r.get(f"ratios/{o}", [])) + ")" for o in po), flush=True)
         if "cosim" in sections and "first_pulse" in orders:  # the overhead ratio, paired in one process
             measure("cosim_pair/first_pulse", lambda root: _section(root, "cosim_pair", str(root), "first_pulse",
                                                                     steps, max(repeats, 3)))
@@ -723,11 +762,18 @@ def main(argv=None) -> int:
         v = x / y
         row(figure, v, xb / yb, goal, _goal(v, goal))
 
+    def plant_paired(o, goal):
+        pr = med("this", "plant_pair", f"ratio/{o}")
+        if math.isfinite(pr):
+            row("  the same, paired in one process (median of the pairs' ratios)", pr, math.nan, goal, _goal(pr, goal))
+
     if "first_pulse" in g:
         ratio("first_pulse update / plant doStep", g["first_pulse"], dos, gb.get("first_pulse", math.nan), dosb,
               "<= 10")
+        plant_paired("first_pulse", "<= 10")
     if "zeroth" in g:
         ratio("zeroth update / plant doStep", g["zeroth"], dos, gb.get("zeroth", math.nan), dosb, "<= 2")
+        plant_paired("zeroth", "<= 2")
     def paired(o, goal):  # the same ratio measured in pairs in one process (this tree only)
         pr = med("this", f"order_pair/{o}", "ratio_median")
         if math.isfinite(pr):
