@@ -774,6 +774,7 @@ def main(argv=None) -> int:
     if "zeroth" in g:
         ratio("zeroth update / plant doStep", g["zeroth"], dos, gb.get("zeroth", math.nan), dosb, "<= 2")
         plant_paired("zeroth", "<= 2")
+
     def paired(o, goal):  # the same ratio measured in pairs in one process (this tree only)
         pr = med("this", f"order_pair/{o}", "ratio_median")
         if math.isfinite(pr):
@@ -818,7 +819,7 @@ def main(argv=None) -> int:
         for key, label in (("overhead_us_per_step_median", "  overhead per step, paired (loop - flight) [us]"),
                            ("overhead_cpu_us_per_step_median", "  the same in CPU time [us]"),
                            ("budget_us_per_step", "  what <= 1.05 leaves per step (5 % of the flight per step) [us]"),
-                           ("csv_row_us", "  of it, the CSV row alone (format + write, every output) [us]")):
+                           ("csv_row_us", "  the CSV row alone (format + write, every output) [us]")):
             row(label, med("this", "cosim_pair/first_pulse", key), med(B, "cosim_pair/first_pulse", key))
         row("first_pulse closed loop through the FMUs [s]", loop, loopb, "speed-up >= 5" if has_base else "",
             _goal(loopb / loop, ">= 5", True) if has_base else "")
@@ -827,7 +828,7 @@ def main(argv=None) -> int:
         row("compare (the main job) [s]", c, cb, "speed-up >= 4" if has_base else "",
             _goal(cb / c, ">= 4", True) if has_base else "")
     if args.campaign:
-        r1, r2 = med("this", "campaign/1", "runs_per_min"), med("this", "campaign/2", "runs_per_min")
+        r2 = med("this", "campaign/2", "runs_per_min")
         row("campaign first_pulse, 2 workers [runs/min]", r2, med(B, "campaign/2", "runs_per_min"),
             "speed-up >= 4" if has_base else "",
             _goal(r2 / med(B, "campaign/2", "runs_per_min"), ">= 4", True) if has_base else "")
