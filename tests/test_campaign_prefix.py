@@ -54,7 +54,11 @@ def test_a_run_from_the_saved_prefix_equals_the_branch_of_run_branch_at(request,
             runs.append(run_from_prefix(tmp_path / "prefix", sc.structure, sc.model_descriptions, tmp_path / f"r{i}",
                                         settings=settings, init_overrides=ORDER, changes=change,
                                         components=entry.instances()))
-        assert entry.uses == 2
+        # a campaign's scratch run: no CSV, the same outcome, rows and peak dynamic pressure
+        scratch = run_from_prefix(tmp_path / "prefix", sc.structure, sc.model_descriptions, tmp_path / "r2",
+                                  settings=settings, init_overrides=ORDER, changes=change,
+                                  components=entry.instances(), write_csv=False)
+        assert entry.uses == 3
     finally:
         pool.clear()
     branches = run_branches(sc.structure, sc.model_descriptions, tmp_path / "br", branch_at_s=T_S,
@@ -68,6 +72,10 @@ def test_a_run_from_the_saved_prefix_equals_the_branch_of_run_branch_at(request,
     for i in range(2):
         assert csv_rows_without_wall_times(tmp_path / f"r{i}" / "trajectory.csv") == csv_rows_without_wall_times(tmp_path / "br" / "branch_0" / "trajectory.csv")
     assert csv_rows_without_wall_times(tmp_path / "prefix" / "trajectory.csv") == csv_rows_without_wall_times(tmp_path / "br" / "prefix" / "trajectory.csv")
+    assert _outcome(scratch) == _outcome(ref) and "csv" not in scratch.files
+    assert sorted(p.name for p in (tmp_path / "r2").iterdir()) == ["summary.json"]
+    assert (scratch.rows, scratch.max_q_lbf_ft2, scratch.max_q_time_s) == (runs[0].rows, runs[0].max_q_lbf_ft2,
+                                                                          runs[0].max_q_time_s)
     summary = json.loads((tmp_path / "r1" / "summary.json").read_text())
     assert summary["scenario"]["prefix"]["folder"] == str(tmp_path / "prefix")
 

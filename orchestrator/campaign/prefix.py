@@ -295,8 +295,11 @@ def run_settings(settings, spec: Mapping[str, Any]):
 
 def run_from_prefix(folder: Path, structure, model_descriptions, out_dir: Path, *, settings,
                     init_overrides: Mapping[str, Mapping[str, Any]], changes: Mapping[str, Mapping[str, Any]],
-                    limits=None, components: Optional[Mapping[str, Any]] = None):
+                    limits=None, components: Optional[Mapping[str, Any]] = None, write_csv: bool = True):
     """One run from a saved prefix: its instances set to the saved states, ``changes`` applied at T.
+
+    ``write_csv`` False (a campaign's scratch run): no ``trajectory.csv``, the rows counted only
+    (:func:`orchestrator.master.run.run_gauss_seidel`'s ``write_csv``).
 
     Returns
     -------
@@ -335,6 +338,9 @@ def run_from_prefix(folder: Path, structure, model_descriptions, out_dir: Path, 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     r.files = {"csv": str(out_dir / CSV), "summary": str(out_dir / "summary.json")}
+    if not write_csv:
+        del r.files["csv"]
+        (out_dir / CSV).unlink(missing_ok=True)  # a stale one
     r.scenario["prefix"] = {"folder": str(folder), "at_s": manifest["at_s"],
                             "requested_at_s": manifest["requested_at_s"],
                             "changes": {c: dict(v) for c, v in changes.items()},
@@ -365,7 +371,7 @@ def run_from_prefix(folder: Path, structure, model_descriptions, out_dir: Path, 
                                   f"{n}.fmustate: {errs[-1][2]}")
         r.setup_time_s = time.perf_counter() - wall0
         t_loop = time.perf_counter()
-        fly_branch(session, saved, changes, r, start, "dispersion")
+        fly_branch(session, saved, changes, r, start, "dispersion", write_csv=write_csv)
         r.loop_time_s = time.perf_counter() - t_loop
         r.step_time_s = {n: c.step_time_s for n, c in session.components.items()}
         r.guidance_time_s = sum(c.step_time_s for c in session.controllers)

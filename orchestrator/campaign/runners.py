@@ -274,15 +274,14 @@ def master_run(spec: dict) -> dict:
                 WORKER_POOL.drop(entry, call_fmi=False)
                 raise
         reused = entry is not None and entry.uses > 1
-        try:
+        try:  # a scratch run (no out_dir: its folder is removed below) writes no CSV (recorder.RowCounter)
             if spec.get("prefix"):
                 from orchestrator.campaign.prefix import run_from_prefix
 
                 result = run_from_prefix(Path(spec["prefix"]), structure, mds, out, settings=settings,
                                          init_overrides=init, changes=overrides, limits=limits,
-                                         components=components)
+                                         components=components, write_csv=bool(spec.get("out_dir")))
             else:
-                # a scratch run (no out_dir: its folder is removed below) writes no CSV (recorder.RowCounter)
                 result = master.run_gauss_seidel(structure, mds, out, settings=settings, overrides=overrides,
                                                  plot=False, limits=limits, components=components,
                                                  write_csv=bool(spec.get("out_dir")))

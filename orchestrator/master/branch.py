@@ -97,13 +97,14 @@ def fly_prefix(session: Session, prefix: RunResult, start: float, branch_at_s: f
 
 
 def fly_branch(session: Session, saved: SavedPoint, changes: Mapping[str, Mapping[str, Any]], r: RunResult,
-               start: float, label: str) -> RunResult:
+               start: float, label: str, write_csv: bool = True) -> RunResult:
     """Fly one branch on ``session`` whose FMUs the caller has set to the prefix's states.
 
     Restores the master's state (``saved``), opens the recorder in ``session.out_dir`` (rows from
     the branch time on), sets ``changes`` (inputs and tunable parameters, already checked) and flies
     to the cut-off; ``r`` gets the outcome (status ``ok``/``missed_target``/``failed``/``timeout``),
-    as a straight run would.
+    as a straight run would. ``write_csv`` False: the rows are counted, not written (as
+    :func:`~orchestrator.master.run.run_gauss_seidel`'s).
     """
     from orchestrator.master.run import TIMEOUT_KINDS
 
@@ -111,7 +112,7 @@ def fly_branch(session: Session, saved: SavedPoint, changes: Mapping[str, Mappin
         c.values = dict(saved.values[n])
     session.events_done = saved.events_done
     r.staging_time_s = saved.staging_time_s
-    session.open_recorder()
+    session.open_recorder(write_csv=write_csv)
     point = copy.deepcopy(saved.point)
     try:
         for comp, vals in changes.items():
