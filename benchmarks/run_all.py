@@ -762,29 +762,23 @@ def main(argv=None) -> int:
         v = x / y
         row(figure, v, xb / yb, goal, _goal(v, goal))
 
-    def plant_paired(o, goal):
-        pr = med("this", "plant_pair", f"ratio/{o}")
+    def paired(key, field, goal):  # the ratio above measured in pairs in one process (this tree only)
+        pr = med("this", key, field)
         if math.isfinite(pr):
             row("  the same, paired in one process (median of the pairs' ratios)", pr, math.nan, goal, _goal(pr, goal))
 
     if "first_pulse" in g:
         ratio("first_pulse update / plant doStep", g["first_pulse"], dos, gb.get("first_pulse", math.nan), dosb,
               "<= 10")
-        plant_paired("first_pulse", "<= 10")
+        paired("plant_pair", "ratio/first_pulse", "<= 10")
     if "zeroth" in g:
         ratio("zeroth update / plant doStep", g["zeroth"], dos, gb.get("zeroth", math.nan), dosb, "<= 2")
-        plant_paired("zeroth", "<= 2")
-
-    def paired(o, goal):  # the same ratio measured in pairs in one process (this tree only)
-        pr = med("this", f"order_pair/{o}", "ratio_median")
-        if math.isfinite(pr):
-            row("  the same, paired in one process (median of the pairs' ratios)", pr, math.nan, goal, _goal(pr, goal))
-
+        paired("plant_pair", "ratio/zeroth", "<= 2")
     for o in ("first_pulse_body", "first_pulse_plus"):
         if o in g and "first_pulse" in g:
             ratio(f"{o} / first_pulse update", g[o], g["first_pulse"], gb.get(o, math.nan),
                   gb.get("first_pulse", math.nan), "<= 1.5")
-            paired(o, "<= 1.5")
+            paired(f"order_pair/{o}", "ratio_median", "<= 1.5")
     for o in ("first_pulse_plus",):  # beside the goal's median ratio, informative: the mean over the flight
         if o in g and "first_pulse" in g:
             mean = lambda tree, k: med(tree, f"guidance/{k}", "update_mean_s")  # noqa: E731
@@ -793,7 +787,7 @@ def main(argv=None) -> int:
     for o8, o5 in (("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")):
         if o8 in g and o5 in g:
             ratio(f"{o8} / {o5} update", g[o8], g[o5], gb.get(o8, math.nan), gb.get(o5, math.nan), "<= 3")
-            paired(o8, "<= 3")
+            paired(f"order_pair/{o8}", "ratio_median", "<= 3")
     warm, warmb = med("this", "shooting", "warm_s"), med(B, "shooting", "warm_s")
     if "first_pulse" in g:
         row("first_pulse update / warm shooting re-solve", g["first_pulse"] / warm, gb.get("first_pulse", math.nan) / warmb)

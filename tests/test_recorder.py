@@ -190,3 +190,14 @@ def test_column_peak_on_random_rows_matches_nanargmax(tmp_path):
     for t, q in zip(times, column):
         peak.add(t, [0.5, q])
     assert (peak.value, peak.time_s) == _peak_of_csv(tmp_path, times, column)
+
+
+def test_remove_stale_removes_a_file_and_names_one_it_cannot_remove(tmp_path):
+    stale = tmp_path / "trajectory.csv"
+    stale.write_text("old\n")
+    rec.remove_stale(stale)
+    rec.remove_stale(stale)  # absent: nothing to do
+    assert not stale.exists()
+    (tmp_path / "dir.csv").mkdir()  # unlink of a directory fails
+    with pytest.raises(rec.OutputError, match="dir.csv"):
+        rec.remove_stale(tmp_path / "dir.csv")

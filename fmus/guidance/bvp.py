@@ -751,10 +751,13 @@ def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
     a_az = np.array([a.az_lbf for a in arcs])
     g = data.g_s_ft_s2
 
-    def final(tf: np.ndarray):
+    def arcs_at(tf: np.ndarray):  # each candidate's lambda_h, its time on each arc and lambda_w at the arc starts
         lh = (B - A) / (tf - t0)
         tau = np.clip(tf[:, None] - a_t0[None, :], 0.0, a_len[None, :])
-        l0 = A[:, None] + lh[:, None] * (a_t0[None, :] - t0)
+        return lh, tau, A[:, None] + lh[:, None] * (a_t0[None, :] - t0)
+
+    def final(tf: np.ndarray):
+        lh, tau, l0 = arcs_at(tf)
         s = burn_arc(a_m[None, :] - a_q[None, :] * tau, m0_slug=a_m[None, :], thrust_lbf=a_T[None, :],
                      mass_flow_slug_s=a_q[None, :], lambda_h=lh[:, None], c_u=cu[:, None], lambda_w0=l0,
                      u0_ft_s=0.0, w0_ft_s=0.0, h0_ft=0.0, x0_ft=0.0, g_s_ft_s2=g, ax_lbf=a_ax[None, :],
@@ -766,9 +769,7 @@ def _grid_candidates(state: BVPState, targets: Targets, data: VehicleData,
         return u_f, w_f, h_f, lh
 
     def final_u(tf: np.ndarray) -> np.ndarray:  # final(tf)[0] bit for bit (zeroth_order._arc_u): u alone
-        lh = (B - A) / (tf - t0)
-        tau = np.clip(tf[:, None] - a_t0[None, :], 0.0, a_len[None, :])
-        l0 = A[:, None] + lh[:, None] * (a_t0[None, :] - t0)
+        lh, tau, l0 = arcs_at(tf)
         u = _arc_u(a_m[None, :] - a_q[None, :] * tau, a_m[None, :], a_T[None, :], a_q[None, :], lh[:, None],
                    cu[:, None], l0, 0.0, a_ax[None, :])
         return state.u0_ft_s + u.sum(axis=1)

@@ -338,9 +338,8 @@ def run_from_prefix(folder: Path, structure, model_descriptions, out_dir: Path, 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     r.files = {"csv": str(out_dir / CSV), "summary": str(out_dir / "summary.json")}
-    if not write_csv:
+    if not write_csv:  # (Session.open_recorder removes a stale CSV)
         del r.files["csv"]
-        (out_dir / CSV).unlink(missing_ok=True)  # a stale one
     r.scenario["prefix"] = {"folder": str(folder), "at_s": manifest["at_s"],
                             "requested_at_s": manifest["requested_at_s"],
                             "changes": {c: dict(v) for c, v in changes.items()},

@@ -221,6 +221,15 @@ class RowCounter:
         self.close()
 
 
+def remove_stale(path: Path) -> None:
+    """Remove ``path`` if it exists (a result file of an earlier run that this run does not write); a failure
+    raises :class:`OutputError` naming the file."""
+    try:
+        Path(path).unlink(missing_ok=True)
+    except OSError as exc:
+        raise OutputError(exc.errno, f"cannot remove the stale {path}: {exc.strerror or exc}") from None
+
+
 class ColumnPeak:
     """The running maximum of one recorded column and the time of its first occurrence.
 

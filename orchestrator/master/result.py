@@ -213,7 +213,7 @@ def dynamic_pressure(result: RunResult, session: Session) -> None:
             result.q_limit_lbf_ft2 = q_lim if math.isfinite(q_lim) and q_lim > 0.0 else None
             break
     peak = session.peak_q
-    if peak is None or session.recorder is None or not peak.found:
+    if peak is None or not peak.found:  # no dynamic-pressure column, or no finite value in it
         return
     result.max_q_lbf_ft2, result.max_q_time_s = peak.value, peak.time_s
 

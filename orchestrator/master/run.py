@@ -130,12 +130,11 @@ def run_gauss_seidel(structure: SystemStructure, model_descriptions: Mapping[str
 TIMEOUT_KINDS = ("wall_timeout", "step_timeout")
 
 
-def _begin(out_dir: Path, result: RunResult, write_csv: bool = True) -> Path:
-    """Mark ``out_dir`` as holding a running run: the previous summary and plot removed (and the previous
-    CSV, for a run that writes none), a ``running`` summary."""
+def _begin(out_dir: Path, result: RunResult) -> Path:
+    """Mark ``out_dir`` as holding a running run: the previous summary and plot removed, a ``running`` summary."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        for stale in ("summary.json", "trajectories.png") + (() if write_csv else ("trajectory.csv",)):
+        for stale in ("summary.json", "trajectories.png"):
             (out_dir / stale).unlink(missing_ok=True)
     except OSError as exc:
         raise rec.OutputError(exc.errno, f"cannot use the output folder {out_dir}: {exc.strerror or exc}") from None
@@ -178,7 +177,7 @@ def _run(structure, model_descriptions, out_dir, settings, overrides, plot, mast
     if not write_csv:  # the rows counted only (run_gauss_seidel's write_csv)
         del result.files["csv"]
         plot = False
-    _begin(out_dir, result, write_csv)
+    _begin(out_dir, result)
     limits.start()
     start = structure.start_time_s if structure.start_time_s is not None else 0.0
     interrupted: Optional[BaseException] = None

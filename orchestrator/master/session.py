@@ -187,12 +187,17 @@ class Session:
 
     def open_recorder(self, csv_name: str = "trajectory.csv", write_csv: bool = True) -> None:
         """Open the recorder of the rows from now on: ``out_dir/csv_name``, or (``write_csv`` False: a run
-        whose rows nobody keeps) a :class:`~orchestrator.master.recorder.RowCounter`. Either way the
+        whose rows nobody keeps) a :class:`~orchestrator.master.recorder.RowCounter` (a CSV of an earlier run
+        there is removed). Either way the
         plant's dynamic-pressure output (the role ``dynamic_pressure_output``), if it has one, is
         followed by :attr:`peak_q` over the same rows (:func:`orchestrator.master.result.dynamic_pressure`)."""
         units = {n: {v.name: variable_unit(v) for v in comp.outputs} for n, comp in self.components.items()}
         cols = [rec.column_name(n, var, units[n][var]) for n, var in self.columns]
-        self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols) if write_csv else rec.RowCounter(cols)
+        if write_csv:
+            self.recorder = rec.CsvRecorder(self.out_dir / csv_name, cols)
+        else:  # and no CSV of an earlier run left beside this run's summary
+            rec.remove_stale(self.out_dir / csv_name)
+            self.recorder = rec.RowCounter(cols)
         key = (self.plant.name, self.settings.dynamic_pressure_output) if self.plant is not None else None
         self.peak_q = rec.ColumnPeak(self.columns.index(key)) if key in self.columns else None
 
