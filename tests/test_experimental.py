@@ -79,16 +79,46 @@ def test_shooting_costates_second_order_multipliers_at_100_s(shooting):
     assert abs(second[1] - exact[1]) < 0.5 * abs(first[1] - exact[1])
 
 
-def test_second_order_P2x_central_differences_step_independent(shooting):
-    """eps^2 P2x by central differences with steps (0.5 ft/s, 2e-4 rad) and (2 ft/s, 1e-3 rad) agree to
-    1e-4 relative (measured 1e-5): the difference quotient is not dominated by truncation or noise."""
+def test_second_order_P2x_forward_differences_step_independent(shooting):
+    """eps^2 P2x by forward differences with the default steps (1e-4 ft/s, 4e-8 rad) and with 4x those agree to
+    1e-4 relative: the difference quotient is dominated by neither truncation (O(d)) nor round-off."""
     x, _ = _on_optimum(shooting, 100.0)
     law, st, out = _second_order_update(x)
     state = BVPState(*x, stage=1)
-    a, _, ma = second_order_P2x(state, Targets(), DATA, out.solution, st.last_pulses, dV_ft_s=0.5, dgamma_rad=2e-4)
-    b, _, mb = second_order_P2x(state, Targets(), DATA, out.solution, st.last_pulses, dV_ft_s=2.0, dgamma_rad=1e-3)
-    assert ma == mb == "ok"
+    a, P2a, ma = second_order_P2x(state, Targets(), DATA, out.solution, st.last_pulses)
+    b, P2b, mb = second_order_P2x(state, Targets(), DATA, out.solution, st.last_pulses, dV_ft_s=4e-4,
+                                  dgamma_rad=1.6e-7)
+    assert ma == mb == "ok" and P2a == P2b
+    assert P2a == pytest.approx(second_order_P2(out.solution, Targets(), DATA, st.last_pulses).P2_s, rel=1e-14)
     np.testing.assert_allclose(a, b, rtol=1e-4)
+
+
+def test_second_order_P2x_on_predicted_solutions_equals_resolved_bvps(shooting):
+    """eps^2 P2x by forward differences on the first-order predicted solutions of the perturbed states
+    (second_order_P2x) against central differences (0.5 ft/s, 2e-4 rad) on re-solved pulse BVPs with
+    tolerances 100x tighter than the law's (the method until 2026-12): 1e-5 relative, which is the two
+    quotients' truncation errors (measured at 70 s: 9e-7 and 1.8e-6 of the limit)."""
+    from dataclasses import replace
+
+    from fmus.guidance import bvp
+    from fmus.guidance.pulses import to_bvp_pulses
+
+    x, _ = _on_optimum(shooting, 100.0)
+    law, st, out = _second_order_update(x)
+    state, sol, sched = BVPState(*x, stage=1), out.solution, st.last_pulses
+    got, _, msg = second_order_P2x(state, Targets(), DATA, sol, sched, n_nodes=4, inner_nodes=3)
+    assert msg == "ok"
+    tight = bvp.Tolerances(h_ft=1e-9, v_ft_s=1e-11, hamiltonian=1e-13)
+    ref = np.empty(2)
+    for j, (field, d) in enumerate((("V0_ft_s", 0.5), ("gamma0_rad", 2e-4))):
+        vals = []
+        for sgn in (1.0, -1.0):
+            r = bvp.solve(replace(state, **{field: getattr(state, field) + sgn * d}), Targets(), DATA, guess=sol,
+                          pulses=to_bvp_pulses(sched), cold_fallback=False, tol=tight)
+            assert r.converged, r.message
+            vals.append(second_order_P2(r, Targets(), DATA, sched, 4, 3).P2_s)
+        ref[j] = (vals[0] - vals[1]) / (2.0 * d)
+    np.testing.assert_allclose(got, ref, rtol=1e-5)
 
 
 def test_table_7_1_first_pulse_plus_beats_first_pulse_closed_loop_100_steps():
@@ -114,10 +144,14 @@ def test_second_order_strategy_rejects_bad_options():
 
 
 @pytest.mark.parametrize("t_s", [35.0, 100.0, 200.0])
-def test_nested_corrections_in_one_pass_equal_the_node_by_node_reference(t_s):
-    """second_order_P2's nested first-order corrections, all nodes in one vectorised pass
-    (experimental._nodes_P1x, first_order.first_order_P1x_batch), against _node_P1x one node at a
-    time (first_order_correction on each tail path): the same P1x to 1e-12 relative."""
+def test_nested_corrections_on_the_shared_tail_rule_converge_to_the_node_by_node_reference(t_s):
+    """second_order_P2's nested first-order corrections on one shared rule of their tails
+    (experimental._nodes_P1x, first_order.first_order_P1x_tails) against _node_P1x one node at a time
+    (first_order_correction on each tail path with its own Gauss-Legendre rule per arc): with 48 nodes per
+    arc the reference is converged (to 1e-12). 3 nodes per segment (first_pulse_plus) are within 1e-3 of it,
+    and in stage 1 (where first_pulse_plus adds eps^2 P2x) no further than the 6 nodes per arc of each tail
+    they replace (measured, relative: 5.1e-4 against 4.8e-3 at 35 s, 1.8e-4 against 5.7e-4 at 100 s; at 200 s,
+    one arc, 3.1e-6 against 1.4e-7); 6 nodes per segment within 1e-7."""
     from fmus.guidance import experimental as ex
     from fmus.guidance.pulses import arc_nodes
     from fmus.vehicle import integrate
@@ -135,6 +169,20 @@ def test_nested_corrections_in_one_pass_equal_the_node_by_node_reference(t_s):
     ev = sol.evaluate(t)
     ats = [(float(ev.h_ft[k]), float(ev.V_ft_s[k]), float(ev.gamma_rad[k]), float(ev.m_slug[k]))
            for k in range(t.size)]
-    ref = np.array([ex._node_P1x(sol, float(t[k]), law.targets, DATA, sched, 6, at=ats[k]) for k in range(t.size)])
-    got = ex._nodes_P1x(sol, t, ats, law.targets, DATA, sched, 6)
-    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)
+
+    def node_by_node(n):
+        return np.array([ex._node_P1x(sol, float(t[k]), law.targets, DATA, sched, n, at=ats[k])
+                         for k in range(t.size)])
+
+    ref = node_by_node(48)
+    np.testing.assert_allclose(node_by_node(32), ref, rtol=1e-12, atol=0.0)  # converged
+
+    def err(P):
+        return float(np.max(np.abs(P - ref) / np.abs(ref)))
+
+    e3 = err(ex._nodes_P1x(sol, t, ats, law.targets, DATA, sched, 3))
+    e6_per_arc = err(node_by_node(6))
+    assert e3 <= 1e-3
+    if t_s < DATA.t_stage_s:  # stage 1, where first_pulse_plus adds eps^2 P2x
+        assert e3 <= e6_per_arc
+    assert err(ex._nodes_P1x(sol, t, ats, law.targets, DATA, sched, 6)) <= 1e-7

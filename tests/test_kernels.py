@@ -163,22 +163,6 @@ def test_table_7_1_first_pulse_row_with_the_kernel(monkeypatch):
 
 
 @needs_numba
-def test_kernel_equals_the_numpy_batch_of_nested_corrections(monkeypatch, vacuum_bvp_states):
-    """first_order_P1x_batch (the nested corrections of fmus/guidance/experimental.py) with the kernel,
-    one path at a time, against its vectorised numpy pass over the three paths: 1e-12 relative."""
-    sols = [vacuum_bvp_states[k] for k in ("stage1", "near_staging", "stage2")]
-    args = ([s.path for s in sols], D, [s.state.V0_ft_s for s in sols], [s.state.gamma0_rad for s in sols],
-            [fo.constant_sensitivities(s) for s in sols])
-    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
-    ref = fo.first_order_P1x_batch(*args)
-    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
-    got = fo.first_order_P1x_batch(*args)
-    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)
-    single = fo.first_order_correction(sols[1].path, D, sols[1].state.V0_ft_s, sols[1].state.gamma0_rad, args[4][1])
-    np.testing.assert_allclose(got[1], single.P1x, rtol=1e-14, atol=0.0)
-
-
-@needs_numba
 @pytest.mark.parametrize("frame", ["local", "body"])
 @pytest.mark.parametrize("where", ["stage1", "near_staging", "stage2"])
 def test_kernel_pulse_averages_equal_average_pulses(monkeypatch, vacuum_bvp_states, where, frame):

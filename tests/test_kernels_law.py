@@ -175,21 +175,23 @@ def test_compiled_body_newton_equals_numpy(monkeypatch, vacuum_bvp_states, where
 
 
 @needs_numba
+@pytest.mark.parametrize("inner", [3, 6])
 @pytest.mark.parametrize("where", ["stage1", "stage2"])
-def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states, where):
+def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states, where, inner):
     """experimental.second_order_P2 (first_pulse_plus's eps^2 P2 with its nested corrections eps P1x from the
-    points of the path) compiled in one call, against the numpy path (residual_and_jacobian, numpy solve,
-    first_order_P1x_batch, perturbation_wind, first_order_integrand): coupling and control (which carry the
-    nested P1x) and their near-cancelling sum to 1e-12 of their size."""
+    points of the path on their shared tail rule) compiled in one call, against the numpy path
+    (residual_and_jacobian, numpy solve, first_order_P1x_tails, perturbation_wind, first_order_integrand):
+    coupling and control (which carry the nested P1x) and their near-cancelling sum to 1e-12 of their size."""
     from fmus.guidance import experimental as ex
 
     sol, sched = pu.solve_with_pulses(vacuum_bvp_states[where].state, TARGETS, D, vacuum_bvp_states[where])
     # the whole eps^2 P2 (outer nodes, eps g0, H0_aa, the complex-step P0 g_alpha, the sums) in one call
     monkeypatch.setenv(kernels.ENV_SWITCH, "0")
-    ref2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, 6)
+    ref2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, inner)
     monkeypatch.setenv(kernels.ENV_SWITCH, "1")
-    assert ex._second_order_P2_compiled(sol, TARGETS, D, sched, 4, 6) is not None
-    got2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, 6)
+    assert ex._second_order_P2_compiled((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, TARGETS, D, sched,
+                                        4, inner) is not None
+    got2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, inner)
     assert (got2.status, got2.n_nodes, got2.message) == (ref2.status, ref2.n_nodes, ref2.message)
     scale = abs(ref2.coupling_s) + abs(ref2.control_s)  # P2 is their near-cancelling sum
     for a, b in ((got2.P2_s, ref2.P2_s), (got2.coupling_s, ref2.coupling_s), (got2.control_s, ref2.control_s)):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from fmus.guidance.perturbation import aerodynamic_force_components
-from fmus.guidance.pulses import PulseSchedule, average_pulses, default_edges
+from fmus.guidance.pulses import PulseSchedule, average_pulses, default_edges, tail_nodes
 from fmus.vehicle.model import VehicleData
 
 D = VehicleData()
@@ -44,6 +44,34 @@ def test_body_average_of_a_constant_state_is_the_force_there():
     # Body components of (L, D): |A| = sqrt(L^2 + D^2)
     assert math.hypot(ps.A1_lbf[0], ps.A2_lbf[0]) == pytest.approx(
         math.hypot(float(f["L_lbf"]), float(f["D_lbf"])), rel=1e-12)
+
+
+def test_tail_nodes_integrate_every_tail_exactly_for_polynomials_per_arc():
+    """pulses.tail_nodes: for each start time t_k, the nodes of the segments from t_k on integrate over
+    [t_k, t_f] exactly (to round-off) a function that is a polynomial of degree 2n - 1 on each arc and
+    jumps at the arc boundary (closed-form integral); no segment crosses an arc boundary."""
+    from types import SimpleNamespace
+
+    arcs = [SimpleNamespace(t_start_s=35.0, t_end_s=153.54), SimpleNamespace(t_start_s=153.54, t_end_s=370.0)]
+    t_k = np.array([40.0, 90.0, 150.0, 160.0, 300.0])
+    n = 3
+    t, w, seg = tail_nodes(arcs, t_k, n)
+    assert t.size == w.size == seg.size == n * 6  # breakpoints 40, 90, 150, 153.54, 160, 300, 370
+    assert np.all(np.diff(t) > 0.0) and not np.any((seg < 153.54) & (t > 153.54))
+
+    def f(x):  # degree 5 on each arc, a jump at staging
+        return np.where(x < 153.54, 1e-9 * (x - 35.0) ** 5 - 2.0 * x, 3.0 + 1e-9 * (x - 200.0) ** 5)
+
+    def F1(x):  # the antiderivatives on the first and the second arc
+        return 1e-9 * (x - 35.0) ** 6 / 6.0 - x * x
+
+    def F2(x):
+        return 3.0 * x + 1e-9 * (x - 200.0) ** 6 / 6.0
+
+    for tk in t_k:
+        sel = seg >= tk
+        exact = (F1(153.54) - F1(tk) + F2(370.0) - F2(153.54)) if tk < 153.54 else F2(370.0) - F2(tk)
+        assert abs(float(np.sum(w[sel] * f(t[sel]))) - exact) <= 1e-12 * (1.0 + abs(exact))
 
 
 def test_default_edges_one_pulse_per_remaining_stage():

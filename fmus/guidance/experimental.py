@@ -16,8 +16,11 @@ P1x(y0(tau), tau) being the first-order HJB correction from the path point
 (:func:`fmus.guidance.first_order.first_order_correction`, whose zeroth-order
 solution from a point of the path is the tail of the same path). (The report's
 text of Eqs. 2.30-2.36 is lost in the extraction; the R2 above is derived from
-2.11-2.21.) eps^2 P2x = d(eps^2 P2)/d(V0, gamma0) is taken by central differences
-of re-solved pulse BVPs (pulses held fixed, as for P1x).
+2.11-2.21.) eps^2 P2x = d(eps^2 P2)/d(V0, gamma0) is taken by forward differences
+on the pulse BVP's solutions of the perturbed states, predicted to first order by its
+sensitivities (5.31) (pulses held fixed, as for P1x). The nested corrections of one P2 share
+one quadrature rule of their tails, so the costly integrand gradient is evaluated once per
+node of that rule (:func:`fmus.guidance.first_order.first_order_P1x_tails`).
 
 Strategies: :class:`SecondOrderPulseStrategy` (first_pulse with multipliers
 P0x + eps P1x + w eps^2 P2x, the weight w set by a truncation rule, options for the
@@ -42,8 +45,8 @@ import numpy as np
 
 from fmus.guidance import bvp, kernels
 from fmus.guidance.bvp import BVPResult, BVPState, Targets
-from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, first_order_correction,
-                                       first_order_P1x_batch, initial_state_partials)
+from fmus.guidance.first_order import (FirstOrderResult, FirstPulseStrategy, constant_sensitivities,
+                                       first_order_correction, first_order_P1x_tails, initial_state_partials)
 from fmus.guidance.perturbation import engines_at, first_order_integrand, perturbation_wind
 from fmus.guidance.pulses import PulseSchedule, arc_nodes, reference_rule, to_bvp_pulses
 from fmus.vehicle.model import VehicleData
@@ -103,9 +106,10 @@ def _node_P1x(sol: BVPResult, t_s: float, targets: Targets, data: VehicleData,
 
 def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: VehicleData,
                schedule: Optional[PulseSchedule], n_nodes: int) -> np.ndarray:
-    """:func:`_node_P1x` at every time of ``t_s`` (``ats[k]``: h, V, gamma, m there), the nested
-    corrections in one vectorised pass (:func:`fmus.guidance.first_order.first_order_P1x_batch`);
-    (N, 2)."""
+    """:func:`_node_P1x` at every time of ``t_s`` (``ats[k]``: h, V, gamma, m there): each node's correction
+    from its own solution (the tail of sol's path, its Jacobian and sensitivities), the quadratures of all
+    of them on one shared rule of ``n_nodes`` per segment (:func:`fmus.guidance.first_order.first_order_P1x_tails`,
+    one complex-step gradient per node of that rule); (N, 2)."""
     arc_p = to_bvp_pulses(schedule) if schedule is not None else None
     paths, dps, Vs, gs = [], [], [], []
     for tk, (h, V, g, m) in zip(t_s, ats):
@@ -118,29 +122,28 @@ def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: Veh
         paths.append(path)
         Vs.append(V)
         gs.append(g)
-    return first_order_P1x_batch(paths, data, Vs, gs, dps, pulses=schedule, n_nodes=n_nodes)
+    return first_order_P1x_tails(sol.path, paths, data, Vs, gs, dps, pulses=schedule, n_nodes=n_nodes)
 
 
-def _second_order_P2_compiled(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
-                              n_nodes: int, inner_nodes: int):
+def _second_order_P2_compiled(z: tuple, state: BVPState, targets: Targets, data: VehicleData,
+                              schedule: Optional[PulseSchedule], n_nodes: int, inner_nodes: int):
     """:func:`second_order_P2` by :func:`fmus.guidance.kernels_law.second_order_P2` (one compiled call, the nested
-    corrections of :func:`_nodes_P1x` included); None where it gives no answer (the numpy path then runs and
-    decides)."""
+    corrections of :func:`_nodes_P1x` included) on the path of the unknowns ``z`` (lambda_h, C_u, C_w at
+    ``state.t0_s``, t_f) from ``state``; None where it gives no answer (the numpy path then runs and decides)."""
     from fmus.guidance import kernels_law
 
     if schedule is not None and schedule.frame != "local":
         return None
-    kp = bvp._kernel_params((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, targets, data, bvp.Tolerances(),
-                            False)
-    if kp is None or sol.state.t0_s != sol.t0_s:
+    kp = bvp._kernel_params(z, state, targets, data, bvp.Tolerances(), False)
+    if kp is None:
         return None
-    z, p = kp
-    return kernels.call(kernels_law.second_order_P2, z, p, schedule, reference_rule(n_nodes),
+    zk, p = kp
+    return kernels.call(kernels_law.second_order_P2, zk, p, schedule, reference_rule(n_nodes),
                         reference_rule(inner_nodes), data)
 
 
 def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
-                    n_nodes: int = 8, inner_nodes: int = 12) -> SecondOrderResult:
+                    n_nodes: int = 8, inner_nodes: int = 6) -> SecondOrderResult:
     """eps^2 P2 = int [P1x g0 - 1/2 H0_uu u1^2] dtau along sol's zeroth-order path (R2 from Eq. 2.11).
 
     Parameters
@@ -154,18 +157,21 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
     n_nodes : int
         Gauss-Legendre nodes per arc of the outer quadrature.
     inner_nodes : int
-        Nodes per arc of each node's first-order quadrature (P1x at the node).
+        Nodes per segment of the rule the nested first-order corrections (P1x at the nodes) share
+        (:func:`fmus.guidance.pulses.tail_nodes`: segments between the outer nodes and the arc boundaries).
     """
     wall = time.perf_counter()
-    path = sol.path
-    if kernels.available():  # the same quadratures compiled (fmus.guidance.kernels_law), to round-off
-        r = _second_order_P2_compiled(sol, targets, data, schedule, n_nodes, inner_nodes)
+    if kernels.available() and sol.state is not None and sol.state.t0_s == sol.t0_s:
+        # the same quadratures compiled (fmus.guidance.kernels_law), to round-off
+        r = _second_order_P2_compiled((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, targets, data,
+                                      schedule, n_nodes, inner_nodes)
         if r is not None:
             P2, coupling, control, hmin, N = r
             N = int(N)
             return SecondOrderResult(P2, coupling, control, N, "ok",
-                                     f"{len(path.arcs)} arcs x {n_nodes} nodes; min H0_aa = {hmin:.3e}", N,
+                                     f"{N // n_nodes} arcs x {n_nodes} nodes; min H0_aa = {hmin:.3e}", N,
                                      time.perf_counter() - wall)
+    path = sol.path
     t, wq = arc_nodes(path.arcs, n_nodes)
     s = sol.evaluate(t)
     h, V, g, m, a = (np.asarray(x, dtype=float) for x in (s.h_ft, s.V_ft_s, s.gamma_rad, s.m_slug, s.alpha_rad))
@@ -190,26 +196,65 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
 
 
 def second_order_P2x(state: BVPState, targets: Targets, data: VehicleData, sol: BVPResult,
-                     schedule: Optional[PulseSchedule], *, dV_ft_s: float = 0.5, dgamma_rad: float = 2e-4,
-                     n_nodes: int = 8, inner_nodes: int = 12, tol=None, max_iter: int = 30
+                     schedule: Optional[PulseSchedule], *, dV_ft_s: float = 1e-4, dgamma_rad: float = 4e-8,
+                     n_nodes: int = 8, inner_nodes: int = 6, dp_dx: Optional[np.ndarray] = None
                      ) -> tuple[np.ndarray, float, str]:
-    """eps^2 P2x = d(eps^2 P2)/d(V0, gamma0) by central differences of re-solved BVPs (pulses fixed).
+    """eps^2 P2x = d(eps^2 P2)/d(V0, gamma0) by forward differences (pulses fixed).
 
-    Returns (P2x in s^2/ft and s/rad, P2 at the state in s, message); P2x NaN if a re-solve failed.
+    eps^2 P2 is evaluated at the state and on the zeroth-order solutions of the perturbed states
+    x0 + d, predicted from ``sol`` to first order, z(x0 + d) = z + d dz/dx0 with sol's
+    sensitivities (5.31) (``dp_dx`` if the caller has them, else
+    :func:`fmus.guidance.first_order.constant_sensitivities`), not re-solved. The prediction's error
+    is O(d^2), the difference quotient's O(d); without a solver's tolerance in the perturbed
+    values the steps can be small: 1e-4 ft/s and 4e-8 rad give P2x within 1e-6 of its limit
+    (central differences of re-solved solutions, the method until 2026-12, with 0.5 ft/s and
+    2e-4 rad: 2e-6), in three evaluations of eps^2 P2 instead of four and no BVP solve
+    (tests/test_experimental.py). ``sol`` must be converged (its Jacobian).
+
+    Returns (P2x in s^2/ft and s/rad, eps^2 P2 at the state in s, message); P2x NaN if an evaluation
+    failed.
     """
-    arc_p = to_bvp_pulses(schedule) if schedule is not None else None
-    kw = {} if tol is None else {"tol": tol}
+    dz = constant_sensitivities(sol) if dp_dx is None else np.asarray(dp_dx, dtype=float)  # Eqs. (5.28), (5.31)
+    z0 = (sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s)
+    at = _predicted_P2(z0, state, targets, data, schedule, n_nodes, inner_nodes)
+    if at.status != "ok":
+        return np.full(2, math.nan), math.nan, f"P2x: eps^2 P2 at the state failed: {at.message}"
     out = np.empty(2)
     for j, (field, d) in enumerate((("V0_ft_s", dV_ft_s), ("gamma0_rad", dgamma_rad))):
-        vals = []
-        for sgn in (1.0, -1.0):
-            st = replace(state, **{field: getattr(state, field) + sgn * d})
-            r = bvp.solve(st, targets, data, guess=sol, pulses=arc_p, max_iter=max_iter, cold_fallback=False, **kw)
-            if not r.converged:
-                return np.full(2, math.nan), math.nan, f"P2x: perturbed BVP failed ({field}): {r.message}"
-            vals.append(second_order_P2(r, targets, data, schedule, n_nodes, inner_nodes).P2_s)
-        out[j] = (vals[0] - vals[1]) / (2.0 * d)
-    return out, math.nan, "ok"
+        st = replace(state, **{field: getattr(state, field) + d})
+        z = tuple(float(z0[i] + d * dz[i, j]) for i in range(4))
+        r = _predicted_P2(z, st, targets, data, schedule, n_nodes, inner_nodes)
+        if r.status != "ok":
+            return np.full(2, math.nan), at.P2_s, f"P2x: eps^2 P2 at {field} {d:+g} failed: {r.message}"
+        out[j] = (r.P2_s - at.P2_s) / d
+    return out, at.P2_s, "ok"
+
+
+def _predicted_P2(z: tuple, state: BVPState, targets: Targets, data: VehicleData,
+                  schedule: Optional[PulseSchedule], n_nodes: int, inner_nodes: int) -> SecondOrderResult:
+    """:func:`second_order_P2` on the zeroth-order path of the unknowns ``z`` (lambda_h, C_u, C_w at
+    ``state.t0_s``, t_f) from ``state``, a predicted solution (not a converged one)."""
+    wall = time.perf_counter()
+    if kernels.available():
+        r = _second_order_P2_compiled(z, state, targets, data, schedule, n_nodes, inner_nodes)
+        if r is not None:
+            P2, coupling, control, hmin, N = r
+            return SecondOrderResult(P2, coupling, control, int(N), "ok", f"min H0_aa = {hmin:.3e}", int(N),
+                                     time.perf_counter() - wall)
+    arc_p = to_bvp_pulses(schedule) if schedule is not None else None
+    try:
+        res, _, path = bvp.residual_and_jacobian(np.array(z), state, targets, data, pulses=arc_p, jacobian=False)
+    except ValueError as exc:
+        return SecondOrderResult(math.nan, math.nan, math.nan, 0, "failed", f"no zeroth-order path: {exc}", 0,
+                                 time.perf_counter() - wall)
+    pred = BVPResult(lambda_h=z[0], c_u=z[1], c_w=z[2], t_f_s=z[3], m_f_slug=math.nan, weight_f_lb=math.nan,
+                     status="predicted", message="first-order prediction", iterations=0, residual=res,
+                     residual_norm=float(np.max(np.abs(res))), nfev=1, wall_time_s=0.0, t0_s=state.t0_s,
+                     path=path, state=state)
+    try:
+        return second_order_P2(pred, targets, data, schedule, n_nodes, inner_nodes)
+    except ValueError as exc:  # u <= 0 or lambda_u >= 0 on the predicted path (first_order._check_path)
+        return SecondOrderResult(math.nan, math.nan, math.nan, 0, "failed", str(exc), 0, time.perf_counter() - wall)
 
 
 class SecondOrderPulseStrategy(FirstPulseStrategy):
@@ -243,7 +288,7 @@ class SecondOrderPulseStrategy(FirstPulseStrategy):
 
     name = "first_pulse_p2"
 
-    def __init__(self, p2_nodes: int = 8, p2_inner_nodes: int = 12, p2_scale: float = 1.0,
+    def __init__(self, p2_nodes: int = 8, p2_inner_nodes: int = 6, p2_scale: float = 1.0,
                  truncation: str = "relative", t_on_s: float = -math.inf, r_lo: float = 0.25, r_hi: float = 0.5,
                  ttg_off_s: float = 0.0, p2_stages: tuple = (1, 2), **kw) -> None:
         if truncation not in ("none", "decreasing", "relative"):
@@ -276,13 +321,13 @@ class SecondOrderPulseStrategy(FirstPulseStrategy):
         stage = state.stage if state.stage is not None else (1 if state.t0_s < data.t_stage_s else 2)
         if stage not in self.p2_stages:
             return sol
+        res: FirstOrderResult = self._first[id(sol)]
         P2x, _, msg = second_order_P2x(state, targets, data, sol, self.last_pulses, n_nodes=self.p2_nodes,
-                                       inner_nodes=self.p2_inner_nodes, tol=tol, max_iter=max_iter)
+                                       inner_nodes=self.p2_inner_nodes, dp_dx=res.dp_dx)
         if not np.all(np.isfinite(P2x)):  # fly the first-order multipliers, say so
             self.last_P2_message = f"second-order term not added: {msg}"
             return sol
         self.last_P2_message = "ok"
-        res: FirstOrderResult = self._first[id(sol)]
         self.last_P2x = P2x
         if self.truncation == "decreasing" and not np.all(np.abs(P2x) < np.abs(res.P1x)):
             return sol
@@ -304,17 +349,18 @@ class SecondOrderPulseStrategy(FirstPulseStrategy):
 class FirstPulsePlusStrategy(SecondOrderPulseStrategy):
     """Order ``first_pulse_plus`` (beyond the report): first_pulse plus eps^2 P2x in stage 1, weighted
     by its relative size r (full weight for r <= 0.4, none for r >= 0.8; see
-    :class:`SecondOrderPulseStrategy`), 4 / 6 Gauss-Legendre nodes per arc for P2 / each node's P1x
-    (P2x within 1-3 % of 8 / 12 nodes). Measured (default scenario, 400 RK4 steps per stage,
-    benchmarks/explore_gap.py): 330,594.0 lb against first_pulse's 330,552.5 lb and the shooting
-    optimum's 330,645.2 lb (8 / 12 nodes: 330,593.6 lb); eps^2 P2x is added from about 58 s on;
-    median 58 ms per stage-1 update then (first_pulse 4.6 ms); with the nested corrections of P2 in one
-    vectorised pass per P2 (:func:`_nodes_P1x`) 12.5 ms against first_pulse's 1.8 ms (400 steps per stage,
-    same machine, 2026-12-15); stage 2 as first_pulse."""
+    :class:`SecondOrderPulseStrategy`), 4 Gauss-Legendre nodes per arc for P2, 3 per segment of the
+    nested corrections' shared tail rule (P2x within 1-3 % of 8 / 12 nodes per arc). Measured (default
+    scenario, 400 RK4 steps per stage, benchmarks/explore_gap.py): 330,594.0 lb against first_pulse's
+    330,552.5 lb and the shooting optimum's 330,645.2 lb (8 / 12 nodes: 330,593.6 lb); eps^2 P2x is added
+    from about 58 s on, and computed at every stage-1 update; stage 2 as first_pulse. Cost (2026-12-15, in
+    pairs with first_pulse in one process, benchmarks/run_all.py's ``order_pair``): 1.44 times first_pulse's
+    mean update over the flight; 3 eps^2 P2 of about 0.1 ms each per stage-1 update (until then 4 BVP
+    re-solves and 4 P2 with per-tail rules: 2.5 times)."""
 
     name = "first_pulse_plus"
 
-    def __init__(self, p2_nodes: int = 4, p2_inner_nodes: int = 6, p2_scale: float = 1.0,
+    def __init__(self, p2_nodes: int = 4, p2_inner_nodes: int = 3, p2_scale: float = 1.0,
                  truncation: str = "relative", t_on_s: float = -math.inf, r_lo: float = 0.4, r_hi: float = 0.8,
                  ttg_off_s: float = 0.0, p2_stages: tuple = (1,), **kw) -> None:
         super().__init__(p2_nodes, p2_inner_nodes, p2_scale, truncation, t_on_s, r_lo, r_hi, ttg_off_s,

@@ -345,87 +345,67 @@ def _first_order_compiled(path: ZerothOrderPath, data: VehicleData, t, wq, dx0, 
                             nfev=7, wall_time_s=time.perf_counter() - t_wall)
 
 
-def _P1x_batch_compiled(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx, pulses: Optional[PulseSchedule],
-                        n_nodes: int) -> Optional[np.ndarray]:
-    """:func:`first_order_P1x_batch` by the compiled kernel one path at a time (:func:`_P1x_compiled`); None where
-    it gives no answer for a path."""
-    K = len(paths)
-    dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
-    V0 = np.asarray(V0_ft_s, dtype=float).reshape(K)
-    g0 = np.asarray(gamma0_rad, dtype=float).reshape(K)
-    out = np.empty((K, 2))
-    for k, p in enumerate(paths):
-        t, wq = arc_nodes(p.arcs, n_nodes)
-        r = _P1x_compiled(p, data, t, wq, initial_state_partials(float(V0[k]), float(g0[k])), dp[k], pulses)
-        if r is None:
-            return None
-        out[k] = r[1]
-    return out
+def first_order_P1x_tails(base: ZerothOrderPath, paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
+                          pulses: Optional[PulseSchedule] = None, n_nodes: int = 3) -> np.ndarray:
+    """eps P1x of :func:`first_order_correction` at points of one zeroth-order path, on one shared rule.
 
+    ``paths[k]`` is the tail of ``base`` from its own start time t_k (its zeroth-order solution from
+    that point of ``base``: the same states and multipliers, its own constants and partials), at
+    (``V0_ft_s[k]``, ``gamma0_rad[k]``) with the sensitivities ``dp_dx[k]`` (4, 2); all carry the
+    same ``pulses``: the nested corrections of :mod:`fmus.guidance.experimental`.
 
-def first_order_P1x_batch(paths, data: VehicleData, V0_ft_s, gamma0_rad, dp_dx,
-                          pulses: Optional[PulseSchedule] = None, n_nodes: int = DEFAULT_NODES) -> np.ndarray:
-    """eps P1x of :func:`first_order_correction` for several paths in one vectorised pass.
-
-    ``paths[k]`` starts at (``V0_ft_s[k]``, ``gamma0_rad[k]``) with the sensitivities
-    ``dp_dx[k]`` (4, 2); all carry the same ``pulses``. The nodes, partials and integrands of
-    every path are evaluated together (one arc evaluation, one real and one complex-step
-    integrand pass instead of one of each per path): for the nested corrections of
-    :mod:`fmus.guidance.experimental`. Equal to the paths one at a time up to the order of a few
-    sums (tests/test_first_order.py: 1e-12). Returns an array (K, 2).
+    The quadratures of Eq. (2.39) over the tails [t_k, t_f] share one composite Gauss-Legendre
+    rule (:func:`fmus.guidance.pulses.tail_nodes`: ``n_nodes`` per segment between two
+    consecutive t_k or arc boundaries). The integrand's gradient (the complex-step part, the
+    cost) depends on the point of the path only, not on which tail it belongs to, so it is
+    evaluated once per node of the shared rule on ``base``; only the path partials and the
+    sensitivities are per tail. 3 nodes per segment: 27 gradient evaluations for 8 tails of a
+    2-arc path, where 6 Gauss nodes per arc of each tail took 96, and more accurate
+    (tests/test_experimental.py). Returns an array (K, 2).
 
     Raises
     ------
     ValueError
-        As :func:`first_order_correction` (u <= 0 or lambda_u >= 0 on a path).
+        As :func:`first_order_correction` (u <= 0 or lambda_u >= 0 at a node).
     """
+    from fmus.guidance.pulses import tail_nodes
     from fmus.guidance.zeroth_order import batch_partials
 
-    if kernels.available():  # the compiled loop (optional, numba), one path at a time
-        out = _P1x_batch_compiled(paths, data, V0_ft_s, gamma0_rad, dp_dx, pulses, n_nodes)
-        if out is not None:
-            return out
     K = len(paths)
-    dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
-    nodes = [arc_nodes(p.arcs, n_nodes) for p in paths]
-    nq = [len(t) for t, _ in nodes]
-    Nq = sum(nq)
-    # Each path's quadrature nodes and t_f in one evaluation of the arcs, reordered to every path's
-    # nodes first, then every path's t_f.
-    st, d_u, d_w, d_h, lw, m, own = batch_partials(paths, [np.append(t, p.t_f_s) for (t, _), p in zip(nodes, paths)])
-    starts = np.cumsum([0] + [n + 1 for n in nq])
-    order = np.concatenate([np.arange(starts[k], starts[k + 1] - 1) for k in range(K)] + [starts[1:] - 1])
-    st = type(st)(st.u_ft_s[order], st.w_ft_s[order], st.h_ft[order], st.x_ft[order])
-    d_u, d_w, d_h, lw, m, own = d_u[order], d_w[order], d_h[order], lw[order], m[order], own[order]
-    t_all = np.concatenate([t for t, _ in nodes] + [np.array([p.t_f_s]) for p in paths])
-    wq = np.concatenate([w for _, w in nodes])
-    lu = np.array([p.c_u for p in paths])[own]
-    q = slice(0, Nq)
+    t_k = np.array([p.t0_s for p in paths], dtype=float)
+    ts, ws, seg = tail_nodes(base.arcs, t_k, n_nodes)
+    t_all = np.append(ts, base.t_f_s)
+    st, _, _, _, lw, m, _ = batch_partials([base], [t_all])  # base's states and lambda_w at the nodes and t_f
+    lu = np.full(t_all.shape, float(base.c_u))
+    q = slice(0, ts.size)
     _check_path(st.u_ft_s[q], lu[q], "quadrature nodes")
     ctx = _IntegrandContext.at(t_all, data, pulses)
     F_all = np.real(_integrand(ctx, st.h_ft, st.u_ft_s, st.w_ft_s, lu, lw, m))
-    _, grad = _integrand_gradient(t_all[q], st.h_ft[q], st.u_ft_s[q], st.w_ft_s[q], lu[q], lw[q], m[q], data,
-                                  pulses, ctx=ctx.take(q), F=F_all[q])
-    oq = own[q]
+    _, grad = _integrand_gradient(ts, st.h_ft[q], st.u_ft_s[q], st.w_ft_s[q], lu[q], lw[q], m[q], data, pulses,
+                                  ctx=ctx.take(q), F=F_all[q])
+    sel = [np.nonzero(seg >= t_k[k])[0] for k in range(K)]  # tail k: the segments from t_k on
+    _, d_u, d_w, d_h, _, _, own = batch_partials(paths, [ts[s] for s in sel])  # each tail's own partials
+    idx = np.concatenate(sel)
+    dp = np.asarray(dp_dx, dtype=float).reshape(K, 4, 2)
     V0 = np.asarray(V0_ft_s, dtype=float).reshape(K)
     g0 = np.asarray(gamma0_rad, dtype=float).reshape(K)
-    dx0 = np.stack([initial_state_partials(float(v), float(g)) for v, g in zip(V0, g0)])[oq]  # (Nq, 2, 2)
-    dpe = dp[oq]  # (Nq, 4, 2)
-    t0 = np.array([p.t0_s for p in paths])[oq]
-    s = (t_all[q] - t0)[:, None]
+    dx0 = np.stack([initial_state_partials(float(v), float(g)) for v, g in zip(V0, g0)])[own]  # (N, 2, 2)
+    dpe = dp[own]  # (N, 4, 2)
+    s = (ts[idx] - t_k[own])[:, None]
     dp3 = dpe[:, :3, :]
-    du = dx0[:, 0, :] + np.einsum("ni,nij->nj", d_u[q], dp3)
-    dw = dx0[:, 1, :] + np.einsum("ni,nij->nj", d_w[q], dp3)
-    dh = -s * dx0[:, 1, :] + np.einsum("ni,nij->nj", d_h[q], dp3)
+    du = dx0[:, 0, :] + np.einsum("ni,nij->nj", d_u, dp3)
+    dw = dx0[:, 1, :] + np.einsum("ni,nij->nj", d_w, dp3)
+    dh = -s * dx0[:, 1, :] + np.einsum("ni,nij->nj", d_h, dp3)
     dlu = dpe[:, 1, :]
     dlw = dpe[:, 2, :] + s * dpe[:, 0, :]
-    dF = (grad[0][:, None] * dh + grad[1][:, None] * du + grad[2][:, None] * dw
-          + grad[3][:, None] * dlu + grad[4][:, None] * dlw)  # (Nq, 2)
+    g = grad[:, idx]
+    dF = (g[0][:, None] * dh + g[1][:, None] * du + g[2][:, None] * dw
+          + g[3][:, None] * dlu + g[4][:, None] * dlw)  # (N, 2)
     out = np.empty((K, 2))
     a = 0
-    for k in range(K):  # Eq. (2.39) per path, + F(t_f) dt_f/dx (6.13)
-        b = a + nq[k]
-        out[k] = np.sum(wq[a:b, None] * dF[a:b], axis=0) + float(F_all[Nq + k]) * dp[k, 3]
+    for k in range(K):  # Eq. (2.39) per tail, + F(t_f) dt_f/dx (6.13)
+        b = a + sel[k].size
+        out[k] = np.sum(ws[idx[a:b], None] * dF[a:b], axis=0) + float(F_all[-1]) * dp[k, 3]
         a = b
     return out
 

@@ -138,6 +138,46 @@ def _integrand_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata):
     return lam_V * (full[1] - zero[1] - pV) + lam_g * (full[2] - zero[2] - pg)  # Eqs. (5.2), (6.12), (6.20)
 
 
+def _integrand_gradient_point(h, u, w, lu, lw, m, n, frame, a1, a2, data, zdata, gr):
+    """dF/d(h, u, w, lambda_u, lambda_w) of :func:`_integrand_point` at one node by complex step, into ``gr`` (5,).
+    (One call site in a loop over the five directions: a fifth of the code to compile.)"""
+    c = 1j * _CS
+    for d in range(5):  # argument d + i 1e-30 (no array: this runs at every node of every correction)
+        gr[d] = _integrand_point(h + (c if d == 0 else 0j), u + (c if d == 1 else 0j), w + (c if d == 2 else 0j),
+                                 lu + (c if d == 3 else 0j), lw + (c if d == 4 else 0j), m, n, frame, a1, a2,
+                                 data, zdata).imag / _CS
+
+
+def _node_dF(gr, i, tau, s, d_u, d_w, d_h, dt, pu_s, pw_s, ph_s, dx0, dp):
+    """dF/d(V0, gamma0) at one node (the integrand of Eq. 2.39), both components: the gradient ``gr`` through
+    d(h, u, w, lambda_u, lambda_w)/d(V0, gamma0) -- the arc ``i``'s start partials ``pu_s``, ``pw_s``, ``ph_s``
+    and its own ``d_u``, ``d_w``, ``d_h`` (:func:`path_point`) at ``tau`` into the arc, ``s`` after t0, the arc
+    starting ``dt`` after t0, with the initial-state partials ``dx0`` (5.28) and the sensitivities ``dp`` (5.31)."""
+    gu = (d_u[0] + dt * d_u[2], d_u[1], d_u[2])  # global partials: d/dlambda_h = d/dlambda_h|arc + (t_a - t0) d/dlambda_w0
+    gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
+    gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
+    gr0, gr1, gr2, gr3, gr4 = gr[0], gr[1], gr[2], gr[3], gr[4]
+    dF0 = dF1 = 0.0
+    for k in range(2):
+        pu = pu_s[i, 0] * dp[0, k] + pu_s[i, 1] * dp[1, k] + pu_s[i, 2] * dp[2, k]
+        pw = pw_s[i, 0] * dp[0, k] + pw_s[i, 1] * dp[1, k] + pw_s[i, 2] * dp[2, k]
+        ph = ph_s[i, 0] * dp[0, k] + ph_s[i, 1] * dp[1, k] + ph_s[i, 2] * dp[2, k]
+        qu = gu[0] * dp[0, k] + gu[1] * dp[1, k] + gu[2] * dp[2, k]
+        qw = gw[0] * dp[0, k] + gw[1] * dp[1, k] + gw[2] * dp[2, k]
+        qh = gh[0] * dp[0, k] + gh[1] * dp[1, k] + gh[2] * dp[2, k]
+        dux = dx0[0, k] + (pu + qu)
+        dwx = dx0[1, k] + (pw + qw)
+        dhx = -s * dx0[1, k] + (ph - tau * pw + qh)
+        dlu = dp[1, k]
+        dlw = dp[2, k] + s * dp[0, k]
+        dF = gr0 * dhx + gr1 * dux + gr2 * dwx + gr3 * dlu + gr4 * dlw
+        if k == 0:
+            dF0 = dF
+        else:
+            dF1 = dF
+    return dF0, dF1
+
+
 def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
                       pu_s, pw_s, ph_s, t0, lh, cu, cw, g, dx0, dp, frame, a1, a2, data, zdata):
     """The loop of :func:`first_order_sums` (see there); ``data``, ``zdata`` plain tuples (:func:`_data_tuples`)."""
@@ -163,32 +203,11 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
         gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
         gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
         s = tj - t0
-        # dF/d(h, u, w, lambda_u, lambda_w) by complex step, then through d(h, u, w, l_u, l_w)/d(V0, gamma0)
-        # (one call site in a loop over the five directions: a fifth of the code to compile)
         gr = np.empty(5)
-        for d in range(5):
-            e = np.zeros(5, dtype=np.complex128)
-            e[d] = 1j * _CS
-            gr[d] = _integrand_point(h + e[0], u + e[1], w + e[2], cu + e[3], lw + e[4], m, n, frame, a1[j], a2[j],
-                                     data, zdata).imag / _CS
-        gr0, gr1, gr2, gr3, gr4 = gr[0], gr[1], gr[2], gr[3], gr[4]
-        for k in range(2):
-            pu = pu_s[i, 0] * dp[0, k] + pu_s[i, 1] * dp[1, k] + pu_s[i, 2] * dp[2, k]
-            pw = pw_s[i, 0] * dp[0, k] + pw_s[i, 1] * dp[1, k] + pw_s[i, 2] * dp[2, k]
-            ph = ph_s[i, 0] * dp[0, k] + ph_s[i, 1] * dp[1, k] + ph_s[i, 2] * dp[2, k]
-            qu = gu[0] * dp[0, k] + gu[1] * dp[1, k] + gu[2] * dp[2, k]
-            qw = gw[0] * dp[0, k] + gw[1] * dp[1, k] + gw[2] * dp[2, k]
-            qh = gh[0] * dp[0, k] + gh[1] * dp[1, k] + gh[2] * dp[2, k]
-            dux = dx0[0, k] + (pu + qu)
-            dwx = dx0[1, k] + (pw + qw)
-            dhx = -s * dx0[1, k] + (ph - tau * pw + qh)
-            dlu = dp[1, k]
-            dlw = dp[2, k] + s * dp[0, k]
-            dF = gr0 * dhx + gr1 * dux + gr2 * dwx + gr3 * dlu + gr4 * dlw
-            if k == 0:
-                I0 += wq[j] * dF  # Eq. (2.39)
-            else:
-                I1 += wq[j] * dF
+        _integrand_gradient_point(h, u, w, cu, lw, m, n, frame, a1[j], a2[j], data, zdata, gr)
+        dF0, dF1 = _node_dF(gr, i, tau, s, d_u, d_w, d_h, t_start[i] - t0, pu_s, pw_s, ph_s, dx0, dp)
+        I0 += wq[j] * dF0  # Eq. (2.39)
+        I1 += wq[j] * dF1
         P1 += wq[j] * F  # Eq. (2.26), ERRATA 17
     return P1, I0, I1, F_f, u_min
 
@@ -310,7 +329,8 @@ def _compiled():
     for fn in (model.density_slug_ft3, model.pressure_lbf_ft2, model.speed_of_sound_ft_s, model.gravity_ft_s2,
                model.thrust_lbf, model.aero_coefficients, model.dynamic_pressure_lbf_ft2, model.aero_forces_lbf,
                model.equations_of_motion, perturbation._pulse_accelerations, zeroth_order._log_n_scalar,
-               zeroth_order._arc_increment_scalar, pulse_forces, path_point, _integrand_point):
+               zeroth_order._arc_increment_scalar, pulse_forces, path_point, _integrand_point,
+               _integrand_gradient_point, _node_dF):
         register_jitable(**opts)(fn)
     return jit_loops((("first_order", _first_order_sums), ("average", _average_sums)), cache_dir)
 

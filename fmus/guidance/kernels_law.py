@@ -482,14 +482,20 @@ def _body_newton_loop(z0, p, edges, a1, a2, max_iter, out, A, tfb):
     out[32] = na
 
 
-def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, out):
+def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, base, out):
     """:func:`fmus.guidance.experimental._nodes_P1x` (the nested first-order corrections eps P1x at points of a
-    zeroth-order path): for each node k (``nodes[k]`` = t, h, V, gamma, m), the path from that point with the
-    solution's unknowns moved there (``z`` = lambda_h, C_u, C_w, t_f at ``t0s``), its Jacobian (5.29)-(5.35)
-    unprojected (``p[21]`` = 2), the sensitivities (5.31) by two 4 x 4 solves, (5.28), and the first-order sums
-    of :func:`fmus.guidance.kernels._first_order_sums` on the Gauss-Legendre rule ``x``, ``w`` per arc.
-    ``out`` (K, 2): eps P1x. Returns 0, or 1 where the numpy path must decide (a failed evaluation, a singular
-    Jacobian, a non-finite sum, u <= 0 or C_u >= 0)."""
+    zeroth-order path, :func:`fmus.guidance.first_order.first_order_P1x_tails`): the shared rule of the tails
+    (:func:`fmus.guidance.pulses.tail_nodes`: Gauss-Legendre ``x``, ``w`` on every segment between two of the
+    node times and the arc boundaries) and the integrand's complex-step gradient at its nodes on the path
+    ``base`` (t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az of its arcs, and t_f), once; then for each
+    node k (``nodes[k]`` = t, h, V, gamma, m), the path from that point with the solution's unknowns moved there
+    (``z`` = lambda_h, C_u, C_w, t_f at ``t0s``), its Jacobian (5.29)-(5.35) unprojected (``p[21]`` = 2), the
+    sensitivities (5.31) by two 4 x 4 solves, (5.28), and the sums of Eq. (2.39) over the segments from t_k on
+    with that path's partials. ``out`` (K, 2): eps P1x. Returns 0, or 1 where the numpy path must decide (a
+    failed evaluation, a singular Jacobian, a non-finite sum, u <= 0 or C_u >= 0)."""
+    dt_ = kernels.VehicleDataTuple(*data)
+    dz_ = kernels.VehicleDataTuple(*zdata)
+    bt_start, bm_start, bthrust, bflow, bl0, bu_s, bw_s, bh_s, bax, baz, t_f = base
     K = nodes.shape[0]
     nmax = 3 + edges.shape[0]
     J = np.empty((4, 4))
@@ -497,8 +503,63 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, out):
     tfb = np.empty(13)
     sa = np.empty(4)
     sb = np.empty(4)
-    nx = x.shape[0]
     lh, cu, cw_, tf = z[0], z[1], z[2], z[3]
+    g = p[12]
+    ne = edges.shape[0]
+    frame = 0 if ne == 0 else 1
+    if cu >= 0.0:
+        return 1
+    # the shared rule: breakpoints = arc boundaries, t_f and the node times, from the first node time on
+    nb = bt_start.shape[0]
+    allb = np.empty(nb + 1 + K)
+    allb[:nb] = bt_start
+    allb[nb] = t_f
+    allb[nb + 1:] = nodes[:, 0]
+    bnd = np.unique(allb)
+    bnd = bnd[bnd >= np.min(nodes[:, 0])]
+    nx = x.shape[0]
+    nseg = bnd.shape[0] - 1
+    N = nseg * nx
+    ts = np.empty(N)
+    ws = np.empty(N)
+    seg = np.empty(N)
+    for i in range(nseg):
+        half = 0.5 * (bnd[i + 1] - bnd[i])
+        for j in range(nx):
+            ts[i * nx + j] = bnd[i] + half * (x[j] + 1.0)
+            ws[i * nx + j] = half * w[j]
+            seg[i * nx + j] = bnd[i]
+    # the integrand's gradient at the shared nodes (base's states and multipliers), and F at t_f
+    G = np.empty((N, 5))
+    gr = np.empty(5)
+    for j in range(N + 1):
+        tj = ts[j] if j < N else t_f
+        _i, m, _tau, u, w_, h, _du, _dw, _dh = kernels.path_point(tj, bt_start, bm_start, bthrust, bflow, bl0, bu_s,
+                                                                   bw_s, bh_s, bax, baz, lh, cu, g)
+        lw = cw_ + lh * (tj - t0s)  # Eq. (4.28)
+        n = dt_.engines_stage1 if tj < dt_.t_stage_s else dt_.engines_stage2
+        b1 = b2 = 0.0
+        if ne > 0:  # PulseSchedule.values
+            e = np.searchsorted(edges, tj, side="right") - 1
+            e = min(max(e, 0), ne - 2)
+            b1, b2 = a1[e], a2[e]
+        if j == N:
+            F_f = kernels._integrand_point(h, u, w_, cu, lw, m, n, frame, b1, b2, dt_, dz_)
+            break
+        if not u > 0.0:
+            return 1
+        kernels._integrand_gradient_point(h, u, w_, cu, lw, m, n, frame, b1, b2, dt_, dz_, gr)
+        for d in range(5):
+            G[j, d] = gr[d]
+    if not math.isfinite(F_f):
+        return 1
+    # the nodes' paths' arc data and partials (ZerothOrderPath's arrays), buffers reused node after node
+    t_start_b, m_start_b, thrust_b, flow_b = np.empty(nmax), np.empty(nmax), np.empty(nmax), np.empty(nmax)
+    ax_b, az_b, u_s_b, w_s_b, h_s_b, l0_b = (np.empty(nmax), np.empty(nmax), np.empty(nmax), np.empty(nmax),
+                                             np.empty(nmax), np.empty(nmax))
+    pu_b, pw_b, ph_b = np.empty((nmax, 3)), np.empty((nmax, 3)), np.empty((nmax, 3))
+    dp = np.empty((4, 2))
+    dx0 = np.empty((2, 2))
     for k in range(K):
         tk, h, V, gam, m = nodes[k, 0], nodes[k, 1], nodes[k, 2], nodes[k, 3], nodes[k, 4]
         st = 1.0 if tk < p[6] else 2.0
@@ -513,55 +574,37 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, out):
         if not _solve4(J, 0.0, -1.0, 0.0, 0.0, sa) or not _solve4(J, tf - tk, 0.0, -1.0, lh, sb):
             return 1
         sg, cg = math.sin(gam), math.cos(gam)
-        dp = np.empty((4, 2))
         for i in range(4):
             dp[i, 0] = sa[i] * cg - sb[i] * sg
             dp[i, 1] = sa[i] * (-V * sg) + sb[i] * (-V * cg)
-        dx0 = np.empty((2, 2))
         dx0[0, 0], dx0[0, 1], dx0[1, 0], dx0[1, 1] = cg, -V * sg, -sg, -V * cg  # Eq. (5.28)
-        # the path's per-arc data (ZerothOrderPath's arrays) and the nodes (pulses.arc_nodes)
-        t_start = A[:na, 1].copy()
-        m_start = A[:na, 3].copy()
-        thrust = A[:na, 4].copy()
-        flow = A[:na, 5].copy()
-        ax = A[:na, 6].copy()
-        az = A[:na, 7].copy()
-        u_s = A[:na, 8].copy()
-        w_s = A[:na, 9].copy()
-        h_s = A[:na, 10].copy()
-        pu_s = A[:na, 12:15].copy()
-        pw_s = A[:na, 15:18].copy()
-        ph_s = A[:na, 18:21].copy()
-        l0 = np.empty(na)
-        nq = na * nx
-        t = np.empty(nq + 1)
-        wq = np.empty(nq)
-        b1 = np.empty(nq + 1)
-        b2 = np.empty(nq + 1)
-        for i in range(na):
-            l0[i] = cw + lh * (t_start[i] - tk)
-            half = 0.5 * (A[i, 2] - t_start[i])
-            for j in range(nx):
-                t[i * nx + j] = t_start[i] + half * (x[j] + 1.0)
-                wq[i * nx + j] = half * w[j]
-        t[nq] = A[na - 1, 2]
-        ne = edges.shape[0]
-        for j in range(nq + 1):  # PulseSchedule.values at the nodes and t_f
-            if ne == 0:
-                b1[j], b2[j] = 0.0, 0.0
-            else:
-                e = np.searchsorted(edges, t[j], side="right") - 1
-                e = min(max(e, 0), ne - 2)
-                b1[j], b2[j] = a1[e], a2[e]
-        frame = 0 if ne == 0 else 1
-        P1, I0, I1, Ff, u_min = kernels._first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s,
-                                                          h_s, ax, az, pu_s, pw_s, ph_s, tk, lh, cu, cw, p[12],
-                                                          dx0, dp, frame, b1, b2, data, zdata)
-        if not (math.isfinite(P1) and math.isfinite(I0) and math.isfinite(I1) and math.isfinite(Ff)
-                and math.isfinite(u_min)) or u_min <= 0.0 or cu >= 0.0:
+        for i in range(na):  # the node's path: its own partials at the shared nodes of its tail
+            t_start_b[i], m_start_b[i], thrust_b[i], flow_b[i] = A[i, 1], A[i, 3], A[i, 4], A[i, 5]
+            ax_b[i], az_b[i], u_s_b[i], w_s_b[i], h_s_b[i] = A[i, 6], A[i, 7], A[i, 8], A[i, 9], A[i, 10]
+            l0_b[i] = cw + lh * (A[i, 1] - tk)
+            for c in range(3):
+                pu_b[i, c], pw_b[i, c], ph_b[i, c] = A[i, 12 + c], A[i, 15 + c], A[i, 18 + c]
+        t_start, m_start, thrust, flow = t_start_b[:na], m_start_b[:na], thrust_b[:na], flow_b[:na]
+        ax, az, u_s, w_s, h_s, l0 = ax_b[:na], az_b[:na], u_s_b[:na], w_s_b[:na], h_s_b[:na], l0_b[:na]
+        pu_s, pw_s, ph_s = pu_b[:na], pw_b[:na], ph_b[:na]
+        I0 = 0.0
+        I1 = 0.0
+        for j in range(N):
+            if seg[j] < tk:  # before this node's tail
+                continue
+            tj = ts[j]
+            i, _m, tau, _u, _w, _h, d_u, d_w, d_h = kernels.path_point(tj, t_start, m_start, thrust, flow, l0, u_s,
+                                                                       w_s, h_s, ax, az, lh, cu, g)
+            for d in range(5):
+                gr[d] = G[j, d]
+            dF0, dF1 = kernels._node_dF(gr, i, tau, tj - tk, d_u, d_w, d_h, t_start[i] - tk, pu_s, pw_s, ph_s,
+                                        dx0, dp)
+            I0 += ws[j] * dF0  # Eq. (2.39)
+            I1 += ws[j] * dF1
+        if not (math.isfinite(I0) and math.isfinite(I1)):
             return 1
-        out[k, 0] = I0 + Ff * dp[3, 0]  # Eqs. (2.39), (6.13)
-        out[k, 1] = I1 + Ff * dp[3, 1]
+        out[k, 0] = I0 + F_f * dp[3, 0]  # Eqs. (2.39), (6.13)
+        out[k, 1] = I1 + F_f * dp[3, 1]
     return 0
 
 
@@ -622,7 +665,8 @@ def _P2_loop(z, p, edges, a1, a2, xo, wo, xi, wi, data, zdata, out):
             als[k] = (a + np.pi) % (2.0 * np.pi) - np.pi
             nodes[k, 0], nodes[k, 1], nodes[k, 2], nodes[k, 3], nodes[k, 4] = tj, h, V, gam, m
     P1x = np.empty((N, 2))
-    if _nodes_P1x_loop(z, t0, nodes, p, edges, a1, a2, xi, wi, data, zdata, P1x) != 0:
+    base = (t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az, A[na - 1, 2])
+    if _nodes_P1x_loop(z, t0, nodes, p, edges, a1, a2, xi, wi, data, zdata, base, P1x) != 0:
         return 1
     ne = edges.shape[0]
     coupling = 0.0
@@ -734,7 +778,7 @@ def _compiled():
     # sums once more, about 7 s of the cold compile)
     entries = (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("P2", _P2_loop),
                ("minimize", _minimize_loop))
-    helpers = (_evaluate, _solve4, _from_angles_M, _h_alpha3, kernels._first_order_sums, _nodes_P1x_loop)
+    helpers = (_evaluate, _solve4, _from_angles_M, _h_alpha3, _nodes_P1x_loop)
     return kernels.jit_loops(entries, functools.partial(kernels.module_cache_dir, __file__), helpers)
 
 

@@ -69,7 +69,7 @@ def _reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 #: Gauss-Legendre rules on [-1, 1] of the orders the guidance uses, computed once at import
 #: (``leggauss`` costs about 1 ms per call; read-only arrays, so no mutable module state).
-_RULES = {n: _reference_rule(n) for n in (4, 6, 8, 12, 16, 24, 32, 48)}
+_RULES = {n: _reference_rule(n) for n in (3, 4, 6, 8, 12, 16, 24, 32, 48)}
 
 
 def reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -102,6 +102,29 @@ def interval_nodes(starts_s, ends_s, n: int) -> tuple[np.ndarray, np.ndarray]:
     a = np.asarray(starts_s, dtype=float)
     half = 0.5 * (np.asarray(ends_s, dtype=float) - a)
     return (a[:, None] + half[:, None] * (x + 1.0)[None, :]).ravel(), (half[:, None] * w[None, :]).ravel()
+
+
+def tail_nodes(arcs, t_from_s, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One composite Gauss-Legendre rule for the tails [t_k, t_f] of a path from each time of ``t_from_s``.
+
+    The breakpoints are the arcs' boundaries (``arcs``: objects with ``t_start_s`` and ``t_end_s``, the
+    arcs of a :class:`~fmus.guidance.zeroth_order.ZerothOrderPath`) and the times ``t_from_s`` (inside the
+    path), from the earliest of these on; each segment between two breakpoints gets ``n`` nodes. The tail
+    from ``t_from_s[k]`` is the segments that start at or after it, so every tail shares the nodes (and the
+    integrand evaluated there) with the tails that start before it, and none crosses an arc boundary.
+
+    Returns
+    -------
+    t_s, weights : ndarray
+        Nodes (s) and weights of every segment, in time order.
+    segment_start_s : ndarray
+        The start of each node's segment, s: the tail from t_k is ``segment_start_s >= t_k``.
+    """
+    t_from = np.asarray(t_from_s, dtype=float).ravel()
+    bounds = np.unique(np.concatenate([[arc.t_start_s for arc in arcs], [arcs[-1].t_end_s], t_from]))
+    bounds = bounds[bounds >= t_from.min()]
+    t, w = interval_nodes(bounds[:-1], bounds[1:], n)
+    return t, w, np.repeat(bounds[:-1], int(n))
 
 
 #: Averaging weights: the report's time average (6.6), or averages of the accelerations
