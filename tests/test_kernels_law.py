@@ -198,6 +198,25 @@ def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states,
         assert abs(a - b) <= 1e-12 * scale
 
 
+@needs_numba
+def test_compiled_P2x_in_one_call_equals_numpy(monkeypatch, vacuum_bvp_states):
+    """experimental.second_order_P2x with its three evaluations of eps^2 P2 in one compiled call
+    (kernels_law.second_order_P2_many) against the numpy path one by one: P2 at the state to 1e-12, P2x
+    (forward differences over 1e-4 ft/s and 4e-8 rad, which magnify the round-off of P2) to 1e-6."""
+    from fmus.guidance import experimental as ex
+
+    sol, sched = pu.solve_with_pulses(vacuum_bvp_states["stage1"].state, TARGETS, D, vacuum_bvp_states["stage1"])
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    ref, ref_P2, msg0 = ex.second_order_P2x(sol.state, TARGETS, D, sol, sched, n_nodes=4, inner_nodes=3)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "1")
+    cases = [((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state)]
+    assert ex._predicted_P2_compiled(cases, TARGETS, D, sched, 4, 3) is not None
+    got, got_P2, msg1 = ex.second_order_P2x(sol.state, TARGETS, D, sol, sched, n_nodes=4, inner_nodes=3)
+    assert msg0 == msg1 == "ok"
+    assert abs(got_P2 - ref_P2) <= 1e-12 * abs(ref_P2)
+    np.testing.assert_allclose(got, ref, rtol=1e-6)
+
+
 def test_one_off_solve_keeps_to_the_python_newton(monkeypatch):
     """``bvp.solve(..., compiled=False)`` and the shooting's zeroth-order start (one solve in a process that
     may never fly the law) do not reach the compiled Newton, and so never import numba for it; with the

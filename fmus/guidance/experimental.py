@@ -216,18 +216,40 @@ def second_order_P2x(state: BVPState, targets: Targets, data: VehicleData, sol: 
     """
     dz = constant_sensitivities(sol) if dp_dx is None else np.asarray(dp_dx, dtype=float)  # Eqs. (5.28), (5.31)
     z0 = (sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s)
-    at = _predicted_P2(z0, state, targets, data, schedule, n_nodes, inner_nodes)
-    if at.status != "ok":
-        return np.full(2, math.nan), math.nan, f"P2x: eps^2 P2 at the state failed: {at.message}"
-    out = np.empty(2)
-    for j, (field, d) in enumerate((("V0_ft_s", dV_ft_s), ("gamma0_rad", dgamma_rad))):
-        st = replace(state, **{field: getattr(state, field) + d})
-        z = tuple(float(z0[i] + d * dz[i, j]) for i in range(4))
-        r = _predicted_P2(z, st, targets, data, schedule, n_nodes, inner_nodes)
-        if r.status != "ok":
-            return np.full(2, math.nan), at.P2_s, f"P2x: eps^2 P2 at {field} {d:+g} failed: {r.message}"
-        out[j] = (r.P2_s - at.P2_s) / d
-    return out, at.P2_s, "ok"
+    steps = (("V0_ft_s", dV_ft_s), ("gamma0_rad", dgamma_rad))
+    cases = [(z0, state)] + [(tuple(float(z0[i] + d * dz[i, j]) for i in range(4)),
+                              replace(state, **{field: getattr(state, field) + d}))
+                             for j, (field, d) in enumerate(steps)]
+    P2 = _predicted_P2_compiled(cases, targets, data, schedule, n_nodes, inner_nodes)  # the three in one call
+    if P2 is None:  # the numpy path (or the kernel one by one), which says what failed
+        P2 = []
+        for k, (z, st) in enumerate(cases):
+            r = _predicted_P2(z, st, targets, data, schedule, n_nodes, inner_nodes)
+            if r.status != "ok":
+                where = "the state" if k == 0 else f"{steps[k - 1][0]} {steps[k - 1][1]:+g}"
+                return np.full(2, math.nan), (P2[0] if P2 else math.nan), f"P2x: eps^2 P2 at {where} failed: {r.message}"
+            P2.append(r.P2_s)
+    out = np.array([(P2[1] - P2[0]) / dV_ft_s, (P2[2] - P2[0]) / dgamma_rad])
+    return out, P2[0], "ok"
+
+
+def _predicted_P2_compiled(cases, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
+                           n_nodes: int, inner_nodes: int) -> Optional[list]:
+    """eps^2 P2 (s) on the paths of ``cases`` [(unknowns, state), ...] in one compiled call
+    (:func:`fmus.guidance.kernels_law.second_order_P2_many`); None where the kernel gives no answer for one of
+    them (or is off)."""
+    from fmus.guidance import kernels_law
+
+    if not kernels.available() or (schedule is not None and schedule.frame != "local"):
+        return None
+    kps = [bvp._kernel_params(z, st, targets, data, bvp.Tolerances(), False) for z, st in cases]
+    if any(kp is None for kp in kps):
+        return None
+    rows = kernels.call(kernels_law.second_order_P2_many, [kp[0] for kp in kps], [kp[1] for kp in kps], schedule,
+                        reference_rule(n_nodes), reference_rule(inner_nodes), data)
+    if rows is None or any(r is None for r in rows):
+        return None
+    return [r[0] for r in rows]
 
 
 def _predicted_P2(z: tuple, state: BVPState, targets: Targets, data: VehicleData,

@@ -716,6 +716,18 @@ def _P2_loop(z, p, edges, a1, a2, xo, wo, xi, wi, data, zdata, out):
     return 0
 
 
+def _P2_many_loop(zs, ps, edges, a1, a2, xo, wo, xi, wi, data, zdata, out, codes):
+    """:func:`_P2_loop` for each row of ``zs`` (M, 4: lambda_h, C_u, C_w, t_f) and ``ps`` (M, 22: each path's
+    start state and the problem, as ``p`` of :func:`_P2_loop`): ``out[m]`` its five outputs, ``codes[m]``
+    its return code (the evaluations of eps^2 P2 that one P2x makes, in one call)."""
+    o = np.empty(5)
+    for m in range(zs.shape[0]):
+        codes[m] = _P2_loop(zs[m], ps[m], edges, a1, a2, xo, wo, xi, wi, data, zdata, o)
+        for c in range(5):
+            out[m, c] = o[c]
+    return 0
+
+
 def _h_alpha3(a, lV, lg, h, V, gam, m, n, data):
     """hamiltonian_control's h_alpha3: H_alpha at a (complex step) and H_alpha_alpha (central difference)."""
     d0 = d1 = d2 = 0.0
@@ -776,9 +788,9 @@ def _compiled():
     kernels._compiled()
     # (_nodes_P1x_loop runs inside _P2_loop only: a compiled entry of its own would compile the heavy first-order
     # sums once more, about 7 s of the cold compile)
-    entries = (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("P2", _P2_loop),
+    entries = (("newton", _newton_loop), ("body_newton", _body_newton_loop), ("P2_many", _P2_many_loop),
                ("minimize", _minimize_loop))
-    helpers = (_evaluate, _solve4, _from_angles_M, _h_alpha3, _nodes_P1x_loop)
+    helpers = (_evaluate, _solve4, _from_angles_M, _h_alpha3, _nodes_P1x_loop, _P2_loop)
     return kernels.jit_loops(entries, functools.partial(kernels.module_cache_dir, __file__), helpers)
 
 
@@ -813,9 +825,15 @@ def body_newton(z0, p, schedule, max_iter: int):
 
 def second_order_P2(z, p, pulses, outer_rule, inner_rule, data):
     """Run :func:`_P2_loop`: ``z`` the solution's unknowns at ``p[0]``, ``pulses`` a local PulseSchedule or None,
-    the outer and inner Gauss-Legendre (nodes, weights) on [-1, 1] per arc
+    the outer and inner Gauss-Legendre (nodes, weights) on [-1, 1] per arc and per segment
     (:func:`fmus.guidance.pulses.reference_rule`); returns (P2, coupling, control, min H0_aa, nodes) or None where the numpy
     path must decide."""
+    return second_order_P2_many([z], [p], pulses, outer_rule, inner_rule, data)[0]
+
+
+def second_order_P2_many(zs, ps, pulses, outer_rule, inner_rule, data):
+    """:func:`second_order_P2` of each pair ``zs[m]``, ``ps[m]`` (the same pulses and rules) in one compiled call
+    (:func:`_P2_many_loop`); a list with one answer (or None) per pair."""
     if pulses is None:
         edges = a1 = a2 = _NO_EDGES
     else:
@@ -823,10 +841,14 @@ def second_order_P2(z, p, pulses, outer_rule, inner_rule, data):
     xo, wo = outer_rule
     xi, wi = inner_rule
     full, zeroth = kernels._data_tuples(data)
-    out = np.empty(5)
-    code = _compiled()["P2"](z, p, edges, a1, a2, np.ascontiguousarray(xo), np.ascontiguousarray(wo),
-                             np.ascontiguousarray(xi), np.ascontiguousarray(wi), full, zeroth, out)
-    return tuple(out.tolist()) if code == 0 else None
+    M = len(zs)
+    out = np.empty((M, 5))
+    codes = np.empty(M, dtype=np.int64)
+    _compiled()["P2_many"](np.array(zs, dtype=float).reshape(M, 4), np.array(ps, dtype=float).reshape(M, -1), edges,
+                           a1, a2, np.ascontiguousarray(xo), np.ascontiguousarray(wo), np.ascontiguousarray(xi),
+                           np.ascontiguousarray(wi), full, zeroth, out, codes)
+    rows = out.tolist()
+    return [tuple(rows[m]) if codes[m] == 0 else None for m in range(M)]
 
 
 def newton(z0, p, pulses, max_iter: int):
