@@ -798,12 +798,16 @@ def main(argv=None) -> int:
     if "first_pulse" in orders:
         loop, loopb = med("this", "cosim/first_pulse", "loop_s"), med(B, "cosim/first_pulse", "loop_s")
         fl, flb = med("this", "guidance/first_pulse", "flight_wall_s"), med(B, "guidance/first_pulse", "flight_wall_s")
-        ratio("co-simulation (FMUs) / in-process flight, first_pulse", loop, fl, loopb, flb, "<= 1.05")
+        # Two fresh processes: the guidance section's flight includes the law's cold first solve and, with
+        # the kernels, numba's import and their loading (about 0.4-1 s), which the FMU loop pays in its
+        # initialization instead: no goal here; the paired figure below (cold solve untimed in both) is judged.
+        row("co-simulation (FMUs) / in-process flight, first_pulse (separate processes, no goal)", loop / fl,
+            loopb / flb)
         # The same in CPU time (trees whose summaries carry loop_cpu_time_s): other processes on a
         # shared machine lengthen the wall times of the two runs differently, not their CPU times.
         lc, lcb = med("this", "cosim/first_pulse", "loop_cpu_s"), med(B, "cosim/first_pulse", "loop_cpu_s")
         fc, fcb = med("this", "guidance/first_pulse", "flight_cpu_s"), med(B, "guidance/first_pulse", "flight_cpu_s")
-        ratio("  the same in CPU time", lc, fc, lcb, fcb, "<= 1.05")
+        row("  the same in CPU time (separate processes, no goal)", lc / fc, lcb / fcb)
         pr, prb = med("this", "cosim_pair/first_pulse", "ratio_median"), med(B, "cosim_pair/first_pulse", "ratio_median")
         row("  the same, paired in one process (median of the pairs' ratios)", pr, prb, "<= 1.05",
             _goal(pr, "<= 1.05"))
