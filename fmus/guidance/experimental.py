@@ -376,9 +376,9 @@ class FirstPulsePlusStrategy(SecondOrderPulseStrategy):
     scenario, 400 RK4 steps per stage, benchmarks/explore_gap.py): 330,594.0 lb against first_pulse's
     330,552.5 lb and the shooting optimum's 330,645.2 lb (8 / 12 nodes: 330,593.6 lb); eps^2 P2x is added
     from about 58 s on, and computed at every stage-1 update; stage 2 as first_pulse. Cost (2026-12-15, in
-    pairs with first_pulse in one process, benchmarks/run_all.py's ``order_pair``): 1.44 times first_pulse's
-    mean update over the flight; 3 eps^2 P2 of about 0.1 ms each per stage-1 update (until then 4 BVP
-    re-solves and 4 P2 with per-tail rules: 2.5 times)."""
+    pairs with first_pulse in one process, benchmarks/run_all.py's ``order_pair``): 1.46 times first_pulse's
+    mean update over the flight; eps^2 P2x 0.33 ms per stage-1 update, three eps^2 P2 in one compiled call
+    (until then 4 BVP re-solves and 4 P2 with per-tail rules, 1.06 ms: 2.4 times)."""
 
     name = "first_pulse_plus"
 
