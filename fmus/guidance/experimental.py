@@ -215,7 +215,8 @@ def second_order_P2x(state: BVPState, targets: Targets, data: VehicleData, sol: 
     failed.
     """
     dz = constant_sensitivities(sol) if dp_dx is None else np.asarray(dp_dx, dtype=float)  # Eqs. (5.28), (5.31)
-    z0 = (sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s)
+    u = sol.unknowns().at(state.t0_s)  # C_w at the state's time (sol's own, in the common case)
+    z0 = (u.lambda_h, u.c_u, u.c_w, u.t_f_s)
     steps = (("V0_ft_s", dV_ft_s), ("gamma0_rad", dgamma_rad))
     cases = [(z0, state)] + [(tuple(float(z0[i] + d * dz[i, j]) for i in range(4)),
                               replace(state, **{field: getattr(state, field) + d}))

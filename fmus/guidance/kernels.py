@@ -198,10 +198,6 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
             F_f = F
             break
         u_min = min(u_min, u)
-        dt = t_start[i] - t0  # global partials: d/dlambda_h = d/dlambda_h|arc + (t_a - t0) d/dlambda_w0
-        gu = (d_u[0] + dt * d_u[2], d_u[1], d_u[2])
-        gw = (d_w[0] + dt * d_w[2], d_w[1], d_w[2])
-        gh = (d_h[0] + dt * d_h[2], d_h[1], d_h[2])
         s = tj - t0
         gr = np.empty(5)
         _integrand_gradient_point(h, u, w, cu, lw, m, n, frame, a1[j], a2[j], data, zdata, gr)
