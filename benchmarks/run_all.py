@@ -13,10 +13,10 @@ subprocess so that the two code trees never share a process):
   and 90th percentile of one ``GuidanceLaw.update``, the whole flight's wall time;
   beside them (no goal changed) the mean update without the first (cold) one, the
   median of each stage's updates and the CPU-time median. The goals are judged on the
-  median; for an order whose two stages cost differently (first_pulse_plus: eps^2 P2x
-  in stage 1 only) the median of a 400 + 401-update flight is the slowest stage-2
-  update, an extreme of the cheap mode, so the mean ratio is printed as well (the
-  integrator decides which statistic a goal uses);
+  median, except for first_pulse_plus, whose two stages cost differently (eps^2 P2x
+  in stage 1 only): the median of its 400 + 401-update flight sits at the edge of the
+  two modes and jumps between them, so its goal is judged on the mean over the flight
+  (the median printed beside it);
 * ``plant``: one ``fmi2DoStep`` of Vehicle.fmu through fmpy (one ``setReal`` of
   alpha included) and one in-process ``advance()``, on the report's 800-step grid;
 * ``shooting``: the cold solve (zeroth-order start) and a warm re-solve from a
@@ -774,16 +774,20 @@ def main(argv=None) -> int:
     if "zeroth" in g:
         ratio("zeroth update / plant doStep", g["zeroth"], dos, gb.get("zeroth", math.nan), dosb, "<= 2")
         paired("plant_pair", "ratio/zeroth", "<= 2")
-    for o in ("first_pulse_body", "first_pulse_plus"):
-        if o in g and "first_pulse" in g:
-            ratio(f"{o} / first_pulse update", g[o], g["first_pulse"], gb.get(o, math.nan),
-                  gb.get("first_pulse", math.nan), "<= 1.5")
-            paired(f"order_pair/{o}", "ratio_median", "<= 1.5")
-    for o in ("first_pulse_plus",):  # beside the goal's median ratio, informative: the mean over the flight
-        if o in g and "first_pulse" in g:
-            mean = lambda tree, k: med(tree, f"guidance/{k}", "update_mean_s")  # noqa: E731
-            row(f"{o} / first_pulse update, mean over the flight (no goal)", mean("this", o) / mean("this", "first_pulse"),
-                mean(B, o) / mean(B, "first_pulse"))
+    o, fp = "first_pulse_body", "first_pulse"
+    if o in g and fp in g:
+        ratio(f"{o} / first_pulse update", g[o], g[fp], gb.get(o, math.nan), gb.get(fp, math.nan), "<= 1.5")
+        paired(f"order_pair/{o}", "ratio_median", "<= 1.5")
+    o = "first_pulse_plus"
+    if o in g and fp in g:
+        # Its 400 stage-1 updates carry eps^2 P2x, its 401 stage-2 updates do not: the median of the flight's
+        # updates sits at the edge of the two modes and jumps between them from run to run, so the goal is
+        # judged on the mean over the flight (what a flight costs); the median beside it, no goal.
+        mean = lambda tree, k: med(tree, f"guidance/{k}", "update_mean_s")  # noqa: E731
+        ratio(f"{o} / first_pulse update, mean over the flight", mean("this", o), mean("this", fp), mean(B, o),
+              mean(B, fp), "<= 1.5")
+        paired(f"order_pair/{o}", "ratio_mean", "<= 1.5")
+        row(f"{o} / first_pulse update, median (bimodal: no goal)", g[o] / g[fp], gb.get(o, math.nan) / gb.get(fp, math.nan))
     for o8, o5 in (("first_ch8", "first"), ("first_pulse_ch8", "first_pulse")):
         if o8 in g and o5 in g:
             ratio(f"{o8} / {o5} update", g[o8], g[o5], gb.get(o8, math.nan), gb.get(o5, math.nan), "<= 3")

@@ -189,8 +189,8 @@ def test_compiled_nested_corrections_equal_numpy(monkeypatch, vacuum_bvp_states,
     monkeypatch.setenv(kernels.ENV_SWITCH, "0")
     ref2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, inner)
     monkeypatch.setenv(kernels.ENV_SWITCH, "1")
-    assert ex._second_order_P2_compiled((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, TARGETS, D, sched,
-                                        4, inner) is not None
+    assert ex._second_order_P2_compiled([((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state)], TARGETS, D,
+                                        sched, 4, inner) is not None
     got2 = ex.second_order_P2(sol, TARGETS, D, sched, 4, inner)
     assert (got2.status, got2.n_nodes, got2.message) == (ref2.status, ref2.n_nodes, ref2.message)
     scale = abs(ref2.coupling_s) + abs(ref2.control_s)  # P2 is their near-cancelling sum
@@ -210,7 +210,7 @@ def test_compiled_P2x_in_one_call_equals_numpy(monkeypatch, vacuum_bvp_states):
     ref, ref_P2, msg0 = ex.second_order_P2x(sol.state, TARGETS, D, sol, sched, n_nodes=4, inner_nodes=3)
     monkeypatch.setenv(kernels.ENV_SWITCH, "1")
     cases = [((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state)]
-    assert ex._predicted_P2_compiled(cases, TARGETS, D, sched, 4, 3) is not None
+    assert ex._second_order_P2_compiled(cases, TARGETS, D, sched, 4, 3) is not None
     got, got_P2, msg1 = ex.second_order_P2x(sol.state, TARGETS, D, sol, sched, n_nodes=4, inner_nodes=3)
     assert msg0 == msg1 == "ok"
     assert abs(got_P2 - ref_P2) <= 1e-12 * abs(ref_P2)

@@ -125,21 +125,24 @@ def _nodes_P1x(sol: BVPResult, t_s: np.ndarray, ats, targets: Targets, data: Veh
     return first_order_P1x_tails(sol.path, paths, data, Vs, gs, dps, pulses=schedule, n_nodes=n_nodes)
 
 
-def _second_order_P2_compiled(z: tuple, state: BVPState, targets: Targets, data: VehicleData,
-                              schedule: Optional[PulseSchedule], n_nodes: int, inner_nodes: int):
-    """:func:`second_order_P2` by :func:`fmus.guidance.kernels_law.second_order_P2` (one compiled call, the nested
-    corrections of :func:`_nodes_P1x` included) on the path of the unknowns ``z`` (lambda_h, C_u, C_w at
-    ``state.t0_s``, t_f) from ``state``; None where it gives no answer (the numpy path then runs and decides)."""
+def _second_order_P2_compiled(cases, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
+                              n_nodes: int, inner_nodes: int) -> Optional[list]:
+    """:func:`second_order_P2` on the paths of ``cases`` [(unknowns (lambda_h, C_u, C_w at the state's time, t_f),
+    state), ...] in one compiled call (:func:`fmus.guidance.kernels_law.second_order_P2_many`, the nested
+    corrections of :func:`_nodes_P1x` included): a list of (P2, coupling, control, min H0_aa, nodes), or None
+    where the kernel is off or gives no answer for one of them (the numpy path then runs and decides)."""
     from fmus.guidance import kernels_law
 
-    if schedule is not None and schedule.frame != "local":
+    if not kernels.available() or (schedule is not None and schedule.frame != "local"):
         return None
-    kp = bvp._kernel_params(z, state, targets, data, bvp.Tolerances(), False)
-    if kp is None:
+    kps = [bvp._kernel_params(z, st, targets, data, bvp.Tolerances(), False) for z, st in cases]
+    if any(kp is None for kp in kps):
         return None
-    zk, p = kp
-    return kernels.call(kernels_law.second_order_P2, zk, p, schedule, reference_rule(n_nodes),
-                        reference_rule(inner_nodes), data)
+    rows = kernels.call(kernels_law.second_order_P2_many, [kp[0] for kp in kps], [kp[1] for kp in kps], schedule,
+                        reference_rule(n_nodes), reference_rule(inner_nodes), data)
+    if rows is None or any(r is None for r in rows):
+        return None
+    return rows
 
 
 def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
@@ -161,12 +164,12 @@ def second_order_P2(sol: BVPResult, targets: Targets, data: VehicleData, schedul
         (:func:`fmus.guidance.pulses.tail_nodes`: segments between the outer nodes and the arc boundaries).
     """
     wall = time.perf_counter()
-    if kernels.available() and sol.state is not None and sol.state.t0_s == sol.t0_s:
+    if sol.state is not None and sol.state.t0_s == sol.t0_s:
         # the same quadratures compiled (fmus.guidance.kernels_law), to round-off
-        r = _second_order_P2_compiled((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state, targets, data,
+        r = _second_order_P2_compiled([((sol.lambda_h, sol.c_u, sol.c_w, sol.t_f_s), sol.state)], targets, data,
                                       schedule, n_nodes, inner_nodes)
         if r is not None:
-            P2, coupling, control, hmin, N = r
+            P2, coupling, control, hmin, N = r[0]
             N = int(N)
             return SecondOrderResult(P2, coupling, control, N, "ok",
                                      f"{N // n_nodes} arcs x {n_nodes} nodes; min H0_aa = {hmin:.3e}", N,
@@ -221,8 +224,10 @@ def second_order_P2x(state: BVPState, targets: Targets, data: VehicleData, sol: 
     cases = [(z0, state)] + [(tuple(float(z0[i] + d * dz[i, j]) for i in range(4)),
                               replace(state, **{field: getattr(state, field) + d}))
                              for j, (field, d) in enumerate(steps)]
-    P2 = _predicted_P2_compiled(cases, targets, data, schedule, n_nodes, inner_nodes)  # the three in one call
-    if P2 is None:  # the numpy path (or the kernel one by one), which says what failed
+    rows = _second_order_P2_compiled(cases, targets, data, schedule, n_nodes, inner_nodes)  # the three in one call
+    if rows is not None:
+        P2 = [r[0] for r in rows]
+    else:  # one by one (numpy where the kernel gives no answer), which says what failed
         P2 = []
         for k, (z, st) in enumerate(cases):
             r = _predicted_P2(z, st, targets, data, schedule, n_nodes, inner_nodes)
@@ -234,36 +239,12 @@ def second_order_P2x(state: BVPState, targets: Targets, data: VehicleData, sol: 
     return out, P2[0], "ok"
 
 
-def _predicted_P2_compiled(cases, targets: Targets, data: VehicleData, schedule: Optional[PulseSchedule],
-                           n_nodes: int, inner_nodes: int) -> Optional[list]:
-    """eps^2 P2 (s) on the paths of ``cases`` [(unknowns, state), ...] in one compiled call
-    (:func:`fmus.guidance.kernels_law.second_order_P2_many`); None where the kernel gives no answer for one of
-    them (or is off)."""
-    from fmus.guidance import kernels_law
-
-    if not kernels.available() or (schedule is not None and schedule.frame != "local"):
-        return None
-    kps = [bvp._kernel_params(z, st, targets, data, bvp.Tolerances(), False) for z, st in cases]
-    if any(kp is None for kp in kps):
-        return None
-    rows = kernels.call(kernels_law.second_order_P2_many, [kp[0] for kp in kps], [kp[1] for kp in kps], schedule,
-                        reference_rule(n_nodes), reference_rule(inner_nodes), data)
-    if rows is None or any(r is None for r in rows):
-        return None
-    return [r[0] for r in rows]
-
-
 def _predicted_P2(z: tuple, state: BVPState, targets: Targets, data: VehicleData,
                   schedule: Optional[PulseSchedule], n_nodes: int, inner_nodes: int) -> SecondOrderResult:
     """:func:`second_order_P2` on the zeroth-order path of the unknowns ``z`` (lambda_h, C_u, C_w at
-    ``state.t0_s``, t_f) from ``state``, a predicted solution (not a converged one)."""
+    ``state.t0_s``, t_f) from ``state``, a predicted solution (not a converged one): a
+    :class:`~fmus.guidance.bvp.BVPResult` of status ``predicted`` with its path, then :func:`second_order_P2`."""
     wall = time.perf_counter()
-    if kernels.available():
-        r = _second_order_P2_compiled(z, state, targets, data, schedule, n_nodes, inner_nodes)
-        if r is not None:
-            P2, coupling, control, hmin, N = r
-            return SecondOrderResult(P2, coupling, control, int(N), "ok", f"min H0_aa = {hmin:.3e}", int(N),
-                                     time.perf_counter() - wall)
     arc_p = to_bvp_pulses(schedule) if schedule is not None else None
     try:
         res, _, path = bvp.residual_and_jacobian(np.array(z), state, targets, data, pulses=arc_p, jacobian=False)

@@ -187,6 +187,7 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
     I1 = 0.0
     F_f = 0.0
     u_min = np.inf
+    gr = np.empty(5)  # the gradient at one node, reused
     for j in range(nq + 1):
         tj = t[j]
         i, m, tau, u, w, h, d_u, d_w, d_h = path_point(tj, t_start, m_start, thrust, flow, l0, u_s, w_s, h_s, ax, az,
@@ -199,7 +200,6 @@ def _first_order_sums(t, wq, nq, t_start, m_start, thrust, flow, l0, u_s, w_s, h
             break
         u_min = min(u_min, u)
         s = tj - t0
-        gr = np.empty(5)
         _integrand_gradient_point(h, u, w, cu, lw, m, n, frame, a1[j], a2[j], data, zdata, gr)
         dF0, dF1 = _node_dF(gr, i, tau, s, d_u, d_w, d_h, t_start[i] - t0, pu_s, pw_s, ph_s, dx0, dp)
         I0 += wq[j] * dF0  # Eq. (2.39)

@@ -531,7 +531,6 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, base, ou
             seg[i * nx + j] = bnd[i]
     # the integrand's gradient at the shared nodes (base's states and multipliers), and F at t_f
     G = np.empty((N, 5))
-    gr = np.empty(5)
     for j in range(N + 1):
         tj = ts[j] if j < N else t_f
         _i, m, _tau, u, w_, h, _du, _dw, _dh = kernels.path_point(tj, bt_start, bm_start, bthrust, bflow, bl0, bu_s,
@@ -548,16 +547,10 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, base, ou
             break
         if not u > 0.0:
             return 1
-        kernels._integrand_gradient_point(h, u, w_, cu, lw, m, n, frame, b1, b2, dt_, dz_, gr)
-        for d in range(5):
-            G[j, d] = gr[d]
+        kernels._integrand_gradient_point(h, u, w_, cu, lw, m, n, frame, b1, b2, dt_, dz_, G[j])
     if not math.isfinite(F_f):
         return 1
-    # the nodes' paths' arc data and partials (ZerothOrderPath's arrays), buffers reused node after node
-    t_start_b, m_start_b, thrust_b, flow_b = np.empty(nmax), np.empty(nmax), np.empty(nmax), np.empty(nmax)
-    ax_b, az_b, u_s_b, w_s_b, h_s_b, l0_b = (np.empty(nmax), np.empty(nmax), np.empty(nmax), np.empty(nmax),
-                                             np.empty(nmax), np.empty(nmax))
-    pu_b, pw_b, ph_b = np.empty((nmax, 3)), np.empty((nmax, 3)), np.empty((nmax, 3))
+    l0_b = np.empty(nmax)
     dp = np.empty((4, 2))
     dx0 = np.empty((2, 2))
     for k in range(K):
@@ -578,15 +571,14 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, base, ou
             dp[i, 0] = sa[i] * cg - sb[i] * sg
             dp[i, 1] = sa[i] * (-V * sg) + sb[i] * (-V * cg)
         dx0[0, 0], dx0[0, 1], dx0[1, 0], dx0[1, 1] = cg, -V * sg, -sg, -V * cg  # Eq. (5.28)
-        for i in range(na):  # the node's path: its own partials at the shared nodes of its tail
-            t_start_b[i], m_start_b[i], thrust_b[i], flow_b[i] = A[i, 1], A[i, 3], A[i, 4], A[i, 5]
-            ax_b[i], az_b[i], u_s_b[i], w_s_b[i], h_s_b[i] = A[i, 6], A[i, 7], A[i, 8], A[i, 9], A[i, 10]
-            l0_b[i] = cw + lh * (A[i, 1] - tk)
-            for c in range(3):
-                pu_b[i, c], pw_b[i, c], ph_b[i, c] = A[i, 12 + c], A[i, 15 + c], A[i, 18 + c]
-        t_start, m_start, thrust, flow = t_start_b[:na], m_start_b[:na], thrust_b[:na], flow_b[:na]
-        ax, az, u_s, w_s, h_s, l0 = ax_b[:na], az_b[:na], u_s_b[:na], w_s_b[:na], h_s_b[:na], l0_b[:na]
-        pu_s, pw_s, ph_s = pu_b[:na], pw_b[:na], ph_b[:na]
+        # the node's path (ZerothOrderPath's arrays: views of _evaluate's rows): its own partials at the shared
+        # nodes of its tail
+        t_start, m_start, thrust, flow = A[:na, 1], A[:na, 3], A[:na, 4], A[:na, 5]
+        ax, az, u_s, w_s, h_s = A[:na, 6], A[:na, 7], A[:na, 8], A[:na, 9], A[:na, 10]
+        pu_s, pw_s, ph_s = A[:na, 12:15], A[:na, 15:18], A[:na, 18:21]
+        l0 = l0_b[:na]
+        for i in range(na):
+            l0[i] = cw + lh * (t_start[i] - tk)
         I0 = 0.0
         I1 = 0.0
         for j in range(N):
@@ -595,9 +587,7 @@ def _nodes_P1x_loop(z, t0s, nodes, p, edges, a1, a2, x, w, data, zdata, base, ou
             tj = ts[j]
             i, _m, tau, _u, _w, _h, d_u, d_w, d_h = kernels.path_point(tj, t_start, m_start, thrust, flow, l0, u_s,
                                                                        w_s, h_s, ax, az, lh, cu, g)
-            for d in range(5):
-                gr[d] = G[j, d]
-            dF0, dF1 = kernels._node_dF(gr, i, tau, tj - tk, d_u, d_w, d_h, t_start[i] - tk, pu_s, pw_s, ph_s,
+            dF0, dF1 = kernels._node_dF(G[j], i, tau, tj - tk, d_u, d_w, d_h, t_start[i] - tk, pu_s, pw_s, ph_s,
                                         dx0, dp)
             I0 += ws[j] * dF0  # Eq. (2.39)
             I1 += ws[j] * dF1

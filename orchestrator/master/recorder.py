@@ -253,14 +253,13 @@ class ColumnPeak:
         A finite value was recorded.
     """
 
-    __slots__ = ("index", "value", "time_s", "found", "_seen")
+    __slots__ = ("index", "value", "time_s", "found")
 
     def __init__(self, index: int) -> None:
         self.index = int(index)
         self.value = math.nan
         self.time_s = math.nan
         self.found = False
-        self._seen = False
 
     def add(self, time_s: float, values: Sequence[Any]) -> None:
         """Take the column's value in one row (``values`` as given to the recorder)."""
@@ -271,8 +270,8 @@ class ColumnPeak:
             v = float(v)
         if v != v:  # NaN
             return
-        if not self._seen or v > self.value:
-            self.value, self.time_s, self._seen = v, float(time_s), True
+        if v > self.value or self.value != self.value:  # a new maximum, or the first number
+            self.value, self.time_s = v, float(time_s)
         if not self.found and math.isfinite(v):
             self.found = True
 
